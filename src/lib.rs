@@ -1,0 +1,25 @@
+//! # The MyCobot280 digital twin
+//!
+//! A simulated 6-DOF MyCobot280 driven through unknown, cluttered and moving obstacles by the
+//! hierarchy of the thesis "Obstacle Avoidance for an Holonomic Robotic Manipulator with
+//! Constraint-Based Model Predictive Control":
+//!
+//! * the **world** (truth): obstacles, the ground, and the physics plant; the LiDAR at the end
+//!   effector is the robot's only view of it;
+//! * **perception**: the scan's point cloud, clustered (Algorithm 3.6);
+//! * the **planner**: obstacle-free convex polytopes, temporary targets and minimum-jerk segments
+//!   (Algorithms 3.2–3.5);
+//! * the **controller**: the IK-MPC QP (§3.4) whose set-points drive the joint motors;
+//! * the **sim** loop owns both sides; only its evaluator reads the truth.
+//!
+//! Data flows one way: world → scan → planner → controller → plant. Modules on the robot's side
+//! import [`robot`] and each other's plain data, never the world.
+//!
+//! This crate currently provides the foundation: [`robot`] (URDF loading, forward kinematics,
+//! Jacobians, ZYZ angles, the feasible workspace) and the `twin fk` command.
+
+pub mod error;
+pub mod params;
+pub mod robot;
+
+pub use error::{Error, Result};

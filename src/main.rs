@@ -1,0 +1,132 @@
+//! `twin`: the command line of the MyCobot280 digital twin (see INTERFACE.md). It parses, calls
+//! the library, prints a short summary (or JSON with `--json`) and maps errors to exit codes:
+//! 0 success, 1 task failed, 2 bad input.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use twin::robot::{urdf, Chain, JointVector, Workspace};
+
+#[derive(Parser)]
+#[command(
+    name = "twin",
+    version,
+    about = "MyCobot280 digital twin: LiDAR, convex free-space planner, IK-MPC"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// End-effector position and ZYZ angles for a joint configuration [rad].
+    Fk {
+        /// URDF file to use instead of the built-in MyCobot280 (its last frame after its six
+        /// revolute joints is the end effector).
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+        /// Print JSON only: {"position":[x,y,z],"zyz":[phi,theta,psi]}.
+        #[arg(long)]
+        json: bool,
+        /// The six joint values Q1 … Q6 [rad].
+        #[arg(num_args = 6, value_names = ["Q1", "Q2", "Q3", "Q4", "Q5", "Q6"], allow_negative_numbers = true, required = true)]
+        q: Vec<f64>,
+    },
+    /// Compute the feasible workspace W (Algorithm 2.2) and write it as JSON.
+    Workspace {
+        /// URDF file to use instead of the built-in MyCobot280.
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+        /// Joint grid step [rad].
+        #[arg(long, default_value_t = twin::robot::workspace::DEFAULT_WORKSPACE_STEP)]
+        step: f64,
+        /// Simplify the hull to the support vertices of this many directions (0 = keep all).
+        #[arg(long, default_value_t = twin::robot::workspace::DEFAULT_WORKSPACE_DIRECTIONS)]
+        directions: usize,
+        /// Output file (the project's copy lives in assets/workspace.json).
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn load_chain(path: &Option<PathBuf>) -> twin::Result<Chain> {
+    match path {
+        Some(p) => urdf::load_file(p),
+        None => Ok(Chain::mycobot280()),
+    }
+}
+
+fn run(cli: Cli) -> twin::Result<()> {
+    match cli.command {
+        Command::Fk { urdf, json, q } => {
+            let chain = load_chain(&urdf)?;
+            chain.check_configuration(&q)?;
+            let fk = chain.fk(&JointVector::from_column_slice(&q));
+            let p = fk.ee_position();
+            let a = fk.ee_zyz();
+            if json {
+                let v = serde_json::json!({"position": [p.x, p.y, p.z], "zyz": [a.x, a.y, a.z]});
+                println!("{v}");
+            } else {
+                println!("end effector ({}, frame '{}')", chain.name, chain.ee_link);
+                println!(
+                    "  position [m]   x {:+.6}  y {:+.6}  z {:+.6}",
+                    p.x, p.y, p.z
+                );
+                println!(
+                    "  ZYZ [rad]    phi {:+.6} theta {:+.6} psi {:+.6}",
+                    a.x, a.y, a.z
+                );
+            }
+        }
+        Command::Workspace {
+            urdf,
+            step,
+            directions,
+            out,
+        } => {
+            let chain = load_chain(&urdf)?;
+            let t0 = std::time::Instant::now();
+            let full = Workspace::sample(&chain, step)?;
+            let dt = t0.elapsed().as_secs_f64();
+            eprintln!(
+                "full hull: {} vertices, {} half-spaces",
+                full.vertices.len(),
+                full.normals.len()
+            );
+            let ws = if directions > 0 {
+                full.simplified(directions)?
+            } else {
+                full
+            };
+            let text =
+                serde_json::to_string(&ws).map_err(|e| twin::Error::Geometry(e.to_string()))?;
+            std::fs::write(&out, text).map_err(|source| twin::Error::Io {
+                path: out.clone(),
+                source,
+            })?;
+            eprintln!(
+                "workspace: step {step} rad, {} configurations sampled in {dt:.2} s; {} vertices, {} half-spaces, inset {:.2} mm -> {}",
+                ws.samples,
+                ws.vertices.len(),
+                ws.normals.len(),
+                ws.max_inset_m * 1e3,
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}

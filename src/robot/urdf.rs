@@ -1,0 +1,377 @@
+//! Loading a URDF into a [`Chain`]: parse with urdf-rs, validate every number, find the serial
+//! path of six revolute joints, fold fixed joints into the moving bodies, and keep the primitive
+//! geometry and mass of each body.
+//!
+//! The loader is general, not tuned to our own file: fixed joints anywhere (before joint 1, between
+//! joints, after joint 6), origins with several rpy angles, arbitrary joint axes, unknown XML
+//! elements (xacro leftovers), `velocity="0"` (read as "unspecified") and mesh geometry (kept as a
+//! reference; kinematics do not need it). Side branches whose links hang from the chain by fixed
+//! joints are merged into the body they hang from; side branches behind movable joints (a gripper's
+//! fingers, say) are not part of the arm and are ignored.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use nalgebra::{Matrix3, Rotation3, Translation3, Unit, Vector3};
+
+use super::chain::{Body, Chain, Inertial, Iso, Joint, JointLimits, Placed, Shape, N_JOINTS};
+use crate::{Error, Result};
+
+/// Reads and loads a URDF file.
+pub fn load_file(path: &Path) -> Result<Chain> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    load_str(&text, &path.display().to_string())
+}
+
+/// Loads a URDF from its text; `origin` names it in error messages.
+pub fn load_str(text: &str, origin: &str) -> Result<Chain> {
+    let robot = urdf_rs::read_from_string(text).map_err(|e| Error::UrdfParse {
+        origin: origin.to_string(),
+        message: one_line(&e.to_string()),
+    })?;
+    from_robot(&robot, origin)
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Builds the chain from a parsed URDF.
+pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
+    let fail = |message: String| Error::Chain {
+        origin: origin.to_string(),
+        message,
+    };
+    let links: HashMap<&str, &urdf_rs::Link> =
+        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    if links.len() != robot.links.len() {
+        return Err(fail("two links share a name".into()));
+    }
+    if robot.links.is_empty() {
+        return Err(fail("the URDF has no links".into()));
+    }
+    // Parent joint of each link, children joints of each link (in file order).
+    let mut parent_of: HashMap<&str, usize> = HashMap::new();
+    let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
+    for (ji, j) in robot.joints.iter().enumerate() {
+        for l in [&j.parent.link, &j.child.link] {
+            if !links.contains_key(l.as_str()) {
+                return Err(fail(format!(
+                    "joint '{}' refers to an unknown link '{}'",
+                    j.name, l
+                )));
+            }
+        }
+        if parent_of.insert(j.child.link.as_str(), ji).is_some() {
+            return Err(fail(format!(
+                "link '{}' is the child of more than one joint",
+                j.child.link
+            )));
+        }
+        children.entry(j.parent.link.as_str()).or_default().push(ji);
+        validate_joint(j).map_err(|m| fail(format!("joint '{}': {m}", j.name)))?;
+    }
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| !parent_of.contains_key(n))
+        .collect();
+    let root = match roots.as_slice() {
+        [r] => *r,
+        [] => return Err(fail("the joints form a cycle: no root link".into())),
+        many => {
+            return Err(fail(format!(
+                "the URDF has {} root links ({}), expected one tree",
+                many.len(),
+                many.join(", ")
+            )))
+        }
+    };
+
+    // All root-to-leaf paths, as lists of joint indices. Single parent per link + one root means
+    // a tree, but guard the depth against a cycle that is not connected to the root.
+    let mut paths: Vec<Vec<usize>> = Vec::new();
+    let mut stack: Vec<(&str, Vec<usize>)> = vec![(root, Vec::new())];
+    while let Some((link, path)) = stack.pop() {
+        if path.len() > robot.joints.len() {
+            return Err(fail("the joints form a cycle".into()));
+        }
+        match children.get(link) {
+            Some(js) if !js.is_empty() => {
+                for &ji in js.iter().rev() {
+                    let mut p = path.clone();
+                    p.push(ji);
+                    stack.push((robot.joints[ji].child.link.as_str(), p));
+                }
+            }
+            _ => paths.push(path),
+        }
+    }
+    let is_rev = |ji: usize| {
+        matches!(
+            robot.joints[ji].joint_type,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous
+        )
+    };
+    let best = paths
+        .iter()
+        .max_by_key(|p| p.iter().filter(|&&ji| is_rev(ji)).count())
+        .expect("a tree with a root has at least one path");
+    let n_rev = best.iter().filter(|&&ji| is_rev(ji)).count();
+    if n_rev < N_JOINTS {
+        return Err(fail(format!(
+            "the longest chain has {n_rev} revolute joints, the twin needs exactly {N_JOINTS}"
+        )));
+    }
+
+    // Walk the path: fixed joints compose into the next joint's origin; the 6 revolute joints
+    // become the chain; after joint 6, fixed joints form the tool transform.
+    let mut acc = Iso::identity(); // pose of the current link in the current body frame
+    let mut joints: Vec<Joint> = Vec::with_capacity(N_JOINTS);
+    let mut body_links: Vec<&str> = vec![root];
+    let mut ee_link = root;
+    for &ji in best {
+        let j = &robot.joints[ji];
+        let o = pose_to_iso(&j.origin);
+        match j.joint_type {
+            urdf_rs::JointType::Fixed => {
+                acc *= o;
+                ee_link = j.child.link.as_str();
+            }
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                if joints.len() == N_JOINTS {
+                    return Err(fail(format!(
+                        "more than {N_JOINTS} revolute joints in the chain (joint '{}' is the {}th)",
+                        j.name,
+                        N_JOINTS + 1
+                    )));
+                }
+                let axis = Vector3::from(j.axis.xyz.0);
+                let continuous = j.joint_type == urdf_rs::JointType::Continuous;
+                joints.push(Joint {
+                    name: j.name.clone(),
+                    origin: acc * o,
+                    axis: Unit::new_normalize(axis),
+                    limits: JointLimits {
+                        lower: if continuous {
+                            f64::NEG_INFINITY
+                        } else {
+                            j.limit.lower
+                        },
+                        upper: if continuous {
+                            f64::INFINITY
+                        } else {
+                            j.limit.upper
+                        },
+                        velocity: (j.limit.velocity > 0.0).then_some(j.limit.velocity),
+                        effort: (j.limit.effort > 0.0).then_some(j.limit.effort),
+                    },
+                    damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
+                    friction: j.dynamics.as_ref().map_or(0.0, |d| d.friction),
+                });
+                acc = Iso::identity();
+                body_links.push(j.child.link.as_str());
+                ee_link = j.child.link.as_str();
+            }
+            _ => {
+                if joints.len() < N_JOINTS {
+                    return Err(fail(format!(
+                        "joint '{}' is of type {:?}: only revolute, continuous and fixed joints are supported",
+                        j.name, j.joint_type
+                    )));
+                }
+                break; // a movable joint after the arm (e.g. a gripper): not part of the arm
+            }
+        }
+    }
+    let tool = acc;
+    let joints: [Joint; N_JOINTS] = joints
+        .try_into()
+        .map_err(|_| fail("internal: wrong number of joints".into()))?;
+
+    // Bodies: each chain body link plus everything hanging from it by fixed joints only.
+    let materials: HashMap<&str, [f64; 4]> = robot
+        .materials
+        .iter()
+        .filter_map(|m| m.color.as_ref().map(|c| (m.name.as_str(), c.rgba.0)))
+        .collect();
+    let mut bodies: Vec<Body> = Vec::with_capacity(N_JOINTS + 1);
+    for &bl in &body_links {
+        let mut body = Body {
+            name: bl.to_string(),
+            ..Body::default()
+        };
+        let mut stack: Vec<(&str, Iso)> = vec![(bl, Iso::identity())];
+        while let Some((ln, pose)) = stack.pop() {
+            let link = links[ln];
+            if ln != bl {
+                body.merged.push(ln.to_string());
+            }
+            add_link(&mut body, link, &pose, &materials)
+                .map_err(|m| fail(format!("link '{ln}': {m}")))?;
+            for &ji in children.get(ln).map(|v| v.as_slice()).unwrap_or(&[]) {
+                let j = &robot.joints[ji];
+                if j.joint_type == urdf_rs::JointType::Fixed {
+                    stack.push((j.child.link.as_str(), pose * pose_to_iso(&j.origin)));
+                }
+            }
+        }
+        bodies.push(body);
+    }
+    let bodies: [Body; N_JOINTS + 1] = bodies
+        .try_into()
+        .map_err(|_| fail("internal: wrong number of bodies".into()))?;
+
+    Ok(Chain {
+        name: robot.name.clone(),
+        origin: origin.to_string(),
+        joints,
+        bodies,
+        tool,
+        ee_link: ee_link.to_string(),
+    })
+}
+
+fn finite3(v: &[f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn validate_joint(j: &urdf_rs::Joint) -> std::result::Result<(), String> {
+    if !finite3(&j.origin.xyz.0) || !finite3(&j.origin.rpy.0) {
+        return Err("origin has a non-finite number".into());
+    }
+    let movable = !matches!(j.joint_type, urdf_rs::JointType::Fixed);
+    if movable {
+        let a = Vector3::from(j.axis.xyz.0);
+        if !finite3(&j.axis.xyz.0) || a.norm() < 1e-9 {
+            return Err(format!("axis {:?} is not a direction", j.axis.xyz.0));
+        }
+    }
+    if j.joint_type == urdf_rs::JointType::Revolute {
+        let l = &j.limit;
+        if !l.lower.is_finite() || !l.upper.is_finite() {
+            return Err("revolute joint needs finite lower and upper limits".into());
+        }
+        if l.lower > l.upper {
+            return Err(format!(
+                "lower limit {} is above upper limit {}",
+                l.lower, l.upper
+            ));
+        }
+        if l.velocity.is_nan() || l.velocity < 0.0 || l.effort.is_nan() || l.effort < 0.0 {
+            return Err(format!(
+                "velocity {} and effort {} limits must be numbers ≥ 0",
+                l.velocity, l.effort
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// URDF `<origin xyz rpy>`: R = Rz(yaw) Ry(pitch) Rx(roll), then the translation.
+pub fn pose_to_iso(p: &urdf_rs::Pose) -> Iso {
+    let [r, pi, y] = p.rpy.0;
+    Iso::from_parts(
+        Translation3::from(Vector3::from(p.xyz.0)),
+        Rotation3::from_euler_angles(r, pi, y),
+    )
+}
+
+fn shape_of(g: &urdf_rs::Geometry) -> std::result::Result<Shape, String> {
+    let pos = |name: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{name} {v} must be a positive number"))
+        }
+    };
+    Ok(match g {
+        urdf_rs::Geometry::Box { size } => Shape::Box {
+            half_extents: Vector3::new(
+                pos("box size x", size[0])?,
+                pos("box size y", size[1])?,
+                pos("box size z", size[2])?,
+            ) / 2.0,
+        },
+        urdf_rs::Geometry::Cylinder { radius, length } => Shape::Cylinder {
+            radius: pos("cylinder radius", *radius)?,
+            half_length: pos("cylinder length", *length)? / 2.0,
+        },
+        urdf_rs::Geometry::Capsule { radius, length } => Shape::Capsule {
+            radius: pos("capsule radius", *radius)?,
+            half_length: pos("capsule length", *length)? / 2.0,
+        },
+        urdf_rs::Geometry::Sphere { radius } => Shape::Sphere {
+            radius: pos("sphere radius", *radius)?,
+        },
+        urdf_rs::Geometry::Mesh { filename, scale } => Shape::Mesh {
+            filename: filename.clone(),
+            scale: scale.map_or(Vector3::repeat(1.0), |s| Vector3::from(s.0)),
+        },
+    })
+}
+
+fn add_link(
+    body: &mut Body,
+    link: &urdf_rs::Link,
+    pose: &Iso,
+    materials: &HashMap<&str, [f64; 4]>,
+) -> std::result::Result<(), String> {
+    for c in &link.collision {
+        if !finite3(&c.origin.xyz.0) || !finite3(&c.origin.rpy.0) {
+            return Err("collision origin has a non-finite number".into());
+        }
+        body.collisions.push(Placed {
+            pose: pose * pose_to_iso(&c.origin),
+            shape: shape_of(&c.geometry).map_err(|m| format!("collision: {m}"))?,
+            rgba: None,
+        });
+    }
+    for v in &link.visual {
+        if !finite3(&v.origin.xyz.0) || !finite3(&v.origin.rpy.0) {
+            return Err("visual origin has a non-finite number".into());
+        }
+        let rgba = v.material.as_ref().and_then(|m| {
+            m.color
+                .as_ref()
+                .map(|c| c.rgba.0)
+                .or_else(|| materials.get(m.name.as_str()).copied())
+        });
+        body.visuals.push(Placed {
+            pose: pose * pose_to_iso(&v.origin),
+            shape: shape_of(&v.geometry).map_err(|m| format!("visual: {m}"))?,
+            rgba,
+        });
+    }
+    let inl = &link.inertial;
+    let m = inl.mass.value;
+    if !m.is_finite() || m < 0.0 {
+        return Err(format!("mass {m} must be a number ≥ 0"));
+    }
+    if m > 0.0 {
+        let i = &inl.inertia;
+        let t = Matrix3::new(
+            i.ixx, i.ixy, i.ixz, //
+            i.ixy, i.iyy, i.iyz, //
+            i.ixz, i.iyz, i.izz,
+        );
+        if t.iter().any(|x| !x.is_finite()) || i.ixx < 0.0 || i.iyy < 0.0 || i.izz < 0.0 {
+            return Err("inertia tensor has a non-finite or negative diagonal entry".into());
+        }
+        let local = Inertial {
+            mass: m,
+            com: Vector3::zeros(),
+            inertia: t,
+        };
+        let placed = local.transformed(&(pose * pose_to_iso(&inl.origin)));
+        body.inertial = Some(match &body.inertial {
+            Some(prev) => prev.combine(&placed),
+            None => placed,
+        });
+    }
+    Ok(())
+}

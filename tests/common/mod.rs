@@ -1,0 +1,26 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use twin::robot::{Chain, JointVector};
+
+/// A seeded RNG, so every test is repeatable.
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// A uniformly random configuration within the chain's position limits.
+pub fn random_q(chain: &Chain, rng: &mut ChaCha8Rng) -> JointVector {
+    JointVector::from_fn(|k, _| {
+        let l = &chain.joints[k].limits;
+        rng.random_range(l.lower..=l.upper)
+    })
+}
+
+/// Path of a test fixture file.
+pub fn fixture(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
