@@ -20,6 +20,7 @@
 
 pub mod error;
 pub mod params;
+pub mod perception;
 pub mod robot;
 
 pub use error::{Error, Result};

@@ -5,7 +5,10 @@ mod common;
 use std::process::Command;
 
 fn twin(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_twin")).args(args).output().expect("runs");
+    let out = Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(args)
+        .output()
+        .expect("runs");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -15,10 +18,24 @@ fn twin(args: &[&str]) -> (i32, String, String) {
 
 #[test]
 fn fk_json_gives_position_and_zyz() {
-    let (code, out, _) = twin(&["fk", "--json", "1.5707963267948966", "0", "0.39269908169872414", "0", "-2.443", "0"]);
+    let (code, out, _) = twin(&[
+        "fk",
+        "--json",
+        "1.5707963267948966",
+        "0",
+        "0.39269908169872414",
+        "0",
+        "-2.443",
+        "0",
+    ]);
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
-    let p: Vec<f64> = v["position"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let p: Vec<f64> = v["position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     let want = [0.0944, -0.0956, 0.3855];
     for k in 0..3 {
         assert!((p[k] - want[k]).abs() < 1e-4);
@@ -29,7 +46,18 @@ fn fk_json_gives_position_and_zyz() {
 #[test]
 fn fk_with_another_urdf() {
     let f = common::fixture("vendor_style.urdf");
-    let (code, out, _) = twin(&["fk", "--json", "--urdf", f.to_str().unwrap(), "0", "0", "0", "0", "0", "0"]);
+    let (code, out, _) = twin(&[
+        "fk",
+        "--json",
+        "--urdf",
+        f.to_str().unwrap(),
+        "0",
+        "0",
+        "0",
+        "0",
+        "0",
+        "0",
+    ]);
     assert_eq!(code, 0, "{out}");
     let (_, ours, _) = twin(&["fk", "--json", "0", "0", "0", "0", "0", "0"]);
     let a: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
@@ -48,7 +76,17 @@ fn fk_bad_input_exits_2_with_one_line() {
         vec!["fk", "0", "0", "3.0", "0", "0", "0"],
         vec!["fk", "0", "0", "0"],
         vec!["fk", "0", "0", "zero", "0", "0", "0"],
-        vec!["fk", "--urdf", bad.to_str().unwrap(), "0", "0", "0", "0", "0", "0"],
+        vec![
+            "fk",
+            "--urdf",
+            bad.to_str().unwrap(),
+            "0",
+            "0",
+            "0",
+            "0",
+            "0",
+            "0",
+        ],
         vec!["no-such-command"],
     ];
     for args in cases {
