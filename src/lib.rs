@@ -21,6 +21,7 @@
 pub mod error;
 pub mod params;
 pub mod perception;
+pub mod planner;
 pub mod robot;
 
 pub use error::{Error, Result};

@@ -130,3 +130,102 @@ impl LidarParams {
         Ok(())
     }
 }
+
+/// Which point the end effector's z axis is turned towards at the end of a segment
+/// (Algorithm 3.4). The thesis passes p_target in Alg. 3.5 line 23, but its figures show the
+/// orientation following the temporary target (NOTES.md, reading 5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OrientToward {
+    TemporaryTarget,
+    Target,
+}
+
+/// The local planner (Algorithms 3.2–3.5; Table 4.3 wins over per-algorithm values).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerParams {
+    /// Candidate threshold ε̄ on reading distance [m] (temp_target).
+    pub eps_bar: f64,
+    /// max_cos of the target shifting (Table 4.3: 0.7).
+    pub max_cos: f64,
+    /// Visibility cosine TOL_sc (Table 4.3: 0.99).
+    pub tol_sc: f64,
+    /// Time law: a segment of length D_tot takes t̄_f (τ = ‖Δp‖² / D_tot · t̄_f, squared as
+    /// printed; NOTES.md reading 2) [m].
+    pub d_tot: f64,
+    /// t̄_f of the time law [s].
+    pub t_f_bar: f64,
+    /// Segment duration when the target is inside the polytope [s].
+    pub t_inside: f64,
+    /// Shortest segment the planner emits [s] (the squared time law gives 8 ms for 2 cm).
+    pub t_min: f64,
+    /// Fraction of the joint velocity and acceleration limits a segment may ask for; segments
+    /// are lengthened until they fit (the MPC needs headroom to correct errors).
+    pub limit_fraction: f64,
+    /// Vertex growth step d_step [m] (Algorithm 3.2).
+    pub d_step: f64,
+    /// Number of polytope vertices n_v (directions spread evenly over the sphere).
+    pub n_vertices: usize,
+    /// Influence distance d̄_i [m].
+    pub d_influence: f64,
+    /// Security distance d̄_s [m].
+    pub d_security: f64,
+    /// Both distances are reduced by this much once the target is inside the polytope [m].
+    pub relax_inside: f64,
+    /// d̄_obs of Alg. 3.5 line 9: when link 6's closest obstacle point is nearer than this, the
+    /// end effector is "stuck near an obstacle" and max_cos decays (not given in the thesis;
+    /// our choice: the influence distance) [m].
+    pub d_obs_bar: f64,
+    /// Where the end effector points at the end of a segment.
+    pub orient_toward: OrientToward,
+    /// Inflate every return by the LiDAR's ray spacing at its distance plus d_res when testing
+    /// the polytope, so that it cannot reach between two rays into an obstacle that was only
+    /// partly seen (see the planner docs for the measured effect).
+    pub inflate_returns: bool,
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        PlannerParams {
+            eps_bar: 0.4,
+            max_cos: 0.7,
+            tol_sc: 0.99,
+            d_tot: 0.05,
+            t_f_bar: 1.0,
+            t_inside: 2.0,
+            t_min: 0.2,
+            limit_fraction: 0.8,
+            d_step: 0.005,
+            n_vertices: 162,
+            d_influence: 0.05,
+            d_security: 0.04,
+            relax_inside: 0.01,
+            d_obs_bar: 0.05,
+            orient_toward: OrientToward::TemporaryTarget,
+            inflate_returns: true,
+        }
+    }
+}
+
+/// Obstacle clustering (Algorithm 3.6).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionParams {
+    /// Number of k-means clusters N_obs.
+    pub n_obs: usize,
+    /// Seed of the k-means++ initialisation (fixed, so runs repeat).
+    pub kmeans_seed: u64,
+    /// Maximum Lloyd iterations.
+    pub kmeans_max_iter: usize,
+}
+
+impl Default for PerceptionParams {
+    fn default() -> Self {
+        PerceptionParams {
+            n_obs: 4,
+            kmeans_seed: 0x5eed,
+            kmeans_max_iter: 50,
+        }
+    }
+}

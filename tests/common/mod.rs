@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod scene;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use twin::robot::{Chain, JointVector};

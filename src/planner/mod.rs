@@ -1,0 +1,275 @@
+//! The local path planner (§3.3): Algorithm 3.5 as one [`Planner::plan`] call — the free-space
+//! polytope (Alg. 3.2), the temporary target (Alg. 3.3), the orientation (Alg. 3.4) and a
+//! minimum-jerk segment, lengthened to fit the joint limits. It sees only the [`Scan`] and the
+//! robot's own state.
+
+pub mod map;
+pub mod polytope;
+pub mod sphere;
+pub mod target;
+pub mod trajectory;
+
+use std::time::Instant;
+
+use nalgebra::{Vector3, Vector6};
+
+pub use map::FreeSpaceMap;
+pub use polytope::{NoFreeSpace, Polytope, PolytopeBuilder};
+pub use target::{orientation_toward, temp_target, TempTarget};
+pub use trajectory::{JointPath, PoseSample, Segment};
+
+use crate::params::{LidarParams, MotionLimits, OrientToward, PlannerParams};
+use crate::perception::Scan;
+use crate::robot::{Chain, JointVector, Workspace};
+use crate::Result;
+
+/// IK position residual [m] below which a segment counts as followable along its path. Damped
+/// least squares converges to ~1e-12 m where the arm is well conditioned and stalls at ~1e-5 m
+/// near singular configurations, where the joint rates a straight segment asks for grow
+/// without bound: such stretches are not timed (the MPC's limits take over there).
+const IK_TOLERANCE: f64 = 1e-6;
+
+/// One planner call's result.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The segment (X_D, Ẋ_D): sample it with [`Segment::sample`] / [`Segment::samples`].
+    pub segment: Segment,
+    /// The temporary target (the target itself when it lies in the polytope).
+    pub temp_target: Vector3<f64>,
+    /// Whether the target lies inside the polytope.
+    pub target_inside: bool,
+    /// Whether the target was visible (Alg. 3.3's check).
+    pub visible: bool,
+    /// The free-space polytope, `None` when none could be grown (then the segment holds).
+    pub polytope: Option<Polytope>,
+    /// Why no polytope could be grown.
+    pub no_free_space: Option<NoFreeSpace>,
+    /// Influence and security distances the MPC must use with this segment (relaxed when the
+    /// target is inside).
+    pub d_influence: f64,
+    pub d_security: f64,
+    /// max_cos used (decays while the end effector is stuck near an obstacle).
+    pub max_cos: f64,
+    /// Duration from the time law, and the final one after lengthening [s].
+    pub time_law_s: f64,
+    /// Largest IK residual found while checking the segment against the joint limits.
+    pub ik_residual: f64,
+    /// Wall time of the polytope and of the whole call [s].
+    pub polytope_time_s: f64,
+    pub total_time_s: f64,
+}
+
+/// The planner: parameters, the workspace, reused buffers, and the state Algorithm 3.5 carries
+/// between calls (flag₁) plus the free-space map.
+#[derive(Clone, Debug)]
+pub struct Planner {
+    pub params: PlannerParams,
+    pub lidar: LidarParams,
+    pub limits: MotionLimits,
+    chain: Chain,
+    workspace: Workspace,
+    builder: PolytopeBuilder,
+    /// flag₁ of Algorithm 3.5 (1 = not stuck).
+    pub flag1: u32,
+    pub map: FreeSpaceMap,
+}
+
+impl Planner {
+    pub fn new(
+        chain: Chain,
+        workspace: Workspace,
+        params: PlannerParams,
+        lidar: LidarParams,
+        limits: MotionLimits,
+    ) -> Result<Planner> {
+        let pos = |what: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(crate::Error::invalid(
+                    format!("planner.{what}"),
+                    format!("{v} must be a positive number"),
+                ))
+            }
+        };
+        pos("d_step", params.d_step)?;
+        pos("d_tot", params.d_tot)?;
+        pos("t_f_bar", params.t_f_bar)?;
+        pos("t_inside", params.t_inside)?;
+        pos("t_min", params.t_min)?;
+        pos("limit_fraction", params.limit_fraction)?;
+        for (what, v) in [("max_cos", params.max_cos), ("tol_sc", params.tol_sc)] {
+            if !(-1.0..=1.0).contains(&v) {
+                return Err(crate::Error::invalid(
+                    format!("planner.{what}"),
+                    format!("{v} must be in [-1, 1]"),
+                ));
+            }
+        }
+        lidar.validate()?;
+        let builder = PolytopeBuilder::new(params.n_vertices)?;
+        Ok(Planner {
+            params,
+            lidar,
+            limits,
+            chain,
+            workspace,
+            builder,
+            flag1: 1,
+            map: FreeSpaceMap::default(),
+        })
+    }
+
+    /// The workspace W in use.
+    pub fn workspace(&self) -> &Workspace {
+        &self.workspace
+    }
+
+    /// Algorithm 3.2 alone: the polytope around `p` from `scan`.
+    pub fn polytope(
+        &mut self,
+        scan: &Scan,
+        p: &Vector3<f64>,
+    ) -> std::result::Result<Polytope, NoFreeSpace> {
+        let inflate = self.params.inflate_returns.then(|| {
+            let step = self
+                .lidar
+                .azimuth_step_deg
+                .max(self.lidar.elevation_step_deg)
+                .to_radians();
+            (step, self.lidar.d_res)
+        });
+        self.builder.build(
+            scan,
+            p,
+            &self.workspace,
+            self.params.d_step,
+            self.lidar.range,
+            inflate,
+        )
+    }
+
+    /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards
+    /// `p_target`, from `scan` alone.
+    pub fn plan(&mut self, scan: &Scan, q: &JointVector, p_target: &Vector3<f64>, t: f64) -> Plan {
+        let t_start = Instant::now();
+        let fk = self.chain.fk(q);
+        let p_ee = fk.ee_position();
+        let pose = fk.ee_pose();
+        let poly = self.polytope(scan, &p_ee);
+        let polytope_time_s = t_start.elapsed().as_secs_f64();
+        let pp = self.params.clone();
+        let poly = match poly {
+            Ok(p) => p,
+            Err(reason) => {
+                return Plan {
+                    segment: Segment::hold(t, pp.t_min, pose),
+                    temp_target: p_ee,
+                    target_inside: false,
+                    visible: false,
+                    polytope: None,
+                    no_free_space: Some(reason),
+                    d_influence: pp.d_influence,
+                    d_security: pp.d_security,
+                    max_cos: pp.max_cos,
+                    time_law_s: pp.t_min,
+                    ik_residual: 0.0,
+                    polytope_time_s,
+                    total_time_s: t_start.elapsed().as_secs_f64(),
+                };
+            }
+        };
+        let inside = poly.contains(p_target, 0.0);
+        let (temp, visible, max_cos, d_i, d_s, tau) = if !inside {
+            // Lines 9–13: the end effector keeps ending up near an obstacle → shift further.
+            let p_obs6 = scan
+                .returns()
+                .map(|r| (r - p_ee).norm())
+                .fold(f64::INFINITY, f64::min);
+            let mut max_cos = pp.max_cos;
+            if p_obs6 < pp.d_obs_bar {
+                max_cos = 0.5f64.powf(0.8 * self.flag1 as f64);
+                self.flag1 += 1;
+            } else {
+                self.flag1 = 1;
+            }
+            let tt = temp_target(
+                scan,
+                &poly,
+                &p_ee,
+                p_target,
+                pp.eps_bar,
+                pp.tol_sc,
+                max_cos,
+                self.flag1 == 1,
+            );
+            let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
+            (
+                tt.point,
+                tt.visible,
+                max_cos,
+                pp.d_influence,
+                pp.d_security,
+                tau,
+            )
+        } else {
+            self.flag1 = 1;
+            (
+                *p_target,
+                true,
+                pp.max_cos,
+                pp.d_influence - pp.relax_inside,
+                pp.d_security - pp.relax_inside,
+                pp.t_inside,
+            )
+        };
+        let toward = match pp.orient_toward {
+            OrientToward::TemporaryTarget => temp,
+            OrientToward::Target => *p_target,
+        };
+        // Pointing orientation first (Alg. 3.4); when the arm cannot take it along the segment
+        // (IK residual), keep the current orientation instead.
+        let here = Vector3::new(pose[3], pose[4], pose[5]);
+        let pointing = orientation_toward(&p_ee, &toward).unwrap_or(here);
+        let mut best: Option<(Vector6<f64>, JointPath)> = None;
+        for angles in [pointing, here] {
+            let end = Vector6::new(temp.x, temp.y, temp.z, angles.x, angles.y, angles.z);
+            let path = JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
+            let good = path.residual < IK_TOLERANCE;
+            if best
+                .as_ref()
+                .is_none_or(|(_, b)| path.residual < b.residual)
+            {
+                best = Some((end, path));
+            }
+            if good {
+                break;
+            }
+        }
+        let (end, path) = best.expect("two candidates were tried");
+        let need = path.min_duration(
+            &self.limits.qd_max,
+            &self.limits.qdd_max,
+            pp.limit_fraction,
+            IK_TOLERANCE,
+        );
+        let duration = tau.max(pp.t_min).max(need);
+        let segment = Segment::new(t, duration, pose, end);
+        self.map.add(poly.clone(), scan.time);
+        Plan {
+            segment,
+            temp_target: temp,
+            target_inside: inside,
+            visible,
+            polytope: Some(poly),
+            no_free_space: None,
+            d_influence: d_i,
+            d_security: d_s,
+            max_cos,
+            time_law_s: tau,
+            ik_residual: path.residual,
+            polytope_time_s,
+            total_time_s: t_start.elapsed().as_secs_f64(),
+        }
+    }
+}

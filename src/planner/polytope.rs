@@ -1,0 +1,350 @@
+//! Convex under-approximation of the free space (Algorithm 3.2).
+//!
+//! Vertices start on a sphere of radius d_min around p_EE (d_min: the closest reading) in the
+//! directions of a [`DirectionMesh`] and are pushed out radially in d_step increments, one vertex
+//! after the other in rounds ("the operation repeats for the next vertex … until all γ_i are
+//! set", §3.3.2), while the polytope holds no sensor return and the vertex stays within r_Li.
+//! Finally the polytope is intersected with the workspace W.
+//!
+//! How the "hull holds no return" test is made cheap (the thesis recomputed the hull after every
+//! step: 106 ms in MATLAB). The polytope is kept as the star-shaped triangulated surface over the
+//! fixed direction mesh, and a push is accepted only if every edge it touches stays convex. A
+//! closed, locally convex surface is convex, so the surface *is* the convex hull of the vertices,
+//! and a return lies inside it exactly when it lies below the face of the triangle whose cone
+//! contains its direction. A push changes only the faces around one vertex, so only the returns
+//! in those cones are tested: each step costs a handful of dot products instead of a hull. The
+//! price: a vertex cannot overtake its neighbours so far that they would become interior points
+//! (the printed method allows that); the rounds let neighbours catch up, so the polytope grows
+//! like a balloon until returns or the range stop it.
+//!
+//! Inflation (the fix for obstacles that fall between rays). A return stands for a surface seen
+//! through a 5° gap on either side, and its distance is rounded *up* to d_res, so the true surface
+//! may be up to d_res nearer. With `inflate_returns` the polytope must keep every return at least
+//! δ = d_res + ρ·2·sin(Δ/2) away (ρ its distance from the sensor, Δ the larger angular step); the
+//! test is sound because the distance from a point to a convex set is at least its distance to the
+//! plane of any face.
+
+use nalgebra::{Matrix3, Vector3};
+use parry3d_f64::math::Vector as PVec;
+
+use super::sphere::DirectionMesh;
+use crate::perception::Scan;
+use crate::robot::Workspace;
+
+/// A convex polytope {x : n_i·x ≤ b_i} with its vertices and a triangle mesh for drawing.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Polytope {
+    /// Outward unit normals.
+    pub normals: Vec<Vector3<f64>>,
+    pub offsets: Vec<f64>,
+    /// Vertices of the polytope (after the intersection with W).
+    pub vertices: Vec<Vector3<f64>>,
+    /// Triangles over `vertices` for drawing.
+    pub triangles: Vec<[u32; 3]>,
+    /// The point it was grown around (p_EE).
+    pub center: Vector3<f64>,
+    /// Closest reading distance the growth started from [m].
+    pub d_min: f64,
+}
+
+impl Polytope {
+    /// Smallest slack min_i (b_i − n_i·p): ≥ 0 inside.
+    pub fn margin(&self, p: &Vector3<f64>) -> f64 {
+        self.normals
+            .iter()
+            .zip(&self.offsets)
+            .map(|(n, b)| b - n.dot(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Whether `p` lies inside, allowing `tol` outside each face.
+    pub fn contains(&self, p: &Vector3<f64>, tol: f64) -> bool {
+        self.margin(p) >= -tol
+    }
+
+    /// Largest t ∈ [0, 1] with p0 + t (p1 − p0) inside (p0 assumed inside).
+    pub fn clip_segment(&self, p0: &Vector3<f64>, p1: &Vector3<f64>) -> f64 {
+        let d = p1 - p0;
+        let mut t = 1.0f64;
+        for (n, b) in self.normals.iter().zip(&self.offsets) {
+            let nd = n.dot(&d);
+            if nd > 1e-15 {
+                t = t.min(((b - n.dot(p0)) / nd).max(0.0));
+            }
+        }
+        t
+    }
+
+    /// Volume from the drawing mesh (divergence theorem about the centre) [m³].
+    pub fn volume(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let a = self.vertices[t[0] as usize] - self.center;
+                let b = self.vertices[t[1] as usize] - self.center;
+                let c = self.vertices[t[2] as usize] - self.center;
+                a.dot(&b.cross(&c)).abs() / 6.0
+            })
+            .sum()
+    }
+}
+
+/// Why no polytope could be built.
+#[derive(Clone, Debug, PartialEq)]
+pub enum NoFreeSpace {
+    /// The scan has no rays at all: nothing is known around the end effector.
+    EmptyScan,
+    /// A return (inflated) touches the end effector: there is no room to grow from.
+    TooClose { d_min: f64 },
+}
+
+/// Reused buffers and the direction mesh: repeated builds do not allocate their big arrays.
+#[derive(Clone, Debug)]
+pub struct PolytopeBuilder {
+    mesh: DirectionMesh,
+    radius: Vec<f64>,
+    blocked: Vec<bool>,
+    /// Returns bucketed by the triangle whose cone holds them: (point, inflation δ).
+    buckets: Vec<Vec<(Vector3<f64>, f64)>>,
+}
+
+/// Tolerance of the edge-convexity test, relative to the squared vertex scale.
+const CONVEX_TOL: f64 = 1e-12;
+
+impl PolytopeBuilder {
+    pub fn new(n_vertices: usize) -> crate::Result<PolytopeBuilder> {
+        let mesh = DirectionMesh::new(n_vertices)?;
+        let n = mesh.directions.len();
+        let nt = mesh.triangles.len();
+        Ok(PolytopeBuilder {
+            mesh,
+            radius: vec![0.0; n],
+            blocked: vec![false; n],
+            buckets: vec![Vec::new(); nt],
+        })
+    }
+
+    /// The direction mesh in use.
+    pub fn mesh(&self) -> &DirectionMesh {
+        &self.mesh
+    }
+
+    /// Algorithm 3.2 around `p` from the readings of `scan`, intersected with `ws`.
+    ///
+    /// `inflate` is the angular ray spacing [rad] and d_res [m] used to inflate returns, or
+    /// `None`. If `p` lies outside W (W is an inner approximation, so a reachable p can be a few
+    /// millimetres out), each face of W that p violates is moved out to pass 1 mm beyond p, so
+    /// the result always contains p.
+    pub fn build(
+        &mut self,
+        scan: &Scan,
+        p: &Vector3<f64>,
+        ws: &Workspace,
+        d_step: f64,
+        range: f64,
+        inflate: Option<(f64, f64)>,
+    ) -> Result<Polytope, NoFreeSpace> {
+        if scan.is_empty() {
+            return Err(NoFreeSpace::EmptyScan);
+        }
+        let delta = |r: &Vector3<f64>| match inflate {
+            Some((spacing, d_res)) => {
+                d_res + (r - scan.origin).norm() * 2.0 * (spacing / 2.0).sin()
+            }
+            None => 0.0,
+        };
+        // d_min: the closest reading (returns and max-range readings alike, as printed), less
+        // the inflation of returns.
+        let mut d_min = f64::INFINITY;
+        for b in &mut self.buckets {
+            b.clear();
+        }
+        for (pt, &hit) in scan.points.iter().zip(&scan.hit) {
+            let v = pt - p;
+            let dist = v.norm();
+            if !hit {
+                d_min = d_min.min(dist);
+                continue;
+            }
+            let dl = delta(pt);
+            d_min = d_min.min(dist - dl);
+            if dist > 1e-12 {
+                let t = self.mesh.locate(&(v / dist));
+                self.buckets[t as usize].push((*pt, dl));
+            }
+        }
+        d_min = d_min.min(range);
+        // Start strictly inside the ball of radius d_min (the inscribed mesh touches it only at
+        // the vertices).
+        let r0 = d_min * 0.999;
+        if !(r0 > 1e-3) {
+            return Err(NoFreeSpace::TooClose { d_min });
+        }
+        self.radius.iter_mut().for_each(|r| *r = r0);
+        self.blocked.iter_mut().for_each(|b| *b = false);
+        let n = self.radius.len();
+        loop {
+            let mut moved = false;
+            for i in 0..n {
+                if self.blocked[i] {
+                    continue;
+                }
+                let old = self.radius[i];
+                let new = old + d_step;
+                if new > range {
+                    self.blocked[i] = true;
+                    continue;
+                }
+                self.radius[i] = new;
+                if !self.star_is_convex(i, p) {
+                    self.radius[i] = old; // neighbours must catch up first
+                    continue;
+                }
+                if self.star_holds_return(i, p) {
+                    self.radius[i] = old;
+                    self.blocked[i] = true;
+                    continue;
+                }
+                moved = true;
+            }
+            if !moved {
+                break;
+            }
+        }
+        Ok(self.assemble(p, ws, d_min))
+    }
+
+    fn vertex(&self, i: u32, p: &Vector3<f64>) -> Vector3<f64> {
+        p + self.mesh.directions[i as usize] * self.radius[i as usize]
+    }
+
+    fn star_is_convex(&self, i: usize, p: &Vector3<f64>) -> bool {
+        self.mesh.vertex_edges[i].iter().all(|&e| {
+            let e = self.mesh.edges[e as usize];
+            let (a, b, c, d) = (
+                self.vertex(e.a, p),
+                self.vertex(e.b, p),
+                self.vertex(e.c, p),
+                self.vertex(e.d, p),
+            );
+            let n = (b - a).cross(&(c - a));
+            n.dot(&(d - a)) <= CONVEX_TOL * n.norm()
+        })
+    }
+
+    fn star_holds_return(&self, i: usize, p: &Vector3<f64>) -> bool {
+        self.mesh.vertex_triangles[i].iter().any(|&t| {
+            let tri = self.mesh.triangles[t as usize];
+            let (a, b, c) = (
+                self.vertex(tri[0], p),
+                self.vertex(tri[1], p),
+                self.vertex(tri[2], p),
+            );
+            let n = (b - a).cross(&(c - a)).normalize();
+            self.buckets[t as usize]
+                .iter()
+                .any(|(r, dl)| n.dot(&(r - a)) <= *dl)
+        })
+    }
+
+    /// H-form of the grown surface stacked with the faces of W that can cut it, and the vertices
+    /// of the intersection (through the dual hull).
+    fn assemble(&self, p: &Vector3<f64>, ws: &Workspace, d_min: f64) -> Polytope {
+        let mut normals = Vec::with_capacity(self.mesh.triangles.len() + 32);
+        let mut offsets = Vec::with_capacity(self.mesh.triangles.len() + 32);
+        let mut reach = 0.0f64;
+        for i in 0..self.radius.len() {
+            reach = reach.max(self.radius[i]);
+        }
+        for tri in &self.mesh.triangles {
+            let (a, b, c) = (
+                self.vertex(tri[0], p),
+                self.vertex(tri[1], p),
+                self.vertex(tri[2], p),
+            );
+            let n = (b - a).cross(&(c - a));
+            let len = n.norm();
+            if len < 1e-18 {
+                continue;
+            }
+            let n = n / len;
+            normals.push(n);
+            offsets.push(n.dot(&a));
+        }
+        for (n, &b) in ws.normals.iter().zip(&ws.offsets) {
+            let n = Vector3::from(*n);
+            let slack = b - n.dot(p);
+            if slack < reach {
+                // This face can cut the grown surface; keep p inside (1 mm) when W misses it.
+                normals.push(n);
+                offsets.push(if slack < 1e-3 { n.dot(p) + 1e-3 } else { b });
+            }
+        }
+        let (vertices, triangles) = vertices_of(&normals, &offsets, p);
+        Polytope {
+            normals,
+            offsets,
+            vertices,
+            triangles,
+            center: *p,
+            d_min,
+        }
+    }
+}
+
+/// Vertex enumeration of {x : n_i·x ≤ b_i} around an interior point `c` by the dual hull: the
+/// faces of conv{n_i / (b_i − n_i·c)} are the vertices of the polytope.
+pub fn vertices_of(
+    normals: &[Vector3<f64>],
+    offsets: &[f64],
+    c: &Vector3<f64>,
+) -> (Vec<Vector3<f64>>, Vec<[u32; 3]>) {
+    let dual: Vec<PVec> = normals
+        .iter()
+        .zip(offsets)
+        .map(|(n, b)| {
+            let s = (b - n.dot(c)).max(1e-12);
+            PVec::new(n.x / s, n.y / s, n.z / s)
+        })
+        .collect();
+    let Ok((dv, dt)) = parry3d_f64::transformation::try_convex_hull(&dual) else {
+        return (Vec::new(), Vec::new());
+    };
+    let mut verts: Vec<Vector3<f64>> = Vec::with_capacity(dt.len());
+    for f in &dt {
+        let m = Matrix3::from_rows(&[
+            Vector3::new(
+                dv[f[0] as usize].x,
+                dv[f[0] as usize].y,
+                dv[f[0] as usize].z,
+            )
+            .transpose(),
+            Vector3::new(
+                dv[f[1] as usize].x,
+                dv[f[1] as usize].y,
+                dv[f[1] as usize].z,
+            )
+            .transpose(),
+            Vector3::new(
+                dv[f[2] as usize].x,
+                dv[f[2] as usize].y,
+                dv[f[2] as usize].z,
+            )
+            .transpose(),
+        ]);
+        // Dual face plane: m (x − c) = 1 for its three dual points.
+        if let Some(inv) = m.try_inverse() {
+            let x = c + inv * Vector3::repeat(1.0);
+            if x.iter().all(|v| v.is_finite())
+                && !verts.iter().any(|v| (v - x).norm_squared() < 1e-18)
+            {
+                verts.push(x);
+            }
+        }
+    }
+    let pts: Vec<PVec> = verts.iter().map(|v| PVec::new(v.x, v.y, v.z)).collect();
+    match parry3d_f64::transformation::try_convex_hull(&pts) {
+        Ok((hv, ht)) => (hv.iter().map(|v| Vector3::new(v.x, v.y, v.z)).collect(), ht),
+        Err(_) => (verts, Vec::new()),
+    }
+}
