@@ -225,7 +225,7 @@ fn polytopes_do_not_reach_into_obstacles_between_rays() {
         ..PlannerParams::default()
     });
     let mut inflated = planner(PlannerParams::default());
-    let n = 200;
+    let n = 400;
     let (mut bad_plain, mut bad_inflated, mut ground_inflated) = (0, 0, 0);
     let mut vol = (0.0, 0.0);
     for _ in 0..n {

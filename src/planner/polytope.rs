@@ -22,7 +22,11 @@
 //! may be up to d_res nearer. With `inflate_returns` the polytope must keep every return at least
 //! δ = d_res + ρ·2·sin(Δ/2) away (ρ its distance from the sensor, Δ the larger angular step); the
 //! test is sound because the distance from a point to a convex set is at least its distance to the
-//! plane of any face.
+//! plane of any face. That keeps the polytope off the parts of obstacles that returned, but a face
+//! whose cone holds no return of an obstacle can still reach past the obstacle's silhouette, up to
+//! about one ray gap, into an edge or corner seen by no ray. So the grown polytope is finally
+//! scaled about p_EE by 1 − 2 sin(Δ/2) (one ray gap at every distance; uniform scaling keeps it
+//! convex). The measured effect is in the README and in `PlannerParams::n_vertices`.
 
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::math::Vector as PVec;
@@ -210,6 +214,13 @@ impl PolytopeBuilder {
             if !moved {
                 break;
             }
+        }
+        if let Some((spacing, _)) = inflate {
+            // Shrink by one ray gap: an obstacle edge can hide between two rays up to one gap
+            // (ρ·Δ at distance ρ) inside a face that no return touched. Uniform scaling about p
+            // keeps the surface convex.
+            let k = 1.0 - 2.0 * (spacing / 2.0).sin();
+            self.radius.iter_mut().for_each(|r| *r *= k);
         }
         Ok(self.assemble(p, ws, d_min))
     }

@@ -173,3 +173,25 @@ impl Scene {
         scan
     }
 }
+
+impl Scene {
+    /// Penetration depth of the convex hull of `vertices` into the nearest obstacle (> 0 when
+    /// they overlap), and that obstacle's index.
+    pub fn penetration(&self, vertices: &[Vector3<f64>]) -> (f64, usize) {
+        let pts: Vec<PVec> = vertices.iter().map(pv).collect();
+        let Some(hull) = ConvexPolyhedron::from_convex_hull(&pts) else {
+            return (0.0, 0);
+        };
+        let id = Pose::IDENTITY;
+        let mut worst = (0.0, 0);
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let (pose, s) = o.shape();
+            if let Ok(Some(c)) = parry3d_f64::query::contact(&id, &hull, &pose, s.as_ref(), 0.0) {
+                if -c.dist > worst.0 {
+                    worst = (-c.dist, i);
+                }
+            }
+        }
+        worst
+    }
+}

@@ -1,0 +1,117 @@
+//! k-means clustering of the obstacle cloud (Algorithm 3.6, line 3): k-means++ seeding from a
+//! fixed seed, so the same cloud always gives the same clusters, then Lloyd iterations until no
+//! point changes cluster.
+//!
+//! Written by hand: the cloud holds at most a few thousand 3-D points and k = 4, so a plain
+//! O(n·k) pass (tens of microseconds) beats the set-up cost of a general clustering crate, and
+//! the buffers are kept between calls.
+
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The clusters of one cloud: centroid of each and the cluster of each point.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Clusters {
+    pub centroids: Vec<Vector3<f64>>,
+    pub labels: Vec<usize>,
+    /// Lloyd iterations used.
+    pub iterations: usize,
+}
+
+/// k-means with reusable buffers.
+#[derive(Clone, Debug, Default)]
+pub struct KMeans {
+    sums: Vec<Vector3<f64>>,
+    counts: Vec<usize>,
+    d2: Vec<f64>,
+}
+
+impl KMeans {
+    /// Clusters `points` into `k` groups (fewer when there are fewer distinct points).
+    pub fn run(
+        &mut self,
+        points: &[Vector3<f64>],
+        k: usize,
+        seed: u64,
+        max_iter: usize,
+        out: &mut Clusters,
+    ) {
+        out.centroids.clear();
+        out.labels.clear();
+        out.iterations = 0;
+        if points.is_empty() || k == 0 {
+            return;
+        }
+        let k = k.min(points.len());
+        // k-means++: first centre uniformly, then each next with probability ∝ D².
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        out.centroids
+            .push(points[rng.random_range(0..points.len())]);
+        self.d2.clear();
+        self.d2
+            .extend(points.iter().map(|p| (p - out.centroids[0]).norm_squared()));
+        while out.centroids.len() < k {
+            let total: f64 = self.d2.iter().sum();
+            if total <= 0.0 {
+                break; // all remaining points coincide with a centre
+            }
+            let mut r = rng.random_range(0.0..total);
+            let mut pick = points.len() - 1;
+            for (i, &d) in self.d2.iter().enumerate() {
+                if r < d {
+                    pick = i;
+                    break;
+                }
+                r -= d;
+            }
+            let c = points[pick];
+            out.centroids.push(c);
+            for (d, p) in self.d2.iter_mut().zip(points) {
+                *d = d.min((p - c).norm_squared());
+            }
+        }
+        let k = out.centroids.len();
+        out.labels.resize(points.len(), usize::MAX);
+        for it in 0..max_iter.max(1) {
+            out.iterations = it + 1;
+            let mut changed = false;
+            for (p, l) in points.iter().zip(out.labels.iter_mut()) {
+                let best = nearest(&out.centroids, p);
+                if best != *l {
+                    *l = best;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+            self.sums.clear();
+            self.sums.resize(k, Vector3::zeros());
+            self.counts.clear();
+            self.counts.resize(k, 0);
+            for (p, &l) in points.iter().zip(&out.labels) {
+                self.sums[l] += p;
+                self.counts[l] += 1;
+            }
+            for c in 0..k {
+                if self.counts[c] > 0 {
+                    out.centroids[c] = self.sums[c] / self.counts[c] as f64;
+                }
+            }
+        }
+    }
+}
+
+fn nearest(centroids: &[Vector3<f64>], p: &Vector3<f64>) -> usize {
+    let mut best = 0;
+    let mut bd = f64::INFINITY;
+    for (i, c) in centroids.iter().enumerate() {
+        let d = (p - c).norm_squared();
+        if d < bd {
+            bd = d;
+            best = i;
+        }
+    }
+    best
+}

@@ -1,0 +1,153 @@
+//! Obstacle clustering and closest points (Algorithm 3.6).
+
+mod common;
+
+use nalgebra::Vector3;
+use rand::Rng;
+use twin::params::{LidarParams, PerceptionParams};
+use twin::perception::{closest_on_segment, Clusters, KMeans, ObstacleFinder, ObstaclePoints};
+
+fn blobs(
+    rng: &mut rand_chacha::ChaCha8Rng,
+    centres: &[Vector3<f64>],
+    n: usize,
+) -> Vec<Vector3<f64>> {
+    let mut pts = Vec::new();
+    for c in centres {
+        for _ in 0..n {
+            pts.push(
+                c + Vector3::new(
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(-0.01..0.01),
+                ),
+            );
+        }
+    }
+    pts
+}
+
+#[test]
+fn kmeans_recovers_separated_blobs_and_repeats() {
+    let mut rng = common::rng(31);
+    let centres = [
+        Vector3::new(0.2, 0.0, 0.1),
+        Vector3::new(-0.2, 0.1, 0.2),
+        Vector3::new(0.0, -0.25, 0.0),
+        Vector3::new(0.0, 0.2, 0.35),
+    ];
+    let pts = blobs(&mut rng, &centres, 100);
+    let mut km = KMeans::default();
+    let mut a = Clusters::default();
+    km.run(&pts, 4, 7, 50, &mut a);
+    assert_eq!(a.centroids.len(), 4);
+    // Every blob ends up in one cluster of its own.
+    for b in 0..4 {
+        let l = a.labels[b * 100];
+        assert!(
+            a.labels[b * 100..(b + 1) * 100].iter().all(|&x| x == l),
+            "blob {b} split"
+        );
+        assert!((a.centroids[l] - centres[b]).norm() < 0.01);
+    }
+    let mut b = Clusters::default();
+    KMeans::default().run(&pts, 4, 7, 50, &mut b);
+    assert_eq!(a, b, "same seed, same clusters");
+}
+
+#[test]
+fn kmeans_handles_small_and_degenerate_clouds() {
+    let mut km = KMeans::default();
+    let mut c = Clusters::default();
+    km.run(&[], 4, 1, 50, &mut c);
+    assert!(c.centroids.is_empty() && c.labels.is_empty());
+    let two = [Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.2, 0.0, 0.0)];
+    km.run(&two, 4, 1, 50, &mut c);
+    assert_eq!(c.centroids.len(), 2);
+    let same = [Vector3::new(0.1, 0.0, 0.0); 5];
+    km.run(&same, 4, 1, 50, &mut c);
+    assert_eq!(c.centroids.len(), 1, "coincident points give one cluster");
+    assert!(c.labels.iter().all(|&l| l == 0));
+}
+
+/// The closest points equal a brute-force search over each cluster, for points and segments.
+#[test]
+fn closest_points_equal_brute_force() {
+    let lidar = LidarParams::default();
+    let mut rng = common::rng(32);
+    let mut finder = ObstacleFinder::new(PerceptionParams::default()).unwrap();
+    for _ in 0..30 {
+        let p = Vector3::new(
+            rng.random_range(-0.2..0.2),
+            rng.random_range(-0.2..0.2),
+            rng.random_range(0.1..0.35),
+        );
+        let scene = common::scene::Scene::random(&mut rng, &p, 12, 0.3, 0.05);
+        let scan = scene.scan(&p, &lidar);
+        finder.cluster(&scan);
+        let cloud = finder.cloud().to_vec();
+        let links: [(Vector3<f64>, Vector3<f64>); 6] = std::array::from_fn(|i| {
+            let a = p * (i as f64 / 6.0);
+            (a, p * ((i + 1) as f64 / 6.0))
+        });
+        let mut out = ObstaclePoints::default();
+        finder.closest_to_segments(&links, &mut out);
+        for (i, (a, b)) in links.iter().enumerate() {
+            let k = finder.clusters.centroids.len();
+            assert_eq!(out.per_link[i].len(), k);
+            for c in 0..k {
+                let want = cloud
+                    .iter()
+                    .zip(&finder.clusters.labels)
+                    .filter(|(_, &l)| l == c)
+                    .map(|(q, _)| (q - closest_on_segment(a, b, q)).norm())
+                    .fold(f64::INFINITY, f64::min);
+                let got =
+                    (out.per_link[i][c] - closest_on_segment(a, b, &out.per_link[i][c])).norm();
+                assert!(
+                    (got - want).abs() < 1e-15,
+                    "link {i}, cluster {c}: {got} vs {want}"
+                );
+            }
+        }
+        let pts: [Vector3<f64>; 6] = std::array::from_fn(|i| links[i].1);
+        finder.closest_to_points(&pts, &mut out);
+        for i in 0..6 {
+            let d = out.min_distance(i, &pts[i]).unwrap();
+            let want = cloud
+                .iter()
+                .map(|q| (q - pts[i]).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                (d - want).abs() < 1e-15,
+                "the nearest cluster's nearest point is the nearest return"
+            );
+        }
+    }
+}
+
+#[test]
+fn closest_point_on_segment_is_optimal() {
+    let mut rng = common::rng(33);
+    for _ in 0..1000 {
+        let r = |rng: &mut rand_chacha::ChaCha8Rng| {
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+        };
+        let (a, b, p) = (r(&mut rng), r(&mut rng), r(&mut rng));
+        let c = closest_on_segment(&a, &b, &p);
+        let d = (p - c).norm();
+        for k in 0..=20 {
+            let q = a + (b - a) * (k as f64 / 20.0);
+            assert!(d <= (p - q).norm() + 1e-12);
+        }
+    }
+    assert!(ObstacleFinder::new(PerceptionParams {
+        n_obs: 0,
+        ..PerceptionParams::default()
+    })
+    .is_err());
+}
