@@ -31,6 +31,15 @@ pub enum Error {
     /// A value given on the command line or in a file is not acceptable.
     #[error("invalid {what}: {message}")]
     Invalid { what: String, message: String },
+    /// A scenario file (or built-in) is malformed or describes an impossible scene.
+    #[error("scenario {file}: {field}: {message}")]
+    Scenario {
+        /// The file (or `scenarios/NAME.toml` for a built-in).
+        file: String,
+        /// The offending field, e.g. `obstacles[2] ('shelf').box.size[1]`, or the line and key.
+        field: String,
+        message: String,
+    },
     /// A geometric computation had no valid answer for the given input.
     #[error("{0}")]
     Geometry(String),

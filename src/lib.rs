@@ -16,11 +16,13 @@
 //! import [`robot`] and each other's plain data, never the world.
 //!
 //! This crate currently provides the foundation: [`robot`] (URDF loading, forward kinematics,
-//! Jacobians, ZYZ angles, the feasible workspace) and the `twin fk` command.
+//! Jacobians, ZYZ angles, the feasible workspace), the `twin fk` command, and the [`world`]:
+//! scenarios, the Rapier physics plant, the LiDAR and the collision truth.
 
 pub mod error;
 pub mod params;
 pub mod perception;
 pub mod robot;
+pub mod world;
 
 pub use error::{Error, Result};

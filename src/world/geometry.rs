@@ -1,0 +1,263 @@
+//! The world's geometry as Parry shapes, and the one place where nalgebra meets Parry/Rapier's
+//! glam types (`Pose` = glamx `DPose3`, `Vector` = `DVec3`). Everything outside `world/` sees
+//! nalgebra only.
+//!
+//! [`SceneGeometry`] holds every obstacle part with its world pose at the current time and a
+//! bounding sphere for cheap culling, plus the ground plane; the LiDAR and the collision truth
+//! query it. [`ArmGeometry`] holds the arm's collision primitives per body.
+
+use nalgebra::{Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, SharedShape};
+
+use super::obstacle::{Obstacle, Primitive};
+use crate::robot::{Chain, Iso, Shape, N_JOINTS};
+use crate::{Error, Result};
+
+/// nalgebra vector → glam.
+#[inline]
+pub fn vec_to_glam(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+/// glam vector → nalgebra.
+#[inline]
+pub fn vec_from_glam(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// nalgebra isometry (rotation matrix) → Parry pose.
+pub fn iso_to_pose(iso: &Iso) -> Pose {
+    let q = UnitQuaternion::from_rotation_matrix(&iso.rotation);
+    Pose::from_parts(
+        vec_to_glam(&iso.translation.vector),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+/// Parry pose → nalgebra isometry (rotation matrix).
+pub fn pose_to_iso(p: &Pose) -> Iso {
+    let r = p.rotation;
+    let q = UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z));
+    Iso::from_parts(
+        Translation3::from(vec_from_glam(p.translation)),
+        q.to_rotation_matrix(),
+    )
+}
+
+/// Rotation taking Parry's cylinder/capsule axis (local y) to URDF's (local z).
+fn y_to_z() -> Iso {
+    Iso::from_parts(
+        Translation3::identity(),
+        Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+    )
+}
+
+/// The Parry shape of an obstacle primitive and the correction to apply to its pose (Parry's
+/// cylinders run along y, ours along z).
+pub fn primitive_shape(p: &Primitive) -> (SharedShape, Iso) {
+    match p {
+        Primitive::Box { half_extents } => (
+            SharedShape::new(Cuboid::new(vec_to_glam(half_extents))),
+            Iso::identity(),
+        ),
+        Primitive::Sphere { radius } => (SharedShape::new(Ball::new(*radius)), Iso::identity()),
+        Primitive::Cylinder {
+            radius,
+            half_length,
+        } => (
+            SharedShape::new(Cylinder::new(*half_length, *radius)),
+            y_to_z(),
+        ),
+    }
+}
+
+/// The Parry shape of a robot collision primitive and its pose correction; meshes are refused
+/// (the twin's physics and truth need primitives).
+pub fn robot_shape(s: &Shape, where_: &str) -> Result<(SharedShape, Iso, f64)> {
+    Ok(match s {
+        Shape::Box { half_extents } => (
+            SharedShape::new(Cuboid::new(vec_to_glam(half_extents))),
+            Iso::identity(),
+            half_extents.norm(),
+        ),
+        Shape::Sphere { radius } => (
+            SharedShape::new(Ball::new(*radius)),
+            Iso::identity(),
+            *radius,
+        ),
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => (
+            SharedShape::new(Cylinder::new(*half_length, *radius)),
+            y_to_z(),
+            radius.hypot(*half_length),
+        ),
+        Shape::Capsule {
+            radius,
+            half_length,
+        } => (
+            SharedShape::new(Capsule::new_y(*half_length, *radius)),
+            y_to_z(),
+            radius + half_length,
+        ),
+        Shape::Mesh { filename, .. } => {
+            return Err(Error::Geometry(format!(
+                "{where_}: mesh collision geometry '{filename}' is not supported by the physics twin (use primitives)"
+            )))
+        }
+    })
+}
+
+/// One convex obstacle part in the scene.
+#[derive(Clone)]
+pub struct ScenePart {
+    /// Index of the obstacle in the scenario's list.
+    pub obstacle: usize,
+    pub shape: SharedShape,
+    /// Pose of the Parry shape in the obstacle frame (pose correction included).
+    pub local: Pose,
+    /// World pose at the current time.
+    pub world: Pose,
+    /// Bounding sphere: centre (world) and radius.
+    pub center: Vector,
+    pub radius: f64,
+    /// For cuboids: half extents (the marching reference uses the six face inequalities).
+    pub half_extents: Option<Vector>,
+}
+
+/// The obstacles and the ground as Parry shapes at one instant.
+#[derive(Clone)]
+pub struct SceneGeometry {
+    pub parts: Vec<ScenePart>,
+    /// Height of the ground plane z = ground_z [m]; everything below it is solid.
+    pub ground_z: f64,
+    /// The ground as a Parry half-space (outward normal +z) at `ground_pose`.
+    pub ground: SharedShape,
+    pub ground_pose: Pose,
+    /// Time the part poses refer to [s].
+    pub time: f64,
+}
+
+impl SceneGeometry {
+    /// Builds the geometry of `obstacles` at t = 0 over the ground at `ground_z`.
+    pub fn new(obstacles: &[Obstacle], ground_z: f64) -> SceneGeometry {
+        let mut parts = Vec::new();
+        for (i, o) in obstacles.iter().enumerate() {
+            for p in &o.parts {
+                let (shape, fix) = primitive_shape(&p.primitive);
+                let local = iso_to_pose(&(p.pose * fix));
+                let half_extents = match &p.primitive {
+                    Primitive::Box { half_extents } => Some(vec_to_glam(half_extents)),
+                    _ => None,
+                };
+                parts.push(ScenePart {
+                    obstacle: i,
+                    shape,
+                    local,
+                    world: local,
+                    center: Vector::ZERO,
+                    radius: p.primitive.bounding_radius(),
+                    half_extents,
+                });
+            }
+        }
+        let mut g = SceneGeometry {
+            parts,
+            ground_z,
+            ground: SharedShape::new(HalfSpace::new(Vector::Z)),
+            ground_pose: Pose::from_translation(Vector::new(0.0, 0.0, ground_z)),
+            time: 0.0,
+        };
+        g.update(obstacles, 0.0);
+        g
+    }
+
+    /// Moves every part to its pose at time `t`.
+    pub fn update(&mut self, obstacles: &[Obstacle], t: f64) {
+        let poses: Vec<Pose> = obstacles
+            .iter()
+            .map(|o| iso_to_pose(&o.pose_at(t)))
+            .collect();
+        for p in &mut self.parts {
+            p.world = poses[p.obstacle] * p.local;
+            p.center = p.world.translation;
+        }
+        self.time = t;
+    }
+
+    /// Whether the world point `x` lies inside an obstacle part or below the ground.
+    pub fn contains(&self, x: &Vector3<f64>) -> bool {
+        if x.z <= self.ground_z {
+            return true;
+        }
+        let v = vec_to_glam(x);
+        self.parts
+            .iter()
+            .any(|p| p.shape.contains_point(&p.world, v))
+    }
+
+    /// Exact distance from the world point `x` to the nearest obstacle part (negative inside),
+    /// ignoring the ground; `+inf` without obstacles.
+    pub fn obstacle_distance(&self, x: &Vector3<f64>) -> f64 {
+        let v = vec_to_glam(x);
+        self.parts
+            .iter()
+            .map(|p| {
+                let proj = p.shape.project_point(&p.world, v, false);
+                let d = (proj.point - v).length();
+                if proj.is_inside {
+                    -d
+                } else {
+                    d
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// One collision primitive of an arm body.
+#[derive(Clone)]
+pub struct ArmShape {
+    /// Body index (0 = base, k = body moved by joint k).
+    pub body: usize,
+    pub shape: SharedShape,
+    /// Pose of the Parry shape in the body frame (pose correction included).
+    pub local: Pose,
+    /// Bounding radius about `local`'s origin.
+    pub radius: f64,
+}
+
+/// The arm's collision geometry, body by body.
+#[derive(Clone)]
+pub struct ArmGeometry {
+    pub shapes: Vec<ArmShape>,
+}
+
+impl ArmGeometry {
+    /// Collision primitives of every body of `chain` (meshes refused).
+    pub fn new(chain: &Chain) -> Result<ArmGeometry> {
+        let mut shapes = Vec::new();
+        for (b, body) in chain.bodies.iter().enumerate() {
+            for (i, c) in body.collisions.iter().enumerate() {
+                let (shape, fix, radius) =
+                    robot_shape(&c.shape, &format!("link '{}' collision {i}", body.name))?;
+                shapes.push(ArmShape {
+                    body: b,
+                    shape,
+                    local: iso_to_pose(&(c.pose * fix)),
+                    radius,
+                });
+            }
+        }
+        Ok(ArmGeometry { shapes })
+    }
+
+    /// World poses of every shape given the world poses of the bodies.
+    pub fn world_poses(&self, bodies: &[Iso; N_JOINTS + 1], out: &mut Vec<Pose>) {
+        out.clear();
+        let b: Vec<Pose> = bodies.iter().map(iso_to_pose).collect();
+        out.extend(self.shapes.iter().map(|s| b[s.body] * s.local));
+    }
+}

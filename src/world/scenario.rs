@@ -1,0 +1,649 @@
+//! Scenarios: the scene and the task of one run (initial configuration, target, obstacles,
+//! seeded random obstacles), read from TOML files (format in the README) or built in. Every
+//! built-in scenario is a file under `scenarios/`, embedded here, so the two never drift apart.
+//!
+//! Reading a file is two steps: serde parses the text into [`ScenarioFile`] (unknown keys are
+//! refused), then [`ScenarioFile::validate`] checks every value and builds a [`Scenario`], naming
+//! the offending field in the error. [`Scenario::instantiate`] adds the random obstacles for a
+//! seed and gives the [`super::World`].
+
+use std::path::Path;
+
+use nalgebra::{Rotation3, Translation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::geometry::{iso_to_pose, primitive_shape, ArmGeometry};
+use super::obstacle::{Motion, Obstacle, Part, Primitive};
+use super::random::{self, RandomSpec};
+use crate::robot::{Chain, Iso, JointVector, Workspace, N_JOINTS};
+use crate::{Error, Result};
+
+/// Height of the ground plane below the robot base frame (§4.1: 5 cm under the base).
+pub const DEFAULT_GROUND_Z: f64 = -0.05;
+
+/// Default time limit of a run [s].
+pub const DEFAULT_TIME_LIMIT: f64 = 60.0;
+
+/// The built-in scenarios: (name, file text). `scenarios/NAME.toml` is the same file.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("circle", include_str!("../../scenarios/circle.toml")),
+    ("sphere", include_str!("../../scenarios/sphere.toml")),
+    ("table", include_str!("../../scenarios/table.toml")),
+    ("cluttered", include_str!("../../scenarios/cluttered.toml")),
+    ("test1", include_str!("../../scenarios/test1.toml")),
+    ("test2", include_str!("../../scenarios/test2.toml")),
+    ("dynamic", include_str!("../../scenarios/dynamic.toml")),
+];
+
+/// What the arm has to do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    /// Reach the target, then return to p_init (the thesis' task in every scenario).
+    #[default]
+    ReachAndReturn,
+    /// Reach the target and stay.
+    Reach,
+}
+
+impl Task {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Task::ReachAndReturn => "reach_and_return",
+            Task::Reach => "reach",
+        }
+    }
+}
+
+/// A scenario file as written (TOML). See the README for the format.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Initial joint configuration q(0) [rad], six values.
+    pub q_init: Vec<f64>,
+    /// Target position p_target [m].
+    pub target: [f64; 3],
+    #[serde(default)]
+    pub task: Task,
+    /// Ground plane height [m] (default −0.05: 5 cm under the base).
+    #[serde(default = "default_ground")]
+    pub ground_z: f64,
+    /// Simulated time allowed for the task [s].
+    #[serde(default = "default_time_limit")]
+    pub time_limit: f64,
+    /// Seed of the random obstacles when none is given on the command line.
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+    /// Random obstacles drawn from a seeded RNG.
+    pub random: Option<RandomSpec>,
+}
+
+fn default_ground() -> f64 {
+    DEFAULT_GROUND_Z
+}
+fn default_time_limit() -> f64 {
+    DEFAULT_TIME_LIMIT
+}
+
+/// One obstacle as written: a pose and exactly one of `sphere`, `box`, `cylinder`, `table`,
+/// `parts`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    pub name: Option<String>,
+    /// Position of the obstacle frame [m].
+    pub position: [f64; 3],
+    /// Orientation of the obstacle frame, URDF roll-pitch-yaw [rad].
+    #[serde(default)]
+    pub rpy: [f64; 3],
+    pub sphere: Option<SphereSpec>,
+    #[serde(rename = "box")]
+    pub cuboid: Option<BoxSpec>,
+    pub cylinder: Option<CylinderSpec>,
+    pub table: Option<TableSpec>,
+    pub parts: Option<Vec<PartSpec>>,
+    #[serde(default)]
+    pub motion: MotionSpec,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereSpec {
+    pub radius: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSpec {
+    /// Full edge lengths [m].
+    pub size: [f64; 3],
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderSpec {
+    pub radius: f64,
+    /// Full length along the local z axis [m].
+    pub length: f64,
+}
+
+/// A table: a top and four legs. The obstacle frame is at the centre of its footprint on the
+/// floor; `height` is from the floor to the top surface.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Top: length x, width y, thickness [m].
+    pub top: [f64; 3],
+    pub height: f64,
+    /// Square leg section [m].
+    pub leg: f64,
+}
+
+/// One part of a compound obstacle, placed in the obstacle frame.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartSpec {
+    #[serde(default)]
+    pub position: [f64; 3],
+    #[serde(default)]
+    pub rpy: [f64; 3],
+    pub sphere: Option<SphereSpec>,
+    #[serde(rename = "box")]
+    pub cuboid: Option<BoxSpec>,
+    pub cylinder: Option<CylinderSpec>,
+}
+
+/// Motion of an obstacle as written: `"static"`, `{ linear = { velocity = [..] } }` or
+/// `{ back_and_forth = { to = [..], speed = .. } }`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum MotionSpec {
+    #[default]
+    Static,
+    Linear {
+        velocity: [f64; 3],
+    },
+    BackAndForth {
+        to: [f64; 3],
+        speed: f64,
+    },
+}
+
+/// A validated scenario: the task and the fixed scene; random obstacles still to be drawn.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    /// Where it came from: `built-in` or the file path.
+    pub source: String,
+    pub q_init: JointVector,
+    /// End-effector position at q_init (p_init, the home of the return leg).
+    pub p_init: Vector3<f64>,
+    pub target: Vector3<f64>,
+    pub task: Task,
+    pub ground_z: f64,
+    pub time_limit: f64,
+    pub default_seed: u64,
+    /// The obstacles written in the file.
+    pub obstacles: Vec<Obstacle>,
+    pub random: Option<RandomSpec>,
+}
+
+/// A scenario error naming the file and the field.
+pub(crate) fn err(file: &str, field: impl Into<String>, message: impl Into<String>) -> Error {
+    Error::Scenario {
+        file: file.to_string(),
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+pub(crate) fn finite3(file: &str, field: &str, v: &[f64; 3]) -> Result<Vector3<f64>> {
+    for (i, x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(err(
+                file,
+                format!("{field}[{i}]"),
+                format!("{x} is not a finite number"),
+            ));
+        }
+    }
+    Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+pub(crate) fn positive(file: &str, field: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(err(
+            file,
+            field,
+            format!("{v} must be a positive finite size"),
+        ))
+    }
+}
+
+fn pose_of(file: &str, field: &str, position: &[f64; 3], rpy: &[f64; 3]) -> Result<Iso> {
+    let p = finite3(file, &format!("{field}.position"), position)?;
+    let r = finite3(file, &format!("{field}.rpy"), rpy)?;
+    Ok(Iso::from_parts(
+        Translation3::from(p),
+        Rotation3::from_euler_angles(r.x, r.y, r.z),
+    ))
+}
+
+/// The single primitive given by `sphere`, `box` or `cylinder` (exactly one must be set).
+fn single_primitive(
+    file: &str,
+    field: &str,
+    sphere: &Option<SphereSpec>,
+    cuboid: &Option<BoxSpec>,
+    cylinder: &Option<CylinderSpec>,
+) -> Result<Option<Primitive>> {
+    let n = sphere.is_some() as u8 + cuboid.is_some() as u8 + cylinder.is_some() as u8;
+    if n > 1 {
+        return Err(err(
+            file,
+            field,
+            "give exactly one shape (sphere, box, cylinder, table or parts)",
+        ));
+    }
+    if let Some(s) = sphere {
+        return Ok(Some(Primitive::Sphere {
+            radius: positive(file, &format!("{field}.sphere.radius"), s.radius)?,
+        }));
+    }
+    if let Some(b) = cuboid {
+        let mut h = Vector3::zeros();
+        for i in 0..3 {
+            h[i] = positive(file, &format!("{field}.box.size[{i}]"), b.size[i])? / 2.0;
+        }
+        return Ok(Some(Primitive::Box { half_extents: h }));
+    }
+    if let Some(c) = cylinder {
+        return Ok(Some(Primitive::Cylinder {
+            radius: positive(file, &format!("{field}.cylinder.radius"), c.radius)?,
+            half_length: positive(file, &format!("{field}.cylinder.length"), c.length)? / 2.0,
+        }));
+    }
+    Ok(None)
+}
+
+fn table_parts(file: &str, field: &str, t: &TableSpec) -> Result<Vec<Part>> {
+    let lx = positive(file, &format!("{field}.table.top[0]"), t.top[0])?;
+    let ly = positive(file, &format!("{field}.table.top[1]"), t.top[1])?;
+    let th = positive(file, &format!("{field}.table.top[2]"), t.top[2])?;
+    let h = positive(file, &format!("{field}.table.height"), t.height)?;
+    let w = positive(file, &format!("{field}.table.leg"), t.leg)?;
+    if h <= th {
+        return Err(err(
+            file,
+            format!("{field}.table.height"),
+            format!("{h} m must exceed the top thickness {th} m"),
+        ));
+    }
+    if w > lx / 2.0 || w > ly / 2.0 {
+        return Err(err(
+            file,
+            format!("{field}.table.leg"),
+            format!("{w} m legs do not fit under a {lx} × {ly} m top"),
+        ));
+    }
+    let at = |x: f64, y: f64, z: f64| Iso::translation(x, y, z);
+    let mut parts = vec![Part {
+        pose: at(0.0, 0.0, h - th / 2.0),
+        primitive: Primitive::Box {
+            half_extents: Vector3::new(lx / 2.0, ly / 2.0, th / 2.0),
+        },
+    }];
+    let leg_h = h - th;
+    for sx in [-1.0, 1.0] {
+        for sy in [-1.0, 1.0] {
+            parts.push(Part {
+                pose: at(sx * (lx - w) / 2.0, sy * (ly - w) / 2.0, leg_h / 2.0),
+                primitive: Primitive::Box {
+                    half_extents: Vector3::new(w / 2.0, w / 2.0, leg_h / 2.0),
+                },
+            });
+        }
+    }
+    Ok(parts)
+}
+
+impl ObstacleSpec {
+    /// Builds and checks the obstacle; `field` names it in errors (e.g. `obstacles[2]`).
+    pub fn build(&self, file: &str, field: &str, index: usize) -> Result<Obstacle> {
+        let name = self
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("obstacle{}", index + 1));
+        let field = format!("{field} ('{name}')");
+        let pose = pose_of(file, &field, &self.position, &self.rpy)?;
+        let n_shapes = self.sphere.is_some() as u8
+            + self.cuboid.is_some() as u8
+            + self.cylinder.is_some() as u8
+            + self.table.is_some() as u8
+            + self.parts.is_some() as u8;
+        if n_shapes != 1 {
+            return Err(err(
+                file,
+                &field,
+                format!(
+                    "give exactly one shape (sphere, box, cylinder, table or parts), found {n_shapes}"
+                ),
+            ));
+        }
+        let parts = if let Some(t) = &self.table {
+            table_parts(file, &field, t)?
+        } else if let Some(ps) = &self.parts {
+            if ps.is_empty() {
+                return Err(err(file, format!("{field}.parts"), "must not be empty"));
+            }
+            let mut out = Vec::new();
+            for (j, p) in ps.iter().enumerate() {
+                let pf = format!("{field}.parts[{j}]");
+                let prim = single_primitive(file, &pf, &p.sphere, &p.cuboid, &p.cylinder)?
+                    .ok_or_else(|| err(file, &pf, "give one shape: sphere, box or cylinder"))?;
+                out.push(Part {
+                    pose: pose_of(file, &pf, &p.position, &p.rpy)?,
+                    primitive: prim,
+                });
+            }
+            out
+        } else {
+            let prim = single_primitive(file, &field, &self.sphere, &self.cuboid, &self.cylinder)?
+                .expect("one shape is present (counted above)");
+            vec![Part {
+                pose: Iso::identity(),
+                primitive: prim,
+            }]
+        };
+        let motion = match &self.motion {
+            MotionSpec::Static => Motion::Static,
+            MotionSpec::Linear { velocity } => Motion::Linear {
+                velocity: finite3(file, &format!("{field}.motion.linear.velocity"), velocity)?,
+            },
+            MotionSpec::BackAndForth { to, speed } => {
+                let to = finite3(file, &format!("{field}.motion.back_and_forth.to"), to)?;
+                let speed = positive(
+                    file,
+                    &format!("{field}.motion.back_and_forth.speed"),
+                    *speed,
+                )?;
+                if (to - pose.translation.vector).norm() == 0.0 {
+                    return Err(err(
+                        file,
+                        format!("{field}.motion.back_and_forth.to"),
+                        "must differ from the obstacle position",
+                    ));
+                }
+                Motion::BackAndForth { to, speed }
+            }
+        };
+        Ok(Obstacle {
+            name,
+            pose,
+            parts,
+            motion,
+        })
+    }
+}
+
+/// Smallest exact distance between the arm at `q` and the obstacle at t = 0, with the arm
+/// body index attaining it. Parry's `distance` is 0 for touching or overlapping shapes.
+pub(crate) fn arm_obstacle_distance(
+    arm: &ArmGeometry,
+    chain: &Chain,
+    q: &JointVector,
+    obstacle: &Obstacle,
+) -> (f64, usize) {
+    let fk = chain.fk(q);
+    let mut poses = Vec::new();
+    arm.world_poses(&fk.bodies, &mut poses);
+    let mut best = (f64::INFINITY, 0);
+    for part in &obstacle.parts {
+        let (shape, fix) = primitive_shape(&part.primitive);
+        let pw = iso_to_pose(&(obstacle.pose * part.pose * fix));
+        for (s, pa) in arm.shapes.iter().zip(&poses) {
+            let d = parry3d_f64::query::distance(pa, s.shape.as_ref(), &pw, shape.as_ref())
+                .map(|d| d.distance)
+                .unwrap_or(f64::INFINITY);
+            if d < best.0 {
+                best = (d, s.body);
+            }
+        }
+    }
+    best
+}
+
+/// Signed distance from a world point to an obstacle at t = 0 (negative inside).
+pub(crate) fn point_obstacle_distance(p: &Vector3<f64>, obstacle: &Obstacle) -> f64 {
+    let g = super::geometry::SceneGeometry::new(std::slice::from_ref(obstacle), f64::NEG_INFINITY);
+    g.obstacle_distance(p)
+}
+
+impl ScenarioFile {
+    /// Parses scenario TOML; `file` names the source in errors.
+    pub fn parse(text: &str, file: &str) -> Result<ScenarioFile> {
+        toml::from_str(text).map_err(|e| {
+            let (line, field) = match e.span() {
+                Some(span) => {
+                    let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+                    let line_text = text.lines().nth(line - 1).unwrap_or("");
+                    let key = line_text.split('=').next().unwrap_or("").trim();
+                    let key = key.trim_start_matches("[[").trim_start_matches('[');
+                    let key = key.trim_end_matches("]]").trim_end_matches(']');
+                    (line, key.to_string())
+                }
+                None => (0, String::new()),
+            };
+            let msg = e.message().replace('\n', " ");
+            if line > 0 {
+                err(file, format!("line {line}, `{field}`"), msg)
+            } else {
+                err(file, "<document>", msg)
+            }
+        })
+    }
+
+    /// Checks every value and builds the scenario for `chain` and its workspace `ws`.
+    pub fn validate(&self, file: &str, chain: &Chain, ws: &Workspace) -> Result<Scenario> {
+        if self.name.trim().is_empty() {
+            return Err(err(file, "name", "must not be empty"));
+        }
+        if self.q_init.len() != N_JOINTS {
+            return Err(err(
+                file,
+                "q_init",
+                format!(
+                    "expected {N_JOINTS} joint values, got {}",
+                    self.q_init.len()
+                ),
+            ));
+        }
+        for (i, (&v, j)) in self.q_init.iter().zip(&chain.joints).enumerate() {
+            if !v.is_finite() {
+                return Err(err(
+                    file,
+                    format!("q_init[{i}]"),
+                    format!("{v} is not a finite number"),
+                ));
+            }
+            if !j.limits.contains(v) {
+                return Err(err(
+                    file,
+                    format!("q_init[{i}]"),
+                    format!(
+                        "{v} rad is outside joint {}'s limits [{}, {}] rad",
+                        i + 1,
+                        j.limits.lower,
+                        j.limits.upper
+                    ),
+                ));
+            }
+        }
+        let q_init = JointVector::from_column_slice(&self.q_init);
+        if !self.ground_z.is_finite() {
+            return Err(err(
+                file,
+                "ground_z",
+                format!("{} is not a finite number", self.ground_z),
+            ));
+        }
+        positive(file, "time_limit", self.time_limit)?;
+        let target = finite3(file, "target", &self.target)?;
+        if !ws.contains(&target, 0.0) {
+            return Err(err(
+                file,
+                "target",
+                format!(
+                    "({:.4}, {:.4}, {:.4}) is outside the workspace W (by {:.4} m)",
+                    target.x,
+                    target.y,
+                    target.z,
+                    -ws.margin(&target)
+                ),
+            ));
+        }
+        if target.z <= self.ground_z {
+            return Err(err(
+                file,
+                "target",
+                format!(
+                    "z = {} m is not above the ground (z = {} m)",
+                    target.z, self.ground_z
+                ),
+            ));
+        }
+        let arm = ArmGeometry::new(chain)?;
+        let mut obstacles = Vec::new();
+        for (i, spec) in self.obstacles.iter().enumerate() {
+            let field = format!("obstacles[{i}]");
+            let o = spec.build(file, &field, i)?;
+            if point_obstacle_distance(&target, &o) <= 0.0 {
+                return Err(err(
+                    file,
+                    "target",
+                    format!("lies inside obstacle '{}' ({field})", o.name),
+                ));
+            }
+            let (d, body) = arm_obstacle_distance(&arm, chain, &q_init, &o);
+            if d <= 0.0 {
+                return Err(err(
+                    file,
+                    format!("{field} ('{}')", o.name),
+                    format!(
+                        "overlaps link '{}' of the arm at q_init",
+                        chain.bodies[body].name
+                    ),
+                ));
+            }
+            obstacles.push(o);
+        }
+        if let Some(r) = &self.random {
+            r.validate(file)?;
+        }
+        let p_init = chain.fk(&q_init).ee_position();
+        Ok(Scenario {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            source: file.to_string(),
+            q_init,
+            p_init,
+            target,
+            task: self.task,
+            ground_z: self.ground_z,
+            time_limit: self.time_limit,
+            default_seed: self.seed,
+            obstacles,
+            random: self.random.clone(),
+        })
+    }
+}
+
+impl Scenario {
+    /// Parses and validates scenario text for the MyCobot280.
+    pub fn from_str(text: &str, file: &str) -> Result<Scenario> {
+        ScenarioFile::parse(text, file)?.validate(
+            file,
+            &Chain::mycobot280(),
+            &Workspace::mycobot280(),
+        )
+    }
+
+    /// Reads and validates a scenario file for the MyCobot280.
+    pub fn from_file(path: &Path) -> Result<Scenario> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Scenario::from_str(&text, &path.display().to_string())
+    }
+
+    /// A built-in scenario by name.
+    pub fn builtin(name: &str) -> Option<Scenario> {
+        BUILTIN.iter().find(|(n, _)| *n == name).map(|(n, text)| {
+            let mut s = Scenario::from_str(text, &format!("scenarios/{n}.toml"))
+                .expect("built-in scenarios are tested to validate");
+            s.source = "built-in".into();
+            s
+        })
+    }
+
+    /// Names of the built-in scenarios.
+    pub fn builtin_names() -> Vec<&'static str> {
+        BUILTIN.iter().map(|(n, _)| *n).collect()
+    }
+
+    /// A built-in name or a file path, as `--scenario` takes it.
+    pub fn resolve(name_or_file: &str) -> Result<Scenario> {
+        if let Some(s) = Scenario::builtin(name_or_file) {
+            return Ok(s);
+        }
+        let path = Path::new(name_or_file);
+        if path.exists() {
+            return Scenario::from_file(path);
+        }
+        Err(Error::invalid(
+            "scenario",
+            format!(
+                "'{name_or_file}' is neither a built-in scenario ({}) nor a file",
+                Scenario::builtin_names().join(", ")
+            ),
+        ))
+    }
+
+    /// Number of random obstacles the scenario draws.
+    pub fn random_count(&self) -> usize {
+        self.random.as_ref().map_or(0, |r| r.count)
+    }
+
+    /// The scene for one run: the file's obstacles plus the random ones drawn with `seed`
+    /// (the scenario's own seed when `None`). Same scenario and seed, same obstacles.
+    pub fn instantiate(&self, seed: Option<u64>) -> Result<super::World> {
+        let chain = Chain::mycobot280();
+        let ws = Workspace::mycobot280();
+        self.instantiate_with(seed, &chain, &ws)
+    }
+
+    /// [`Scenario::instantiate`] for a given chain and workspace.
+    pub fn instantiate_with(
+        &self,
+        seed: Option<u64>,
+        chain: &Chain,
+        ws: &Workspace,
+    ) -> Result<super::World> {
+        let seed = seed.unwrap_or(self.default_seed);
+        let mut obstacles = self.obstacles.clone();
+        if let Some(r) = &self.random {
+            let extra = random::generate(r, seed, self, chain, ws)?;
+            obstacles.extend(extra);
+        }
+        Ok(super::World::new(self.clone(), seed, obstacles))
+    }
+}
