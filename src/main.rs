@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use twin::robot::{urdf, Chain, JointVector, Workspace};
+use twin::world::Scenario;
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +35,19 @@ enum Command {
         #[arg(num_args = 6, value_names = ["Q1", "Q2", "Q3", "Q4", "Q5", "Q6"], allow_negative_numbers = true, required = true)]
         q: Vec<f64>,
     },
+    /// List the built-in scenarios (one line each; --json for the full description).
+    Scenarios {
+        /// Instead of listing, load and validate this scenario (built-in name or TOML file),
+        /// draw its random obstacles and describe the scene; a bad file exits with status 2.
+        #[arg(long, value_name = "NAME|FILE")]
+        check: Option<String>,
+        /// Seed of the random obstacles for --check (default: the scenario's own).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Print JSON only: {"scenarios": [{"name", "description", "q_init", "p_init", "target", …}]}.
+        #[arg(long)]
+        json: bool,
+    },
     /// Compute the feasible workspace W (Algorithm 2.2) and write it as JSON.
     Workspace {
         /// URDF file to use instead of the built-in MyCobot280.
@@ -58,6 +72,24 @@ fn load_chain(path: &Option<PathBuf>) -> twin::Result<Chain> {
     }
 }
 
+fn scenario_json(s: &Scenario) -> serde_json::Value {
+    serde_json::json!({
+        "name": s.name,
+        "description": s.description,
+        "file": format!("scenarios/{}.toml", s.name),
+        "q_init": s.q_init.as_slice(),
+        "p_init": s.p_init.as_slice(),
+        "target": s.target.as_slice(),
+        "task": s.task.as_str(),
+        "ground_z": s.ground_z,
+        "time_limit_s": s.time_limit,
+        "seed": s.default_seed,
+        "obstacles": s.obstacles.iter().map(|o| o.name.clone()).collect::<Vec<_>>(),
+        "moving_obstacles": s.obstacles.iter().filter(|o| o.is_moving()).count(),
+        "random_obstacles": s.random_count(),
+    })
+}
+
 fn run(cli: Cli) -> twin::Result<()> {
     match cli.command {
         Command::Fk { urdf, json, q } => {
@@ -79,6 +111,70 @@ fn run(cli: Cli) -> twin::Result<()> {
                     "  ZYZ [rad]    phi {:+.6} theta {:+.6} psi {:+.6}",
                     a.x, a.y, a.z
                 );
+            }
+        }
+        Command::Scenarios {
+            check: Some(name),
+            seed,
+            json,
+        } => {
+            let scenario = Scenario::resolve(&name)?;
+            let world = scenario.instantiate(seed)?;
+            if json {
+                let mut v = scenario_json(&scenario);
+                v["file"] = serde_json::json!(scenario.source);
+                v["seed"] = serde_json::json!(world.seed);
+                v["obstacles"] = serde_json::json!(world
+                    .obstacles
+                    .iter()
+                    .map(|o| serde_json::json!({
+                        "name": o.name,
+                        "position": o.pose.translation.vector.as_slice(),
+                        "parts": o.parts.len(),
+                        "moving": o.is_moving(),
+                    }))
+                    .collect::<Vec<_>>());
+                println!("{v}");
+            } else {
+                println!(
+                    "{}: valid ({}), seed {}, {} obstacles",
+                    scenario.name,
+                    scenario.source,
+                    world.seed,
+                    world.obstacles.len()
+                );
+                for o in &world.obstacles {
+                    let p = o.pose.translation.vector;
+                    println!(
+                        "  {:<10} at ({:+.4}, {:+.4}, {:+.4}) m, {} part(s){}",
+                        o.name,
+                        p.x,
+                        p.y,
+                        p.z,
+                        o.parts.len(),
+                        if o.is_moving() { ", moving" } else { "" }
+                    );
+                }
+            }
+        }
+        Command::Scenarios { json, .. } => {
+            let list: Vec<Scenario> = Scenario::builtin_names()
+                .into_iter()
+                .filter_map(Scenario::builtin)
+                .collect();
+            if json {
+                let items: Vec<_> = list.iter().map(scenario_json).collect();
+                println!("{}", serde_json::json!({ "scenarios": items }));
+            } else {
+                for s in &list {
+                    println!(
+                        "{:<10} {} ({} fixed + {} random obstacles)",
+                        s.name,
+                        s.description,
+                        s.obstacles.len(),
+                        s.random_count()
+                    );
+                }
             }
         }
         Command::Workspace {

@@ -1,5 +1,368 @@
-//! Collision truth (placeholder).
-pub struct Truth;
-pub struct TruthParams;
-pub struct TruthStep;
-pub struct TruthSummary;
+//! Collision truth, checked at every control step: exact Parry distances from each arm body's
+//! collision primitives to each obstacle and to the ground (negative = penetration depth),
+//! distances between non-adjacent bodies, the narrow phase's contacts, and the simulated joint
+//! state against the limits (position, velocity, and acceleration by finite difference; more than
+//! `limit_tolerance` over is a violation). A record per step and a run summary for `summary.json`.
+//!
+//! Only the evaluator reads this; nothing on the robot's side may.
+//!
+//! Cost control: a pair of shapes is computed exactly when its bounding-sphere lower bound is
+//! below `exact_within` or below the smallest clearance found so far in the step, so every
+//! distance under `exact_within` and the step's minimum are exact; farther pairs keep the lower
+//! bound (always ≥ `exact_within`).
+
+use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::query::{contact, distance};
+use parry3d_f64::shape::Shape;
+use serde::{Deserialize, Serialize};
+
+use super::geometry::{ArmGeometry, SceneGeometry};
+use super::physics::{Contact, Owner};
+use crate::params::MotionLimits;
+use crate::robot::{Chain, Iso, JointVector, N_JOINTS};
+use crate::Result;
+
+/// Number of arm bodies (base + six links).
+pub const N_BODIES: usize = N_JOINTS + 1;
+
+/// Truth settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TruthParams {
+    /// A joint limit counts as violated when exceeded by more than this fraction (1 %).
+    pub limit_tolerance: f64,
+    /// Pairs closer than this (bounding-sphere bound) get an exact distance [m].
+    pub exact_within: f64,
+    /// A narrow-phase contact counts when its deepest point is at a distance ≤ this [m].
+    pub contact_distance: f64,
+}
+
+impl Default for TruthParams {
+    fn default() -> Self {
+        TruthParams {
+            limit_tolerance: 0.01,
+            exact_within: 0.1,
+            contact_distance: 0.0,
+        }
+    }
+}
+
+/// Which limits a step violated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Violations {
+    pub position: bool,
+    pub velocity: bool,
+    pub acceleration: bool,
+}
+
+impl Violations {
+    pub fn any(&self) -> bool {
+        self.position || self.velocity || self.acceleration
+    }
+}
+
+/// The truth of one step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TruthStep {
+    /// Step index (0 = the first recorded step).
+    pub step: usize,
+    pub time: f64,
+    /// `obstacle[i][b]`: distance from body b to obstacle i [m] (negative = penetration; a lower
+    /// bound ≥ `exact_within` when far).
+    pub obstacle: Vec<[f64; N_BODIES]>,
+    /// Distance of each body to the ground [m] (the base, which stands on it, is `+inf`).
+    pub ground: [f64; N_BODIES],
+    /// Smallest distance robot–(obstacles ∪ ground) and the body and thing attaining it.
+    pub clearance: f64,
+    pub closest: (usize, Owner),
+    /// Smallest distance between non-adjacent bodies and the pair.
+    pub self_clearance: f64,
+    pub self_pair: (usize, usize),
+    /// Narrow-phase contacts of arm bodies with obstacles or the ground, and between arm bodies.
+    pub contacts: usize,
+    pub self_contacts: usize,
+    /// Touching or penetrating something: clearance ≤ 0 or a narrow-phase contact.
+    pub collision: bool,
+    pub self_collision: bool,
+    /// Joint acceleration by finite difference of the velocity (zero at the first step).
+    pub qdd: JointVector,
+    pub violations: Violations,
+}
+
+/// Distances of the arm to the scene and to itself at one instant (see [`TruthStep`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Distances {
+    pub obstacle: Vec<[f64; N_BODIES]>,
+    pub ground: [f64; N_BODIES],
+    pub clearance: f64,
+    pub closest: (usize, Owner),
+    pub self_clearance: f64,
+    pub self_pair: (usize, usize),
+}
+
+/// Run summary (fields of `summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TruthSummary {
+    pub steps: usize,
+    /// Steps in which a robot body truly touched or penetrated an obstacle or the ground.
+    pub collisions: usize,
+    /// Steps in which two non-adjacent bodies touched.
+    pub self_collisions: usize,
+    pub min_clearance_m: f64,
+    pub min_self_clearance_m: f64,
+    /// Time and step of the first collision (`None` when there was none).
+    pub first_contact_time_s: Option<f64>,
+    pub first_contact_step: Option<usize>,
+    /// Narrow-phase contacts summed over the steps.
+    pub contact_events: usize,
+    /// Steps with any limit violated, and per kind.
+    pub limit_violations: usize,
+    pub position_violations: usize,
+    pub velocity_violations: usize,
+    pub acceleration_violations: usize,
+}
+
+/// The collision truth of one run.
+pub struct Truth {
+    params: TruthParams,
+    arm: ArmGeometry,
+    lower: [f64; N_JOINTS],
+    upper: [f64; N_JOINTS],
+    qd_max: [f64; N_JOINTS],
+    qdd_max: [f64; N_JOINTS],
+    /// Pairs of arm shape indices on non-adjacent bodies.
+    self_pairs: Vec<(usize, usize)>,
+    poses: Vec<Pose>,
+    prev: Option<(f64, JointVector)>,
+    steps: Vec<TruthStep>,
+    summary: TruthSummary,
+}
+
+/// Exact signed distance between two shapes: Parry's distance when apart, minus the
+/// penetration depth when they overlap.
+pub fn signed_distance(p1: &Pose, s1: &dyn Shape, p2: &Pose, s2: &dyn Shape) -> f64 {
+    let d = distance(p1, s1, p2, s2)
+        .map(|d| d.distance)
+        .unwrap_or(f64::INFINITY);
+    if d > 0.0 {
+        return d;
+    }
+    match contact(p1, s1, p2, s2, 0.0) {
+        Ok(Some(c)) => c.dist.min(0.0),
+        _ => 0.0,
+    }
+}
+
+/// Signed distance from a convex shape to the ground plane z = `ground_z` (its lowest point).
+fn ground_distance(pose: &Pose, s: &dyn Shape, ground_z: f64) -> f64 {
+    match s.as_support_map() {
+        Some(m) => m.support_point(pose, -Vector::Z).z - ground_z,
+        None => s.compute_aabb(pose).mins.z - ground_z,
+    }
+}
+
+impl Truth {
+    /// The truth for `chain` with the motion limits of Table 1.1.
+    pub fn new(chain: &Chain, limits: &MotionLimits, params: &TruthParams) -> Result<Truth> {
+        let arm = ArmGeometry::new(chain)?;
+        let (lower, upper) = chain.position_limits();
+        let mut self_pairs = Vec::new();
+        for (i, a) in arm.shapes.iter().enumerate() {
+            for (j, b) in arm.shapes.iter().enumerate().skip(i + 1) {
+                if b.body > a.body + 1 {
+                    self_pairs.push((i, j));
+                }
+            }
+        }
+        Ok(Truth {
+            params: params.clone(),
+            arm,
+            lower,
+            upper,
+            qd_max: limits.qd_max,
+            qdd_max: limits.qdd_max,
+            self_pairs,
+            poses: Vec::new(),
+            prev: None,
+            steps: Vec::new(),
+            summary: TruthSummary {
+                steps: 0,
+                collisions: 0,
+                self_collisions: 0,
+                min_clearance_m: f64::INFINITY,
+                min_self_clearance_m: f64::INFINITY,
+                first_contact_time_s: None,
+                first_contact_step: None,
+                contact_events: 0,
+                limit_violations: 0,
+                position_violations: 0,
+                velocity_violations: 0,
+                acceleration_violations: 0,
+            },
+        })
+    }
+
+    /// Geometry only: distances of the arm at `bodies` to the scene and to itself.
+    pub fn distances(&mut self, bodies: &[Iso; N_BODIES], scene: &SceneGeometry) -> Distances {
+        let mut poses = std::mem::take(&mut self.poses);
+        self.arm.world_poses(bodies, &mut poses);
+        let n_obst = scene
+            .parts
+            .iter()
+            .map(|p| p.obstacle + 1)
+            .max()
+            .unwrap_or(0);
+        let mut obstacle = vec![[f64::INFINITY; N_BODIES]; n_obst];
+        let mut ground = [f64::INFINITY; N_BODIES];
+        let mut best = f64::INFINITY;
+        let mut closest = (0, Owner::Ground);
+        for (s, p) in self.arm.shapes.iter().zip(&poses) {
+            if s.body == 0 {
+                continue; // the base stands on the ground
+            }
+            let d = ground_distance(p, s.shape.as_ref(), scene.ground_z);
+            if d < ground[s.body] {
+                ground[s.body] = d;
+            }
+            if d < best {
+                best = d;
+                closest = (s.body, Owner::Ground);
+            }
+        }
+        for (s, p) in self.arm.shapes.iter().zip(&poses) {
+            for part in &scene.parts {
+                let lb = (p.translation - part.center).length() - s.radius - part.radius;
+                let slot = &mut obstacle[part.obstacle][s.body];
+                if lb >= self.params.exact_within && lb >= best {
+                    if lb < *slot {
+                        *slot = lb;
+                    }
+                    continue;
+                }
+                let d = signed_distance(p, s.shape.as_ref(), &part.world, part.shape.as_ref());
+                if d < *slot {
+                    *slot = d;
+                }
+                if d < best {
+                    best = d;
+                    closest = (s.body, Owner::Obstacle(part.obstacle));
+                }
+            }
+        }
+        let mut self_best = f64::INFINITY;
+        let mut self_pair = (0, 0);
+        for &(i, j) in &self.self_pairs {
+            let (a, b) = (&self.arm.shapes[i], &self.arm.shapes[j]);
+            let lb = (poses[i].translation - poses[j].translation).length() - a.radius - b.radius;
+            if lb >= self_best {
+                continue;
+            }
+            let d = signed_distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref());
+            if d < self_best {
+                self_best = d;
+                self_pair = (a.body, b.body);
+            }
+        }
+        self.poses = poses;
+        Distances {
+            obstacle,
+            ground,
+            clearance: best,
+            closest,
+            self_clearance: self_best,
+            self_pair,
+        }
+    }
+
+    /// Records the state after a step at `time`: joint state, body poses (from the physics or,
+    /// for an ideal plant, from FK), the scene at that time, and the narrow-phase contacts
+    /// (empty without physics).
+    pub fn record(
+        &mut self,
+        time: f64,
+        q: &JointVector,
+        qd: &JointVector,
+        bodies: &[Iso; N_BODIES],
+        scene: &SceneGeometry,
+        contacts: &[Contact],
+    ) -> &TruthStep {
+        let Distances {
+            obstacle,
+            ground,
+            clearance,
+            closest,
+            self_clearance,
+            self_pair,
+        } = self.distances(bodies, scene);
+        let mut n_env = 0;
+        let mut n_self = 0;
+        for c in contacts {
+            if c.depth > self.params.contact_distance {
+                continue;
+            }
+            match c.other {
+                Owner::Link(_) => n_self += 1,
+                Owner::Obstacle(_) | Owner::Ground => n_env += 1,
+            }
+        }
+        let qdd = match self.prev {
+            Some((t0, qd0)) if time > t0 => (qd - qd0) / (time - t0),
+            _ => JointVector::zeros(),
+        };
+        self.prev = Some((time, *qd));
+        let tol = 1.0 + self.params.limit_tolerance;
+        let mut v = Violations::default();
+        for k in 0..N_JOINTS {
+            let over_hi = q[k] > self.upper[k] + self.params.limit_tolerance * self.upper[k].abs();
+            let over_lo = q[k] < self.lower[k] - self.params.limit_tolerance * self.lower[k].abs();
+            v.position |= over_hi || over_lo;
+            v.velocity |= qd[k].abs() > tol * self.qd_max[k];
+            v.acceleration |= qdd[k].abs() > tol * self.qdd_max[k];
+        }
+        let collision = clearance <= 0.0 || n_env > 0;
+        let self_collision = self_clearance <= 0.0 || n_self > 0;
+        let step = self.steps.len();
+        let s = &mut self.summary;
+        s.steps += 1;
+        s.collisions += collision as usize;
+        s.self_collisions += self_collision as usize;
+        s.min_clearance_m = s.min_clearance_m.min(clearance);
+        s.min_self_clearance_m = s.min_self_clearance_m.min(self_clearance);
+        if collision && s.first_contact_step.is_none() {
+            s.first_contact_step = Some(step);
+            s.first_contact_time_s = Some(time);
+        }
+        s.contact_events += n_env + n_self;
+        s.limit_violations += v.any() as usize;
+        s.position_violations += v.position as usize;
+        s.velocity_violations += v.velocity as usize;
+        s.acceleration_violations += v.acceleration as usize;
+        self.steps.push(TruthStep {
+            step,
+            time,
+            obstacle,
+            ground,
+            clearance,
+            closest,
+            self_clearance,
+            self_pair,
+            contacts: n_env,
+            self_contacts: n_self,
+            collision,
+            self_collision,
+            qdd,
+            violations: v,
+        });
+        self.steps.last().expect("just pushed")
+    }
+
+    /// Every recorded step.
+    pub fn steps(&self) -> &[TruthStep] {
+        &self.steps
+    }
+
+    /// The run summary so far.
+    pub fn summary(&self) -> &TruthSummary {
+        &self.summary
+    }
+}
