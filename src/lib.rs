@@ -18,6 +18,7 @@
 //! This crate currently provides the foundation: [`robot`] (URDF loading, forward kinematics,
 //! Jacobians, ZYZ angles, the feasible workspace) and the `twin fk` command.
 
+pub mod control;
 pub mod error;
 pub mod params;
 pub mod perception;

@@ -49,6 +49,13 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Table 4.2 of the thesis reproduced on the ideal plant (the `arc` reference of NOTES.md):
+    /// per-axis MSE and time per MPC step, beside the thesis' numbers.
+    IkBench {
+        /// Print JSON only: {"rows": [...]} (INTERFACE.md).
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn load_chain(path: &Option<PathBuf>) -> twin::Result<Chain> {
@@ -115,6 +122,16 @@ fn run(cli: Cli) -> twin::Result<()> {
                 ws.max_inset_m * 1e3,
                 out.display()
             );
+        }
+        Command::IkBench { json } => {
+            let report = twin::control::ikbench::run(&Chain::mycobot280())?;
+            if json {
+                let text = serde_json::to_string(&report)
+                    .map_err(|e| twin::Error::Geometry(e.to_string()))?;
+                println!("{text}");
+            } else {
+                print!("{}", report.table());
+            }
         }
     }
     Ok(())

@@ -130,3 +130,144 @@ impl LidarParams {
         Ok(())
     }
 }
+
+/// Which points of each link the obstacle velocity dampers act on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinkModel {
+    /// The thesis' link points: the origin of frame i (i = 1…6) with its Jacobian.
+    #[default]
+    JointOrigins,
+    /// The link bodies: the point of link i's segment (frame i−1 origin → frame i origin, fixed
+    /// to body i) closest to each obstacle point, with that point's Jacobian.
+    Segments,
+}
+
+/// The IK-MPC of §3.4 with the weights of §4.2.2 and the constraint parameters of Table 4.3.
+/// Weights are the diagonals of W, S, R, R_Δq̈ and K (eq. 3.22–3.29).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcParams {
+    /// Prediction horizon M (Table 4.3: 5).
+    pub horizon: usize,
+    /// Sample time T_s [s].
+    pub ts: f64,
+    /// W: weight of the task-space velocity residual (x, y, z, φ, θ, ψ): diag(5000,…,0.5)·1e12.
+    pub w: [f64; N_JOINTS],
+    /// S: joint-velocity weight, 3e9.
+    pub s: [f64; N_JOINTS],
+    /// R: joint-acceleration weight, 9e8.
+    pub r: [f64; N_JOINTS],
+    /// R_Δq̈: jerk weight, 1e-4.
+    pub r_jerk: [f64; N_JOINTS],
+    /// K: error gain (K_p = 10, K_o = 1; eq. 4.1 needs K < 2/T_s).
+    pub k: [f64; N_JOINTS],
+    /// ζ at the first predicted step (eq. 4.2) [m/s].
+    pub zeta_init: f64,
+    /// ζ at the last predicted step.
+    pub zeta_end: f64,
+    /// ζ schedule of the self-collision dampers.
+    pub self_zeta_init: f64,
+    pub self_zeta_end: f64,
+    /// Influence distance of the self-collision dampers [m].
+    pub self_d_i: f64,
+    /// Security distance of the self-collision dampers [m] (the thesis draws 0.04).
+    pub self_d_s: f64,
+    /// Whether the self-collision dampers of NOTES.md item 8 are written.
+    pub self_collision: bool,
+    /// Link points or link segments for the obstacle dampers.
+    pub link_model: LinkModel,
+    /// Number of linear pieces of the viability (braking) bound; 0 disables it.
+    pub viability_pieces: usize,
+    /// Margin kept from the position limits by the viability bound [rad].
+    pub viability_margin: f64,
+    /// Iteration limit of the active-set solver (Table 4.1: 200).
+    pub max_iterations: usize,
+}
+
+impl Default for MpcParams {
+    fn default() -> Self {
+        MpcParams {
+            horizon: 5,
+            ts: 0.01,
+            w: [5000e12, 5000e12, 5000e12, 0.5e12, 0.5e12, 0.5e12],
+            s: [3e9; N_JOINTS],
+            r: [9e8; N_JOINTS],
+            r_jerk: [1e-4; N_JOINTS],
+            k: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0],
+            zeta_init: 0.5,
+            zeta_end: 0.1,
+            self_zeta_init: 0.5,
+            self_zeta_end: 0.1,
+            self_d_i: 0.05,
+            self_d_s: 0.04,
+            self_collision: true,
+            link_model: LinkModel::JointOrigins,
+            viability_pieces: 3,
+            viability_margin: 1e-3,
+            max_iterations: 200,
+        }
+    }
+}
+
+impl MpcParams {
+    /// Checks every field; names the first bad one.
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |what: &str, msg: String| Err(crate::Error::invalid(format!("mpc.{what}"), msg));
+        if !(1..=50).contains(&self.horizon) {
+            return bad("horizon", format!("{} must be in 1..=50", self.horizon));
+        }
+        if !(self.ts.is_finite() && self.ts > 0.0) {
+            return bad("ts", format!("{} must be a positive number", self.ts));
+        }
+        for (name, v, strict) in [
+            ("w", &self.w, false),
+            ("s", &self.s, false),
+            ("r", &self.r, true),
+            ("r_jerk", &self.r_jerk, false),
+            ("k", &self.k, false),
+        ] {
+            for &x in v {
+                if !x.is_finite() || x < 0.0 || (strict && x <= 0.0) {
+                    return bad(
+                        name,
+                        format!(
+                            "{x} must be a finite number {}",
+                            if strict { "> 0" } else { "≥ 0" }
+                        ),
+                    );
+                }
+            }
+        }
+        for (name, v) in [
+            ("zeta_init", self.zeta_init),
+            ("zeta_end", self.zeta_end),
+            ("self_zeta_init", self.self_zeta_init),
+            ("self_zeta_end", self.self_zeta_end),
+            ("self_d_s", self.self_d_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, format!("{v} must be a finite number ≥ 0"));
+            }
+        }
+        if !(self.self_d_i.is_finite() && self.self_d_i > self.self_d_s) {
+            return bad(
+                "self_d_i",
+                format!("{} must exceed self_d_s", self.self_d_i),
+            );
+        }
+        if !(self.viability_margin.is_finite() && self.viability_margin >= 0.0) {
+            return bad(
+                "viability_margin",
+                format!("{} must be ≥ 0", self.viability_margin),
+            );
+        }
+        if self.viability_pieces > 16 {
+            return bad(
+                "viability_pieces",
+                format!("{} must be ≤ 16", self.viability_pieces),
+            );
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,139 @@
+//! Inequality rows of the IK-MPC (§3.4.3, §3.4.5): motion limits (eq. 3.31), the viability
+//! (braking) bound that keeps the short horizon feasible near joint limits (NOTES.md), the
+//! obstacle velocity dampers (eq. 3.15–3.18, 3.34) and the self-collision dampers (eq. 3.37).
+//! Pure functions; the controller ([`super::mpc`]) writes their rows into the QP.
+
+use nalgebra::{Vector3, Vector6};
+
+use crate::robot::{Fk, Jacobian3};
+
+/// Self-collision pairs of frame origins (NOTES.md item 8, §3.4.3): (4,1), (3,1), (6,1),
+/// (5,1), (6,2), (5,2).
+pub const SELF_COLLISION_PAIRS: [(usize, usize); 6] =
+    [(4, 1), (3, 1), (6, 1), (5, 1), (6, 2), (5, 2)];
+
+/// ζ at predicted step `s` (1…M) of a horizon of `m` (eq. 4.2 read as in NOTES.md: linear from
+/// ζ_init at s = 1 to ζ_end at s = M; ζ_init alone for M = 1).
+pub fn zeta_schedule(zeta_init: f64, zeta_end: f64, s: usize, m: usize) -> f64 {
+    if m <= 1 {
+        zeta_init
+    } else {
+        zeta_init - (zeta_init - zeta_end) * (s - 1) as f64 / (m - 1) as f64
+    }
+}
+
+/// Right-hand side of the velocity damper (eq. 3.15): −ḋ ≤ ζ (d − d_s)/(d_i − d_s).
+pub fn velocity_damper_rhs(zeta: f64, d: f64, d_i: f64, d_s: f64) -> f64 {
+    zeta * (d - d_s) / (d_i - d_s)
+}
+
+/// A velocity damper between a moving point and an obstacle point, linearised at one
+/// configuration (eq. 3.16–3.18): the row β with βᵀq̇ ≤ rhs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VelocityDamper {
+    /// Distance d between the two points [m].
+    pub distance: f64,
+    /// Unit vector n from the obstacle point to the robot point (eq. 3.16).
+    pub normal: Vector3<f64>,
+    /// β = −J_pᵀ n: the row on q̇ (eq. 3.18, −nᵀ J_p q̇ ≤ …).
+    pub beta: Vector6<f64>,
+    /// ζ (d − d_s)/(d_i − d_s).
+    pub rhs: f64,
+}
+
+impl VelocityDamper {
+    /// The damper of robot point `p` (Jacobian `jac`, relative to the other point's motion when
+    /// both move) against point `o`; `None` outside the influence distance (d ≥ d_i) or when the
+    /// points coincide (no direction).
+    pub fn new(
+        p: &Vector3<f64>,
+        o: &Vector3<f64>,
+        jac: &Jacobian3,
+        zeta: f64,
+        d_i: f64,
+        d_s: f64,
+    ) -> Option<Self> {
+        let diff = p - o;
+        let d = diff.norm();
+        if !(d < d_i) || d < 1e-9 {
+            return None;
+        }
+        let normal = diff / d;
+        let beta = -(jac.transpose() * normal);
+        Some(VelocityDamper {
+            distance: d,
+            normal,
+            beta,
+            rhs: velocity_damper_rhs(zeta, d, d_i, d_s),
+        })
+    }
+}
+
+/// The point of segment [a, b] closest to p.
+pub fn closest_point_on_segment(
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    p: &Vector3<f64>,
+) -> Vector3<f64> {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    if len2 < 1e-18 {
+        return *a;
+    }
+    let t = ((p - a).dot(&ab) / len2).clamp(0.0, 1.0);
+    a + ab * t
+}
+
+/// The robot point of link `link` (1…6) that a damper against obstacle point `o` acts on, with its
+/// positional Jacobian: the frame origin (thesis), or the closest point of the link segment
+/// frame(link−1) → frame(link), fixed to body `link`.
+pub fn link_point(
+    fk: &Fk,
+    link: usize,
+    o: &Vector3<f64>,
+    segments: bool,
+) -> (Vector3<f64>, Jacobian3) {
+    if segments {
+        let p = closest_point_on_segment(&fk.frame_origin(link - 1), &fk.frame_origin(link), o);
+        (p, fk.point_jacobian(link, &p))
+    } else {
+        (fk.frame_origin(link), fk.frame_jacobian(link))
+    }
+}
+
+/// One affine piece ℓ(v) = slope·v + offset of the braking curve g (see [`viability_pieces`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViabilityPiece {
+    pub slope: f64,
+    pub offset: f64,
+}
+
+/// The viability bound toward q_max (NOTES.md "no braking condition"): a joint at (q, q̇) can
+/// still stop before q_max with |q̈| ≤ a when q + q̇²/(2a) ≤ q_max. That set is convex; it is
+/// replaced by the polygon q + g(q̇) ≤ q_max with g convex, piecewise linear, g(0) = 0, and slope
+/// v_j/a on [v_{j−1}, v_j] (v_j = j·q̇_max/P). Since g′(v) ≥ v/a, full braking never increases
+/// q + g(q̇) (continuous or sampled), so the polygon is invariant and lies inside the true
+/// viable set: the QP that holds it at every predicted step stays feasible (for the ideal plant).
+/// Returns the P pieces, g = max_j ℓ_j. Mirror for q_min: −q + g(−q̇) ≤ −q_min.
+pub fn viability_pieces(qd_max: f64, qdd_max: f64, pieces: usize, out: &mut Vec<ViabilityPiece>) {
+    out.clear();
+    let mut g_prev = 0.0;
+    for j in 1..=pieces {
+        let v0 = (j - 1) as f64 * qd_max / pieces as f64;
+        let v1 = j as f64 * qd_max / pieces as f64;
+        let slope = v1 / qdd_max;
+        out.push(ViabilityPiece {
+            slope,
+            offset: g_prev - slope * v0,
+        });
+        g_prev += slope * (v1 - v0);
+    }
+}
+
+/// g(v) = max_j ℓ_j(v) of [`viability_pieces`].
+pub fn viability_g(pieces: &[ViabilityPiece], v: f64) -> f64 {
+    pieces
+        .iter()
+        .map(|p| p.slope * v + p.offset)
+        .fold(f64::NEG_INFINITY, f64::max)
+}

@@ -1,0 +1,829 @@
+//! The IK-MPC of §3.4 (Algorithm 3.7): double-integrator prediction (eq. 3.5–3.21), the cost
+//! J1–J4 (eq. 3.22–3.29, with the residual sign of eq. 3.22), motion limits over the horizon
+//! (eq. 3.31) plus a viability bound, obstacle and self-collision velocity dampers (eq. 3.34,
+//! 3.37), linearised about the previous solution shifted by one step, and solved as a QP.
+//!
+//! The controller sees the robot model, the measured joint state, the reference samples and the
+//! obstacle *points* handed in by perception — never the true obstacle geometry. It is
+//! plant-agnostic: it consumes measured q, q̇ and returns q̈(k) and the set-points q(k+1), q̇(k+1).
+
+use std::time::Instant;
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+
+use super::constraints::{
+    link_point, viability_pieces, zeta_schedule, VelocityDamper, ViabilityPiece,
+    SELF_COLLISION_PAIRS,
+};
+use super::qp::{MpcQp, QpSolver, QpStatus, RowKind, RowTag, SolverKind, StageRow};
+use crate::params::{LinkModel, MotionLimits, MpcParams};
+use crate::robot::{kinematics::wrap_angle, Chain, Fk, JointVector, N_JOINTS};
+use crate::{Error, Result};
+
+/// At most this many obstacle points per link point (the thesis hands N_obs = 4).
+pub const MAX_OBSTACLE_POINTS: usize = 8;
+
+/// Obstacle points per link (1…6): "for every link point the nearest return in each cluster".
+/// Fixed capacity, `Copy`, no allocation.
+#[derive(Clone, Copy, Debug)]
+pub struct ObstaclePoints {
+    points: [[Vector3<f64>; MAX_OBSTACLE_POINTS]; N_JOINTS],
+    counts: [usize; N_JOINTS],
+}
+
+impl Default for ObstaclePoints {
+    fn default() -> Self {
+        ObstaclePoints {
+            points: [[Vector3::zeros(); MAX_OBSTACLE_POINTS]; N_JOINTS],
+            counts: [0; N_JOINTS],
+        }
+    }
+}
+
+impl ObstaclePoints {
+    /// No obstacle points.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Removes all points.
+    pub fn clear(&mut self) {
+        self.counts = [0; N_JOINTS];
+    }
+    /// Adds an obstacle point for link `link` (1…6).
+    pub fn push(&mut self, link: usize, p: Vector3<f64>) -> Result<()> {
+        if !(1..=N_JOINTS).contains(&link) {
+            return Err(Error::invalid(
+                "obstacle link",
+                format!("{link} is not in 1..=6"),
+            ));
+        }
+        if !p.iter().all(|v| v.is_finite()) {
+            return Err(Error::invalid(
+                "obstacle point",
+                format!("{p:?} is not finite"),
+            ));
+        }
+        let c = &mut self.counts[link - 1];
+        if *c >= MAX_OBSTACLE_POINTS {
+            return Err(Error::invalid(
+                "obstacle points",
+                format!("more than {MAX_OBSTACLE_POINTS} points for link {link}"),
+            ));
+        }
+        self.points[link - 1][*c] = p;
+        *c += 1;
+        Ok(())
+    }
+    /// The points of link `link` (1…6).
+    pub fn get(&self, link: usize) -> &[Vector3<f64>] {
+        &self.points[link - 1][..self.counts[link - 1]]
+    }
+    /// Total number of points.
+    pub fn len(&self) -> usize {
+        self.counts.iter().sum()
+    }
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// What one MPC step consumes.
+#[derive(Clone, Copy, Debug)]
+pub struct MpcInput<'a> {
+    /// Measured joint position q(k).
+    pub q: JointVector,
+    /// Measured joint velocity q̇(k).
+    pub qd: JointVector,
+    /// The previously applied input q̈(k−1) (for the first jerk difference, eq. 3.27).
+    pub qdd_prev: JointVector,
+    /// Reference poses x_d(k+1), x_d(k+2), … ([p; ZYZ]); at least one, the last is held when
+    /// fewer than M are given.
+    pub x_d: &'a [Vector6<f64>],
+    /// Reference velocities ẋ_d(k+1), … (same length as `x_d`).
+    pub xd_d: &'a [Vector6<f64>],
+    /// Obstacle points per link.
+    pub obstacles: &'a ObstaclePoints,
+    /// Influence distance d_i [m].
+    pub d_i: f64,
+    /// Security distance d_s [m] (< d_i).
+    pub d_s: f64,
+}
+
+/// Diagnostics of one step.
+#[derive(Clone, Copy, Debug)]
+pub struct MpcDiagnostics {
+    /// QP build time [µs].
+    pub build_us: f64,
+    /// Solve time [µs].
+    pub solve_us: f64,
+    /// Build + solve + bookkeeping [µs].
+    pub step_us: f64,
+    /// Solver iterations.
+    pub iterations: usize,
+    /// Solver status.
+    pub status: QpStatus,
+    /// Whether the braking fallback was applied instead of the QP solution.
+    pub fallback: bool,
+    /// Active rows at the solution.
+    pub active: usize,
+    /// Inequality rows written (after removing rows the acceleration bounds make redundant).
+    pub rows: usize,
+    /// Obstacle damper rows written.
+    pub obstacle_rows: usize,
+    /// Self-collision damper rows written.
+    pub self_rows: usize,
+    /// Rows dropped because no input can change them while they are violated (e.g. a damper on
+    /// link point 1, which does not move).
+    pub unreachable_rows: usize,
+    /// Smallest distance link point ↔ obstacle point at the current configuration [m]
+    /// (∞ without points).
+    pub min_obstacle_distance: f64,
+}
+
+/// What one MPC step returns.
+#[derive(Clone, Copy, Debug)]
+pub struct MpcOutput {
+    /// The input q̈(k) = u(0|k).
+    pub qdd: JointVector,
+    /// Set-point q(k+1) = A₀ z(k) + B₀ u(k) (eq. 3.7).
+    pub q_next: JointVector,
+    /// Set-point q̇(k+1) = A₁ z(k) + B₁ u(k).
+    pub qd_next: JointVector,
+    pub diag: MpcDiagnostics,
+}
+
+/// Counters over the controller's lifetime.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MpcCounters {
+    pub steps: usize,
+    pub fallbacks: usize,
+}
+
+/// One step of the ideal double integrator (eq. 3.5): q⁺ = q + T q̇ + ½T² u, q̇⁺ = q̇ + T u.
+pub fn double_integrator(
+    q: &JointVector,
+    qd: &JointVector,
+    u: &JointVector,
+    ts: f64,
+) -> (JointVector, JointVector) {
+    (q + qd * ts + u * (0.5 * ts * ts), qd + u * ts)
+}
+
+/// Coefficient of u_j in q_s (eq. 3.20, Λ_U): T²(s − j − ½) for j < s, else 0.
+pub fn lambda_u(s: usize, j: usize, ts: f64) -> f64 {
+    if j < s {
+        ts * ts * (s as f64 - j as f64 - 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// Coefficient of u_j in q̇_s (eq. 3.21, Φ_U): T for j < s, else 0.
+pub fn phi_u(s: usize, j: usize, ts: f64) -> f64 {
+    if j < s {
+        ts
+    } else {
+        0.0
+    }
+}
+
+/// Task-space error e = x_d − x_e with wrapped angle differences (eq. 3.23, NOTES.md item 5).
+pub fn pose_error(x_d: &Vector6<f64>, x_e: &Vector6<f64>) -> Vector6<f64> {
+    let mut e = x_d - x_e;
+    for k in 3..6 {
+        e[k] = wrap_angle(e[k]);
+    }
+    e
+}
+
+/// Braking input within the acceleration limits: u = clamp(−q̇/T, −a, a).
+pub fn braking_input(qd: &JointVector, qdd_max: &JointVector, ts: f64) -> JointVector {
+    JointVector::from_fn(|k, _| (-qd[k] / ts).clamp(-qdd_max[k], qdd_max[k]))
+}
+
+/// The IK-MPC controller with its caches.
+pub struct IkMpc {
+    chain: Chain,
+    params: MpcParams,
+    qmin: JointVector,
+    qmax: JointVector,
+    vmax: JointVector,
+    amax: JointVector,
+    solver: Box<dyn QpSolver>,
+    solver_kind: SolverKind,
+    qp: MpcQp,
+    fk: Vec<Fk>,
+    q_hat: Vec<JointVector>,
+    v_hat: Vec<JointVector>,
+    u_prev_sol: Vec<f64>,
+    u_lin: Vec<f64>,
+    u_sol: Vec<f64>,
+    have_prev: bool,
+    pred_q: Vec<JointVector>,
+    pred_v: Vec<JointVector>,
+    pieces: Vec<Vec<ViabilityPiece>>,
+    row_buf: Vec<f64>,
+    counters: MpcCounters,
+    sp_suffix: Vec<Matrix6<f64>>,
+    g_suffix: Vec<Vector6<f64>>,
+}
+
+impl IkMpc {
+    /// A controller for `chain` with `params`, the motion limits of Table 1.1 and the active-set
+    /// backend.
+    pub fn new(chain: Chain, params: MpcParams) -> Result<Self> {
+        Self::with(
+            chain,
+            params,
+            MotionLimits::default(),
+            SolverKind::ActiveSet,
+        )
+    }
+
+    /// A controller with explicit limits and backend.
+    pub fn with(
+        chain: Chain,
+        params: MpcParams,
+        limits: MotionLimits,
+        solver: SolverKind,
+    ) -> Result<Self> {
+        params.validate()?;
+        for k in 0..N_JOINTS {
+            if !(limits.qd_max[k].is_finite() && limits.qd_max[k] > 0.0) {
+                return Err(Error::invalid(
+                    "limits.qd_max",
+                    format!("{} must be > 0", limits.qd_max[k]),
+                ));
+            }
+            if !(limits.qdd_max[k].is_finite() && limits.qdd_max[k] > 0.0) {
+                return Err(Error::invalid(
+                    "limits.qdd_max",
+                    format!("{} must be > 0", limits.qdd_max[k]),
+                ));
+            }
+        }
+        let (lo, hi) = chain.position_limits();
+        let m = params.horizon;
+        let n = 6 * m;
+        let vmax = JointVector::from_column_slice(&limits.qd_max);
+        let amax = JointVector::from_column_slice(&limits.qdd_max);
+        let mut pieces = Vec::new();
+        for k in 0..N_JOINTS {
+            let mut p = Vec::new();
+            viability_pieces(vmax[k], amax[k], params.viability_pieces, &mut p);
+            pieces.push(p);
+        }
+        let mut boxed = solver.build();
+        if let SolverKind::ActiveSet = solver {
+            let mut a = super::qp::ActiveSet::new();
+            a.max_iterations = params.max_iterations;
+            boxed = Box::new(a);
+        }
+        Ok(IkMpc {
+            chain,
+            qmin: JointVector::from_column_slice(&lo),
+            qmax: JointVector::from_column_slice(&hi),
+            vmax,
+            amax,
+            solver: boxed,
+            solver_kind: solver,
+            qp: MpcQp {
+                horizon: m,
+                ts: params.ts,
+                n,
+                ..Default::default()
+            },
+            fk: vec![Fk::default(); m + 1],
+            q_hat: vec![JointVector::zeros(); m + 1],
+            v_hat: vec![JointVector::zeros(); m + 1],
+            u_prev_sol: vec![0.0; n],
+            u_lin: vec![0.0; n],
+            u_sol: vec![0.0; n],
+            have_prev: false,
+            pred_q: vec![JointVector::zeros(); m],
+            pred_v: vec![JointVector::zeros(); m],
+            pieces,
+            row_buf: vec![0.0; n],
+            counters: MpcCounters::default(),
+            sp_suffix: vec![Matrix6::zeros(); m + 2],
+            g_suffix: vec![Vector6::zeros(); m + 2],
+            params,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &MpcParams {
+        &self.params
+    }
+    /// The backend in use.
+    pub fn solver_kind(&self) -> SolverKind {
+        self.solver_kind
+    }
+    /// Steps and fallbacks so far.
+    pub fn counters(&self) -> MpcCounters {
+        self.counters
+    }
+    /// The QP of the last step (after [`IkMpc::build`] or [`IkMpc::step`]).
+    pub fn qp(&self) -> &MpcQp {
+        &self.qp
+    }
+    /// Predicted q(k+1…k+M) of the last step's solution (or of the fallback).
+    pub fn predicted_q(&self) -> &[JointVector] {
+        &self.pred_q
+    }
+    /// Predicted q̇(k+1…k+M).
+    pub fn predicted_qd(&self) -> &[JointVector] {
+        &self.pred_v
+    }
+    /// The last solution U (6M).
+    pub fn solution(&self) -> &[f64] {
+        &self.u_prev_sol
+    }
+    /// Position limits (lower, upper).
+    pub fn position_limits(&self) -> (JointVector, JointVector) {
+        (self.qmin, self.qmax)
+    }
+    /// Velocity and acceleration limits.
+    pub fn rate_limits(&self) -> (JointVector, JointVector) {
+        (self.vmax, self.amax)
+    }
+    /// Forgets the previous solution and the solver's warm start.
+    pub fn reset(&mut self) {
+        self.have_prev = false;
+        self.solver.reset();
+    }
+
+    fn check_input(&self, inp: &MpcInput) -> Result<()> {
+        let finite = |v: &JointVector| v.iter().all(|x| x.is_finite());
+        if !finite(&inp.q) {
+            return Err(Error::invalid(
+                "mpc input q",
+                format!("{:?} is not finite", inp.q.as_slice()),
+            ));
+        }
+        if !finite(&inp.qd) {
+            return Err(Error::invalid(
+                "mpc input qd",
+                format!("{:?} is not finite", inp.qd.as_slice()),
+            ));
+        }
+        if !finite(&inp.qdd_prev) {
+            return Err(Error::invalid(
+                "mpc input qdd_prev",
+                "not finite".to_string(),
+            ));
+        }
+        if inp.x_d.is_empty() || inp.x_d.len() != inp.xd_d.len() {
+            return Err(Error::invalid(
+                "mpc reference",
+                format!(
+                    "{} poses and {} velocities (need ≥ 1 of each, equal counts)",
+                    inp.x_d.len(),
+                    inp.xd_d.len()
+                ),
+            ));
+        }
+        if inp
+            .x_d
+            .iter()
+            .chain(inp.xd_d)
+            .any(|v| !v.iter().all(|x| x.is_finite()))
+        {
+            return Err(Error::invalid(
+                "mpc reference",
+                "a sample is not finite".to_string(),
+            ));
+        }
+        if !(inp.d_s.is_finite() && inp.d_s >= 0.0 && inp.d_i.is_finite() && inp.d_i > inp.d_s) {
+            return Err(Error::invalid(
+                "mpc distances",
+                format!(
+                    "need 0 ≤ d_s < d_i, got d_s = {}, d_i = {}",
+                    inp.d_s, inp.d_i
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Builds the QP of one step into [`IkMpc::qp`] (Algorithm 3.7 lines 1–4). Public for tests
+    /// and benchmarks; [`IkMpc::step`] calls it.
+    pub fn build(&mut self, inp: &MpcInput) -> Result<MpcDiagnostics> {
+        self.check_input(inp)?;
+        let m = self.params.horizon;
+        let n = 6 * m;
+        let ts = self.params.ts;
+        let p = &self.params;
+
+        // Linearisation point: previous solution shifted by one step (last input repeated).
+        for j in 0..m {
+            for k in 0..6 {
+                let v = if self.have_prev {
+                    self.u_prev_sol[6 * (j + 1).min(m - 1) + k]
+                } else {
+                    inp.qdd_prev[k]
+                };
+                self.u_lin[6 * j + k] = v.clamp(-self.amax[k], self.amax[k]);
+            }
+        }
+        self.q_hat[0] = inp.q;
+        self.v_hat[0] = inp.qd;
+        for s in 1..=m {
+            let u = JointVector::from_column_slice(&self.u_lin[6 * (s - 1)..6 * s]);
+            let (qn, vn) = double_integrator(&self.q_hat[s - 1], &self.v_hat[s - 1], &u, ts);
+            self.q_hat[s] = qn;
+            self.v_hat[s] = vn;
+        }
+        for s in 0..=m {
+            self.chain.fk_into(&self.q_hat[s], &mut self.fk[s]);
+        }
+
+        // Stage cost (eq. 3.22–3.26): ½ q̇ᵀ P q̇ + gᵀ q̇ with P = 2(J_Aᵀ W J_A + S), g = −2 J_Aᵀ W r₀,
+        // r₀ = ẋ_d + K e (the U-independent part of the residual of eq. 3.22).
+        let qp = &mut self.qp;
+        qp.horizon = m;
+        qp.ts = ts;
+        qp.n = n;
+        qp.q0 = inp.q;
+        qp.v0 = inp.qd;
+        qp.u_prev = inp.qdd_prev;
+        qp.stage_p.clear();
+        qp.stage_g.clear();
+        let w = Vector6::from_column_slice(&p.w);
+        let kk = Vector6::from_column_slice(&p.k);
+        let sv = Vector6::from_column_slice(&p.s);
+        for s in 1..=m {
+            let idx = (s - 1).min(inp.x_d.len() - 1);
+            let fk = &self.fk[s];
+            let xe = fk.ee_pose();
+            let e = pose_error(&inp.x_d[idx], &xe);
+            let r0 = inp.xd_d[idx] + kk.component_mul(&e);
+            let (ja, wv) = match fk.analytical_jacobian() {
+                Some(ja) => (ja, w),
+                None => {
+                    // ZYZ singularity: track position only at this step.
+                    let mut wv = w;
+                    wv.fixed_rows_mut::<3>(3).fill(0.0);
+                    (fk.jacobian(), wv)
+                }
+            };
+            let wja = Matrix6::from_fn(|r, c| wv[r] * ja[(r, c)]);
+            let mut pm = ja.transpose() * wja;
+            for k in 0..6 {
+                pm[(k, k)] += sv[k];
+            }
+            pm *= 2.0;
+            let g = -2.0 * (wja.transpose() * r0);
+            qp.stage_p.push(pm);
+            qp.stage_g.push(g);
+        }
+        qp.r_u = Vector6::from_column_slice(&p.r) * 2.0;
+        qp.r_du = Vector6::from_column_slice(&p.r_jerk) * 2.0;
+
+        // Condensed H and c (eq. 3.29) from suffix sums: q̇_s = q̇₀ + T Σ_{j<s} u_j.
+        self.sp_suffix[m + 1] = Matrix6::zeros();
+        self.g_suffix[m + 1] = Vector6::zeros();
+        for s in (1..=m).rev() {
+            self.sp_suffix[s] = self.sp_suffix[s + 1] + qp.stage_p[s - 1];
+            self.g_suffix[s] =
+                self.g_suffix[s + 1] + qp.stage_p[s - 1] * inp.qd + qp.stage_g[s - 1];
+        }
+        qp.h.clear();
+        qp.h.resize(n * n, 0.0);
+        qp.c.clear();
+        qp.c.resize(n, 0.0);
+        let t2 = ts * ts;
+        for bi in 0..m {
+            for bj in 0..m {
+                let blk = &self.sp_suffix[bi.max(bj) + 1];
+                for r in 0..6 {
+                    for c in 0..6 {
+                        qp.h[(6 * bi + r) * n + 6 * bj + c] = t2 * blk[(r, c)];
+                    }
+                }
+            }
+            for k in 0..6 {
+                let d = 6 * bi + k;
+                let extra = if bi + 1 < m { qp.r_du[k] } else { 0.0 };
+                qp.h[d * n + d] += qp.r_u[k] + qp.r_du[k] + extra;
+                if bi + 1 < m {
+                    qp.h[d * n + d + 6] -= qp.r_du[k];
+                    qp.h[(d + 6) * n + d] -= qp.r_du[k];
+                }
+                qp.c[d] = ts * self.g_suffix[bi + 1][k];
+            }
+        }
+        for k in 0..6 {
+            qp.c[k] -= qp.r_du[k] * qp.u_prev[k];
+        }
+        // Normalise: largest diagonal of H = 1.
+        let hmax = (0..n).map(|i| qp.h[i * n + i]).fold(0.0f64, f64::max);
+        let scale = if hmax.is_finite() && hmax > 0.0 {
+            1.0 / hmax
+        } else {
+            1.0
+        };
+        qp.scale = scale;
+        qp.h.iter_mut().for_each(|v| *v *= scale);
+        qp.c.iter_mut().for_each(|v| *v *= scale);
+        qp.stage_p.iter_mut().for_each(|v| *v *= scale);
+        qp.stage_g.iter_mut().for_each(|v| *v *= scale);
+        qp.r_u *= scale;
+        qp.r_du *= scale;
+
+        // Bounds on U (the acceleration rows of eq. 3.31).
+        qp.lb.clear();
+        qp.ub.clear();
+        for _ in 0..m {
+            for k in 0..6 {
+                qp.lb.push(-self.amax[k]);
+                qp.ub.push(self.amax[k]);
+            }
+        }
+
+        // Inequality rows.
+        qp.a.clear();
+        qp.b.clear();
+        qp.tags.clear();
+        qp.stage_rows.clear();
+        let mut diag = MpcDiagnostics {
+            build_us: 0.0,
+            solve_us: 0.0,
+            step_us: 0.0,
+            iterations: 0,
+            status: QpStatus::Solved,
+            fallback: false,
+            active: 0,
+            rows: 0,
+            obstacle_rows: 0,
+            self_rows: 0,
+            unreachable_rows: 0,
+            min_obstacle_distance: f64::INFINITY,
+        };
+        let mut rb = std::mem::take(&mut self.row_buf);
+        let e = |k: usize| Vector6::from_fn(|r, _| if r == k { 1.0 } else { 0.0 });
+        let z6 = Vector6::zeros();
+        let margin = p.viability_margin;
+        for s in 1..=m {
+            for k in 0..6 {
+                let ek = e(k);
+                let mut push = |kind,
+                                a,
+                                b,
+                                alpha: Vector6<f64>,
+                                beta: Vector6<f64>,
+                                rhs: f64,
+                                d: &mut MpcDiagnostics| {
+                    push_row(
+                        qp,
+                        &mut rb,
+                        &self.amax,
+                        StageRow {
+                            step: s,
+                            alpha,
+                            beta,
+                            rhs,
+                        },
+                        RowTag::new(kind, a, b, s),
+                        d,
+                    );
+                };
+                push(
+                    RowKind::PositionUpper,
+                    k,
+                    0,
+                    ek,
+                    z6,
+                    self.qmax[k],
+                    &mut diag,
+                );
+                push(
+                    RowKind::PositionLower,
+                    k,
+                    0,
+                    -ek,
+                    z6,
+                    -self.qmin[k],
+                    &mut diag,
+                );
+                push(
+                    RowKind::VelocityUpper,
+                    k,
+                    0,
+                    z6,
+                    ek,
+                    self.vmax[k],
+                    &mut diag,
+                );
+                push(
+                    RowKind::VelocityLower,
+                    k,
+                    0,
+                    z6,
+                    -ek,
+                    self.vmax[k],
+                    &mut diag,
+                );
+                for (pi, pc) in self.pieces[k].iter().enumerate() {
+                    // q + c v ≤ q_max − margin − offset;  −q − c v ≤ −q_min − margin − offset
+                    push(
+                        RowKind::ViabilityUpper,
+                        k,
+                        pi,
+                        ek,
+                        ek * pc.slope,
+                        self.qmax[k] - margin - pc.offset,
+                        &mut diag,
+                    );
+                    push(
+                        RowKind::ViabilityLower,
+                        k,
+                        pi,
+                        -ek,
+                        -ek * pc.slope,
+                        -self.qmin[k] - margin - pc.offset,
+                        &mut diag,
+                    );
+                }
+            }
+        }
+        let segments = p.link_model == LinkModel::Segments;
+        for link in 1..=N_JOINTS {
+            for o in inp.obstacles.get(link) {
+                let (pt, _) = link_point(&self.fk[0], link, o, segments);
+                diag.min_obstacle_distance = diag.min_obstacle_distance.min((pt - o).norm());
+            }
+        }
+        for s in 1..=m {
+            let fk = &self.fk[s];
+            let zeta = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
+            for link in 1..=N_JOINTS {
+                for (j, o) in inp.obstacles.get(link).iter().enumerate() {
+                    let (pt, jac) = link_point(fk, link, o, segments);
+                    if let Some(vd) = VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i, inp.d_s) {
+                        let before = qp.b.len();
+                        push_row(
+                            qp,
+                            &mut rb,
+                            &self.amax,
+                            StageRow {
+                                step: s,
+                                alpha: z6,
+                                beta: vd.beta,
+                                rhs: vd.rhs,
+                            },
+                            RowTag::new(RowKind::Obstacle, link, j, s),
+                            &mut diag,
+                        );
+                        diag.obstacle_rows += qp.b.len() - before;
+                    }
+                }
+            }
+            if p.self_collision {
+                let zs = zeta_schedule(p.self_zeta_init, p.self_zeta_end, s, m);
+                for (pi, &(a, b)) in SELF_COLLISION_PAIRS.iter().enumerate() {
+                    let jac = fk.frame_jacobian(a) - fk.frame_jacobian(b);
+                    if let Some(vd) = VelocityDamper::new(
+                        &fk.frame_origin(a),
+                        &fk.frame_origin(b),
+                        &jac,
+                        zs,
+                        p.self_d_i,
+                        p.self_d_s,
+                    ) {
+                        let before = qp.b.len();
+                        push_row(
+                            qp,
+                            &mut rb,
+                            &self.amax,
+                            StageRow {
+                                step: s,
+                                alpha: z6,
+                                beta: vd.beta,
+                                rhs: vd.rhs,
+                            },
+                            RowTag::new(RowKind::SelfCollision, pi, 0, s),
+                            &mut diag,
+                        );
+                        diag.self_rows += qp.b.len() - before;
+                    }
+                }
+            }
+        }
+        self.row_buf = rb;
+        diag.rows = self.qp.b.len();
+        Ok(diag)
+    }
+
+    /// One MPC step (Algorithm 3.7 lines 4–6): build the QP, solve it, return q̈(k) and the
+    /// set-points. A failed or infeasible QP falls back to braking within the acceleration
+    /// limits (counted in [`IkMpc::counters`]); bad input is an error.
+    pub fn step(&mut self, inp: &MpcInput) -> Result<MpcOutput> {
+        let t0 = Instant::now();
+        let mut diag = self.build(inp)?;
+        let t1 = Instant::now();
+        let stats = self.solver.solve(&self.qp, &mut self.u_sol);
+        let t2 = Instant::now();
+        diag.iterations = stats.iterations;
+        diag.status = stats.status;
+        diag.active = stats.active;
+        let ts = self.params.ts;
+        let m = self.params.horizon;
+        let ok = stats.status == QpStatus::Solved
+            && self.u_sol.iter().all(|v| v.is_finite())
+            && self.qp.max_violation(&self.u_sol) <= ACCEPT_TOL;
+        if ok {
+            // Clip to the bounds (removes round-off only; the check above bounds the excess).
+            for (j, v) in self.u_sol.iter_mut().enumerate() {
+                *v = v.clamp(self.qp.lb[j], self.qp.ub[j]);
+            }
+            self.u_prev_sol.copy_from_slice(&self.u_sol);
+        } else {
+            diag.fallback = true;
+            if diag.status == QpStatus::Solved {
+                diag.status = QpStatus::NumericalError;
+            }
+            self.counters.fallbacks += 1;
+            self.solver.reset();
+            // Braking sequence over the horizon.
+            let mut v = inp.qd;
+            for j in 0..m {
+                let u = braking_input(&v, &self.amax, ts);
+                self.u_prev_sol[6 * j..6 * j + 6].copy_from_slice(u.as_slice());
+                v += u * ts;
+            }
+        }
+        self.have_prev = true;
+        self.counters.steps += 1;
+        // Predicted states of the applied sequence.
+        let (mut q, mut v) = (inp.q, inp.qd);
+        for s in 0..m {
+            let u = JointVector::from_column_slice(&self.u_prev_sol[6 * s..6 * s + 6]);
+            let (qn, vn) = double_integrator(&q, &v, &u, ts);
+            self.pred_q[s] = qn;
+            self.pred_v[s] = vn;
+            q = qn;
+            v = vn;
+        }
+        let u0 = JointVector::from_column_slice(&self.u_prev_sol[..6]);
+        let (q_next, qd_next) = double_integrator(&inp.q, &inp.qd, &u0, ts);
+        diag.build_us = (t1 - t0).as_secs_f64() * 1e6;
+        diag.solve_us = (t2 - t1).as_secs_f64() * 1e6;
+        diag.step_us = t0.elapsed().as_secs_f64() * 1e6;
+        Ok(MpcOutput {
+            qdd: u0,
+            q_next,
+            qd_next,
+            diag,
+        })
+    }
+}
+
+/// A solution is accepted when no row or bound is violated by more than this (row units).
+pub const ACCEPT_TOL: f64 = 1e-7;
+
+/// Condenses a stage row (eq. 3.30/3.34 with eq. 3.20–3.21) and appends it unless the
+/// acceleration bounds make it redundant, or no input can change it.
+fn push_row(
+    qp: &mut MpcQp,
+    rb: &mut [f64],
+    amax: &JointVector,
+    row: StageRow,
+    tag: RowTag,
+    diag: &mut MpcDiagnostics,
+) {
+    let n = qp.n;
+    let ts = qp.ts;
+    let s = row.step;
+    let mut rhs =
+        row.rhs - row.alpha.dot(&(qp.q0 + qp.v0 * (s as f64 * ts))) - row.beta.dot(&qp.v0);
+    let mut reach = 0.0;
+    let mut norm2 = 0.0;
+    for j in 0..n / 6 {
+        let (lu, pu) = (lambda_u(s, j, ts), phi_u(s, j, ts));
+        for k in 0..6 {
+            let a = row.alpha[k] * lu + row.beta[k] * pu;
+            rb[6 * j + k] = a;
+            reach += a.abs() * amax[k];
+            norm2 += a * a;
+        }
+    }
+    if !rhs.is_finite() {
+        rhs = f64::INFINITY;
+    }
+    // Redundant: even the worst input within the bounds satisfies it.
+    if reach <= rhs - 1e-12 * (1.0 + rhs.abs()) {
+        return;
+    }
+    if norm2 < 1e-24 {
+        if rhs < 0.0 {
+            diag.unreachable_rows += 1;
+        }
+        return;
+    }
+    qp.a.extend_from_slice(&rb[..n]);
+    qp.b.push(rhs);
+    qp.tags.push(tag);
+    qp.stage_rows.push(row);
+}

@@ -1,0 +1,384 @@
+//! Interior-point backend: Clarabel on the uncondensed (stage) form of the IK-MPC QP.
+//!
+//! Variables are x = [u₀ … u_{M−1}, q₁, q̇₁, …, q_M, q̇_M] (18M); the double integrator
+//! (eq. 3.5) is 12M equality rows (Clarabel's zero cone), the inequality rows of
+//! [`MpcQp::stage_rows`] each touch one step's state, and the acceleration limits are rows on u.
+//! Sparse LDLᵀ suits this form far better than the dense condensed one. The sparsity pattern
+//! depends only on the horizon and the row tags; when they repeat, the solver object is kept and
+//! only its numbers are updated (Clarabel's data updates), otherwise it is rebuilt.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+use super::{MpcQp, QpSolver, QpStats, QpStatus, RowKind, RowTag};
+
+/// Clarabel's tolerances (tight, so that both backends agree to 1e-6).
+const TOL: f64 = 1e-11;
+
+/// The clarabel backend and its buffers.
+pub struct Clarabel {
+    settings: DefaultSettings<f64>,
+    solver: Option<DefaultSolver<f64>>,
+    /// Tags and horizon of the problem `solver` was built for.
+    pattern: Vec<RowTag>,
+    pattern_m: usize,
+    // triplet and CSC buffers
+    ti: Vec<usize>,
+    tj: Vec<usize>,
+    tv: Vec<f64>,
+    p_csc: Csc,
+    a_csc: Csc,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+#[derive(Default)]
+struct Csc {
+    m: usize,
+    n: usize,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    nzval: Vec<f64>,
+    count: Vec<usize>,
+}
+
+impl Csc {
+    /// Builds the CSC arrays from triplets (entries of one column keep their insertion order,
+    /// columns are filled in order; duplicates are not merged: the builders never emit any).
+    fn from_triplets(&mut self, m: usize, n: usize, ti: &[usize], tj: &[usize], tv: &[f64]) {
+        self.m = m;
+        self.n = n;
+        self.count.clear();
+        self.count.resize(n + 1, 0);
+        for &j in tj {
+            self.count[j + 1] += 1;
+        }
+        for j in 0..n {
+            self.count[j + 1] += self.count[j];
+        }
+        self.colptr.clear();
+        self.colptr.extend_from_slice(&self.count);
+        let nnz = tv.len();
+        self.rowval.clear();
+        self.rowval.resize(nnz, 0);
+        self.nzval.clear();
+        self.nzval.resize(nnz, 0.0);
+        for k in 0..nnz {
+            let j = tj[k];
+            let pos = self.count[j];
+            self.count[j] += 1;
+            self.rowval[pos] = ti[k];
+            self.nzval[pos] = tv[k];
+        }
+        // Row indices must be sorted within each column.
+        for j in 0..n {
+            let (s, e) = (self.colptr[j], self.colptr[j + 1]);
+            let mut idx: [(usize, f64); 64] = [(0, 0.0); 64];
+            if e - s <= 64 {
+                for (t, k) in (s..e).enumerate() {
+                    idx[t] = (self.rowval[k], self.nzval[k]);
+                }
+                idx[..e - s].sort_unstable_by_key(|p| p.0);
+                for (t, k) in (s..e).enumerate() {
+                    self.rowval[k] = idx[t].0;
+                    self.nzval[k] = idx[t].1;
+                }
+            } else {
+                let mut v: Vec<(usize, f64)> =
+                    (s..e).map(|k| (self.rowval[k], self.nzval[k])).collect();
+                v.sort_unstable_by_key(|p| p.0);
+                for (t, k) in (s..e).enumerate() {
+                    self.rowval[k] = v[t].0;
+                    self.nzval[k] = v[t].1;
+                }
+            }
+        }
+    }
+
+    fn matrix(&self) -> CscMatrix<f64> {
+        CscMatrix::new(
+            self.m,
+            self.n,
+            self.colptr.clone(),
+            self.rowval.clone(),
+            self.nzval.clone(),
+        )
+    }
+}
+
+impl Default for Clarabel {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clarabel {
+    /// A fresh backend.
+    pub fn new() -> Self {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .tol_gap_abs(TOL)
+            .tol_gap_rel(TOL)
+            .tol_feas(TOL)
+            .tol_ktratio(1e-9)
+            .max_iter(100)
+            .max_threads(1)
+            .build()
+            .expect("static clarabel settings are valid");
+        Clarabel {
+            settings,
+            solver: None,
+            pattern: Vec::new(),
+            pattern_m: 0,
+            ti: Vec::new(),
+            tj: Vec::new(),
+            tv: Vec::new(),
+            p_csc: Csc::default(),
+            a_csc: Csc::default(),
+            q: Vec::new(),
+            b: Vec::new(),
+        }
+    }
+
+    /// Writes P, q, A, b of the stage form into the buffers.
+    fn assemble(&mut self, qp: &MpcQp) {
+        let m = qp.horizon;
+        let nu = 6 * m;
+        let nx = 18 * m;
+        let ts = qp.ts;
+        let iu = |j: usize, k: usize| 6 * j + k;
+        let iq = |s: usize, k: usize| nu + 12 * (s - 1) + k;
+        let iv = |s: usize, k: usize| nu + 12 * (s - 1) + 6 + k;
+
+        // P (upper triangle) and q.
+        self.ti.clear();
+        self.tj.clear();
+        self.tv.clear();
+        self.q.clear();
+        self.q.resize(nx, 0.0);
+        for j in 0..m {
+            for k in 0..6 {
+                let extra = if j + 1 < m { qp.r_du[k] } else { 0.0 };
+                if j > 0 {
+                    self.ti.push(iu(j - 1, k));
+                    self.tj.push(iu(j, k));
+                    self.tv.push(-qp.r_du[k]);
+                }
+                self.ti.push(iu(j, k));
+                self.tj.push(iu(j, k));
+                self.tv.push(qp.r_u[k] + qp.r_du[k] + extra);
+            }
+        }
+        for k in 0..6 {
+            self.q[iu(0, k)] = -qp.r_du[k] * qp.u_prev[k];
+        }
+        for s in 1..=m {
+            let p = &qp.stage_p[s - 1];
+            for c in 0..6 {
+                for r in 0..=c {
+                    self.ti.push(iv(s, r));
+                    self.tj.push(iv(s, c));
+                    self.tv.push(p[(r, c)]);
+                }
+                self.q[iv(s, c)] = qp.stage_g[s - 1][c];
+            }
+        }
+        self.p_csc
+            .from_triplets(nx, nx, &self.ti, &self.tj, &self.tv);
+
+        // A and b: dynamics (zero cone), stage rows, bounds on u (nonnegative cone).
+        self.ti.clear();
+        self.tj.clear();
+        self.tv.clear();
+        self.b.clear();
+        let mut row = 0usize;
+        for s in 1..=m {
+            for k in 0..6 {
+                // q_s − q_{s−1} − T q̇_{s−1} − ½T² u_{s−1} = 0
+                self.ti.push(row);
+                self.tj.push(iq(s, k));
+                self.tv.push(1.0);
+                if s > 1 {
+                    self.ti.push(row);
+                    self.tj.push(iq(s - 1, k));
+                    self.tv.push(-1.0);
+                    self.ti.push(row);
+                    self.tj.push(iv(s - 1, k));
+                    self.tv.push(-ts);
+                }
+                self.ti.push(row);
+                self.tj.push(iu(s - 1, k));
+                self.tv.push(-0.5 * ts * ts);
+                self.b.push(if s == 1 {
+                    qp.q0[k] + ts * qp.v0[k]
+                } else {
+                    0.0
+                });
+                row += 1;
+                // q̇_s − q̇_{s−1} − T u_{s−1} = 0
+                self.ti.push(row);
+                self.tj.push(iv(s, k));
+                self.tv.push(1.0);
+                if s > 1 {
+                    self.ti.push(row);
+                    self.tj.push(iv(s - 1, k));
+                    self.tv.push(-1.0);
+                }
+                self.ti.push(row);
+                self.tj.push(iu(s - 1, k));
+                self.tv.push(-ts);
+                self.b.push(if s == 1 { qp.v0[k] } else { 0.0 });
+                row += 1;
+            }
+        }
+        for (sr, tag) in qp.stage_rows.iter().zip(&qp.tags) {
+            let kind = tag.kind();
+            let uses_q = kind == RowKind::PositionUpper as u8
+                || kind == RowKind::PositionLower as u8
+                || kind == RowKind::ViabilityUpper as u8
+                || kind == RowKind::ViabilityLower as u8;
+            let uses_v =
+                kind != RowKind::PositionUpper as u8 && kind != RowKind::PositionLower as u8;
+            let single = tag.is_limit();
+            let joint = ((tag.0 >> 16) & 0xff) as usize;
+            for k in 0..6 {
+                if single && k != joint {
+                    continue;
+                }
+                if uses_q {
+                    self.ti.push(row);
+                    self.tj.push(iq(sr.step, k));
+                    self.tv.push(sr.alpha[k]);
+                }
+                if uses_v {
+                    self.ti.push(row);
+                    self.tj.push(iv(sr.step, k));
+                    self.tv.push(sr.beta[k]);
+                }
+            }
+            self.b.push(sr.rhs);
+            row += 1;
+        }
+        for j in 0..nu {
+            self.ti.push(row);
+            self.tj.push(j);
+            self.tv.push(1.0);
+            self.b.push(qp.ub[j]);
+            row += 1;
+        }
+        for j in 0..nu {
+            self.ti.push(row);
+            self.tj.push(j);
+            self.tv.push(-1.0);
+            self.b.push(-qp.lb[j]);
+            row += 1;
+        }
+        self.a_csc
+            .from_triplets(row, nx, &self.ti, &self.tj, &self.tv);
+    }
+}
+
+impl QpSolver for Clarabel {
+    fn name(&self) -> &'static str {
+        "clarabel"
+    }
+
+    fn solve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats {
+        let fail = |status| QpStats {
+            status,
+            iterations: 0,
+            active: 0,
+        };
+        if qp.horizon == 0 || u.len() != qp.n {
+            return fail(QpStatus::NumericalError);
+        }
+        self.assemble(qp);
+        if self
+            .q
+            .iter()
+            .chain(&self.b)
+            .chain(&self.p_csc.nzval)
+            .chain(&self.a_csc.nzval)
+            .any(|v| !v.is_finite())
+        {
+            return fail(QpStatus::NumericalError);
+        }
+        let m = qp.horizon;
+        let n_eq = 12 * m;
+        let n_ineq = self.b.len() - n_eq;
+        let same = self.solver.is_some() && self.pattern_m == m && self.pattern == qp.tags;
+        let mut updated = false;
+        if same {
+            if let Some(s) = self.solver.as_mut() {
+                updated = s.update_P(&self.p_csc.nzval).is_ok()
+                    && s.update_q(&self.q).is_ok()
+                    && s.update_A(&self.a_csc.nzval).is_ok()
+                    && s.update_b(&self.b).is_ok();
+            }
+        }
+        if !updated {
+            let cones = [
+                SupportedConeT::ZeroConeT(n_eq),
+                SupportedConeT::NonnegativeConeT(n_ineq),
+            ];
+            let p = self.p_csc.matrix();
+            let a = self.a_csc.matrix();
+            match DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, self.settings.clone()) {
+                Ok(s) => self.solver = Some(s),
+                Err(_) => {
+                    self.solver = None;
+                    return fail(QpStatus::NumericalError);
+                }
+            }
+            self.pattern.clear();
+            self.pattern.extend_from_slice(&qp.tags);
+            self.pattern_m = m;
+        }
+        let Some(solver) = self.solver.as_mut() else {
+            return fail(QpStatus::NumericalError);
+        };
+        solver.solve();
+        let sol = &solver.solution;
+        let iterations = sol.iterations as usize;
+        let status = match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => QpStatus::Solved,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                QpStatus::Infeasible
+            }
+            SolverStatus::MaxIterations | SolverStatus::MaxTime => QpStatus::MaxIterations,
+            _ => QpStatus::NumericalError,
+        };
+        if status != QpStatus::Solved || sol.x.iter().any(|v| !v.is_finite()) {
+            // A failed solver object may be in a bad state: rebuild next time.
+            self.solver = None;
+            return QpStats {
+                status: if status == QpStatus::Solved {
+                    QpStatus::NumericalError
+                } else {
+                    status
+                },
+                iterations,
+                active: 0,
+            };
+        }
+        u.copy_from_slice(&sol.x[..qp.n]);
+        let active = sol.s[n_eq..]
+            .iter()
+            .zip(&sol.z[n_eq..])
+            .filter(|(s, z)| **s < **z)
+            .count();
+        QpStats {
+            status,
+            iterations,
+            active,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.solver = None;
+    }
+}

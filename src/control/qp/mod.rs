@@ -1,0 +1,255 @@
+//! The IK-MPC quadratic program (eq. 3.39–3.40) and the small trait its solvers implement.
+//!
+//! [`MpcQp`] carries the same problem in two forms, built together by the controller so that they
+//! cannot drift apart:
+//!
+//! * **condensed** (the thesis' form, eq. 3.29 + 3.38): the decision variable is
+//!   U = [u₀; …; u_{M−1}] ∈ ℝ^{6M}; min ½ Uᵀ H U + cᵀ U s.t. A U ≤ b, lb ≤ U ≤ ub. Dense; the
+//!   active-set backend solves this one.
+//! * **stage** (uncondensed): the predicted states q_s, q̇_s (s = 1…M) are variables too and the
+//!   double integrator (eq. 3.5) becomes equality rows; the cost is a sum of per-step terms and
+//!   every inequality row touches one step's state. Sparse; the clarabel backend solves this one.
+//!
+//! Both are the *normalised* cost: the thesis' weights span 19 orders of magnitude, so the whole
+//! cost is multiplied by [`MpcQp::scale`] (which does not move the minimiser).
+
+pub mod active_set;
+pub mod clarabel;
+
+use nalgebra::{Matrix6, Vector6};
+
+pub use active_set::ActiveSet;
+pub use clarabel::Clarabel;
+
+/// One inequality row in stage form: αᵀ q_s + βᵀ q̇_s ≤ rhs at predicted step `step` (1…M).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StageRow {
+    /// Predicted step s, 1…M.
+    pub step: usize,
+    /// Coefficients on q_s.
+    pub alpha: Vector6<f64>,
+    /// Coefficients on q̇_s.
+    pub beta: Vector6<f64>,
+    /// Right-hand side.
+    pub rhs: f64,
+}
+
+/// What a row stands for; part of its [`RowTag`], used to warm-start the active set from one
+/// step to the next and for diagnostics.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum RowKind {
+    /// q_s ≤ q_max (eq. 3.31).
+    PositionUpper = 1,
+    /// q_s ≥ q_min.
+    PositionLower = 2,
+    /// q̇_s ≤ q̇_max.
+    VelocityUpper = 3,
+    /// q̇_s ≥ q̇_min.
+    VelocityLower = 4,
+    /// Viability bound toward q_max (one piece of the braking curve).
+    ViabilityUpper = 5,
+    /// Viability bound toward q_min.
+    ViabilityLower = 6,
+    /// Velocity damper link point ↔ obstacle point (eq. 3.34).
+    Obstacle = 7,
+    /// Velocity damper between two link points (eq. 3.37).
+    SelfCollision = 8,
+}
+
+/// Identity of a row: kind, two small indices (joint/piece, link/obstacle, pair) and the step.
+/// Stable from one control step to the next, so that `shifted()` names the same physical
+/// constraint one step earlier in the new horizon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RowTag(pub u32);
+
+impl RowTag {
+    /// Builds a tag (`a`, `b` < 256, `step` < 256).
+    pub fn new(kind: RowKind, a: usize, b: usize, step: usize) -> Self {
+        RowTag(
+            (kind as u32) << 24
+                | ((a as u32) & 0xff) << 16
+                | ((b as u32) & 0xff) << 8
+                | (step as u32 & 0xff),
+        )
+    }
+    /// The kind of row.
+    pub fn kind(self) -> u8 {
+        (self.0 >> 24) as u8
+    }
+    /// Predicted step s.
+    pub fn step(self) -> usize {
+        (self.0 & 0xff) as usize
+    }
+    /// The same constraint one control step later (step s − 1); `None` for s = 1.
+    pub fn shifted(self) -> Option<RowTag> {
+        let s = self.step();
+        (s > 1).then(|| RowTag(self.0 - 1))
+    }
+    /// Whether the row is a motion-limit row (position, velocity or viability).
+    pub fn is_limit(self) -> bool {
+        (1..=6).contains(&self.kind())
+    }
+    /// Whether the row is an obstacle or self-collision velocity damper.
+    pub fn is_damper(self) -> bool {
+        self.kind() == RowKind::Obstacle as u8 || self.kind() == RowKind::SelfCollision as u8
+    }
+}
+
+/// The IK-MPC QP in both forms (see the module docs). Buffers are reused from step to step.
+#[derive(Clone, Debug, Default)]
+pub struct MpcQp {
+    /// Horizon M.
+    pub horizon: usize,
+    /// Sample time T_s [s].
+    pub ts: f64,
+    /// Number of decision variables 6M.
+    pub n: usize,
+    /// The factor every cost term was multiplied by.
+    pub scale: f64,
+    /// Condensed Hessian H, n×n row-major (symmetric).
+    pub h: Vec<f64>,
+    /// Condensed linear term c.
+    pub c: Vec<f64>,
+    /// Condensed inequality rows A (rows × n, row-major).
+    pub a: Vec<f64>,
+    /// Right-hand sides b.
+    pub b: Vec<f64>,
+    /// Identity of every row.
+    pub tags: Vec<RowTag>,
+    /// Lower bounds on U (the acceleration limits, eq. 3.31 last rows).
+    pub lb: Vec<f64>,
+    /// Upper bounds on U.
+    pub ub: Vec<f64>,
+    /// Current joint position q(k) (state the prediction starts from).
+    pub q0: Vector6<f64>,
+    /// Current joint velocity q̇(k).
+    pub v0: Vector6<f64>,
+    /// Stage cost on q̇_s: ½ q̇_sᵀ P_s q̇_s + g_sᵀ q̇_s, s = 1…M (index s − 1).
+    pub stage_p: Vec<Matrix6<f64>>,
+    /// Stage linear terms g_s.
+    pub stage_g: Vec<Vector6<f64>>,
+    /// ½ u_jᵀ diag(r_u) u_j for every input.
+    pub r_u: Vector6<f64>,
+    /// ½ (u_j − u_{j−1})ᵀ diag(r_du) (u_j − u_{j−1}), j = 0…M−1, u_{−1} = `u_prev`.
+    pub r_du: Vector6<f64>,
+    /// Previously applied input q̈(k−1).
+    pub u_prev: Vector6<f64>,
+    /// The inequality rows in stage form, in the same order as `a`/`b`.
+    pub stage_rows: Vec<StageRow>,
+}
+
+impl MpcQp {
+    /// Number of inequality rows (besides the bounds on U).
+    pub fn rows(&self) -> usize {
+        self.b.len()
+    }
+
+    /// Row `i` of A.
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.a[i * self.n..(i + 1) * self.n]
+    }
+
+    /// Condensed objective ½ Uᵀ H U + cᵀ U.
+    pub fn objective(&self, u: &[f64]) -> f64 {
+        let n = self.n;
+        let mut f = 0.0;
+        for i in 0..n {
+            let hu: f64 = (0..n).map(|j| self.h[i * n + j] * u[j]).sum();
+            f += u[i] * (0.5 * hu + self.c[i]);
+        }
+        f
+    }
+
+    /// Largest violation of any row or bound at `u` (≤ 0 when feasible): max(Aᵢu − bᵢ, u − ub, lb − u).
+    pub fn max_violation(&self, u: &[f64]) -> f64 {
+        let mut worst = f64::NEG_INFINITY;
+        for i in 0..self.rows() {
+            let ax: f64 = self.row(i).iter().zip(u).map(|(a, x)| a * x).sum();
+            worst = worst.max(ax - self.b[i]);
+        }
+        for j in 0..self.n {
+            worst = worst.max(u[j] - self.ub[j]).max(self.lb[j] - u[j]);
+        }
+        worst
+    }
+}
+
+/// How a solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpStatus {
+    /// Optimal solution found.
+    Solved,
+    /// The constraints admit no solution.
+    Infeasible,
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// The solver failed numerically (or H was not positive definite).
+    NumericalError,
+}
+
+/// Statistics of one solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpStats {
+    pub status: QpStatus,
+    /// Solver iterations (active-set: constraint additions + removals; clarabel: IPM iterations).
+    pub iterations: usize,
+    /// Number of rows (or bounds) active at the solution.
+    pub active: usize,
+}
+
+/// A QP backend. `solve` writes the minimiser U into `u` (length `qp.n`) and never panics; on any
+/// status but [`QpStatus::Solved`] the content of `u` is unspecified (but finite) and the caller
+/// falls back. Implementations keep their buffers between calls.
+pub trait QpSolver {
+    /// Backend name as the CLI spells it.
+    fn name(&self) -> &'static str;
+    /// Solves `qp`; see the trait docs.
+    fn solve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats;
+    /// Forgets any warm-start information (e.g. after a fallback).
+    fn reset(&mut self) {}
+}
+
+/// Which backend to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverKind {
+    /// Dense Goldfarb–Idnani dual active-set method, warm-started ([`ActiveSet`]).
+    #[default]
+    ActiveSet,
+    /// Clarabel interior point on the sparse stage form ([`Clarabel`]).
+    Clarabel,
+}
+
+impl SolverKind {
+    /// The CLI spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::ActiveSet => "active-set",
+            SolverKind::Clarabel => "clarabel",
+        }
+    }
+
+    /// A fresh backend of this kind.
+    pub fn build(self) -> Box<dyn QpSolver> {
+        match self {
+            SolverKind::ActiveSet => Box::new(ActiveSet::new()),
+            SolverKind::Clarabel => Box::new(Clarabel::new()),
+        }
+    }
+}
+
+impl std::str::FromStr for SolverKind {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> crate::Result<Self> {
+        match s {
+            "active-set" => Ok(SolverKind::ActiveSet),
+            "clarabel" => Ok(SolverKind::Clarabel),
+            _ => Err(crate::Error::invalid(
+                "solver",
+                format!("'{s}' is not one of active-set, clarabel"),
+            )),
+        }
+    }
+}
