@@ -336,6 +336,10 @@ impl IkMpc {
     pub fn predicted_qd(&self) -> &[JointVector] {
         &self.pred_v
     }
+    /// The linearisation point of the last build: q̂(k…k+M) from the previous solution shifted.
+    pub fn linearization(&self) -> &[JointVector] {
+        &self.q_hat
+    }
     /// The last solution U (6M).
     pub fn solution(&self) -> &[f64] {
         &self.u_prev_sol
@@ -798,13 +802,16 @@ fn push_row(
     let s = row.step;
     let mut rhs =
         row.rhs - row.alpha.dot(&(qp.q0 + qp.v0 * (s as f64 * ts))) - row.beta.dot(&qp.v0);
+    // Only u_j with j < s reach step s; only joints with a nonzero coefficient matter.
     let mut reach = 0.0;
     let mut norm2 = 0.0;
-    for j in 0..n / 6 {
-        let (lu, pu) = (lambda_u(s, j, ts), phi_u(s, j, ts));
-        for k in 0..6 {
-            let a = row.alpha[k] * lu + row.beta[k] * pu;
-            rb[6 * j + k] = a;
+    for k in 0..6 {
+        let (al, be) = (row.alpha[k], row.beta[k]);
+        if al == 0.0 && be == 0.0 {
+            continue;
+        }
+        for j in 0..s {
+            let a = al * lambda_u(s, j, ts) + be * phi_u(s, j, ts);
             reach += a.abs() * amax[k];
             norm2 += a * a;
         }
@@ -821,6 +828,13 @@ fn push_row(
             diag.unreachable_rows += 1;
         }
         return;
+    }
+    rb[..n].fill(0.0);
+    for j in 0..s {
+        let (lu, pu) = (lambda_u(s, j, ts), phi_u(s, j, ts));
+        for k in 0..6 {
+            rb[6 * j + k] = row.alpha[k] * lu + row.beta[k] * pu;
+        }
     }
     qp.a.extend_from_slice(&rb[..n]);
     qp.b.push(rhs);

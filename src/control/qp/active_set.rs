@@ -24,7 +24,9 @@ const EPS: f64 = 1e-14;
 #[derive(Debug, Default)]
 pub struct ActiveSet {
     n: usize,
-    /// Working rows: the QP's rows, then x ≤ ub, then −x ≤ −lb (row-major).
+    /// Number of general rows (the bounds follow virtually).
+    m_gen: usize,
+    /// Working rows: the QP's general rows (row-major); `rhs` continues with ub and −lb.
     rows: Vec<f64>,
     rhs: Vec<f64>,
     norms: Vec<f64>,
@@ -77,32 +79,53 @@ impl ActiveSet {
     fn load(&mut self, n: usize, a: &[f64], b: &[f64], lb: &[f64], ub: &[f64]) {
         self.n = n;
         let m = b.len();
+        self.m_gen = m;
         self.rows.clear();
         self.rhs.clear();
         self.norms.clear();
         self.rows.extend_from_slice(&a[..m * n]);
         self.rhs.extend_from_slice(b);
-        for (k, &v) in ub.iter().enumerate() {
-            self.rows
-                .extend((0..n).map(|j| if j == k { 1.0 } else { 0.0 }));
-            self.rhs.push(v);
-        }
-        for (k, &v) in lb.iter().enumerate() {
-            self.rows
-                .extend((0..n).map(|j| if j == k { -1.0 } else { 0.0 }));
-            self.rhs.push(-v);
-        }
-        for i in 0..self.rhs.len() {
+        // Bounds are virtual rows m…m+n (x ≤ ub) and m+n…m+2n (−x ≤ −lb): slack and normal
+        // are read directly, never as dense rows.
+        self.rhs.extend_from_slice(ub);
+        self.rhs.extend(lb.iter().map(|v| -v));
+        for i in 0..m {
             let r = &self.rows[i * n..(i + 1) * n];
             self.norms.push(r.iter().map(|v| v * v).sum::<f64>().sqrt());
         }
+        self.norms.resize(m + 2 * n, 1.0);
     }
 
     #[inline]
     fn slack(&self, i: usize, x: &[f64]) -> f64 {
         let n = self.n;
-        let r = &self.rows[i * n..(i + 1) * n];
-        self.rhs[i] - r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+        let m = self.m_gen;
+        if i < m {
+            let r = &self.rows[i * n..(i + 1) * n];
+            self.rhs[i] - r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+        } else if i < m + n {
+            self.rhs[i] - x[i - m]
+        } else {
+            self.rhs[i] + x[i - m - n]
+        }
+    }
+
+    /// n⁺ = −a_i into `self.np`.
+    fn load_normal(&mut self, i: usize) {
+        let n = self.n;
+        let m = self.m_gen;
+        if i < m {
+            for k in 0..n {
+                self.np[k] = -self.rows[i * n + k];
+            }
+        } else {
+            self.np.iter_mut().for_each(|v| *v = 0.0);
+            if i < m + n {
+                self.np[i - m] = -1.0;
+            } else {
+                self.np[i - m - n] = 1.0;
+            }
+        }
     }
 
     fn run(&mut self, h: &[f64], c: &[f64], x: &mut [f64]) -> QpStats {
@@ -225,9 +248,7 @@ impl ActiveSet {
                 };
             }
             // n⁺ = −a_p (GI's rows are nᵀx ≥ b′).
-            for k in 0..n {
-                self.np[k] = -self.rows[p * n + k];
-            }
+            self.load_normal(p);
             self.u[iq] = 0.0;
             let mut sp = self.slack(p, x); // < 0
             loop {

@@ -1,0 +1,187 @@
+//! The dense Goldfarb–Idnani solver against a second method (enumeration of active sets) on small
+//! random QPs, its failure modes, and the Cholesky it rests on.
+
+mod common;
+
+use rand::Rng;
+use twin::control::qp::active_set::cholesky_lower;
+use twin::control::qp::{ActiveSet, QpStatus};
+
+/// Solves min ½xᵀHx + cᵀx s.t. rows `act` of A x = b by the KKT system (Gaussian elimination);
+/// returns x and the multipliers.
+fn equality_qp(
+    h: &[f64],
+    c: &[f64],
+    a: &[Vec<f64>],
+    b: &[f64],
+    act: &[usize],
+) -> Option<(Vec<f64>, Vec<f64>)> {
+    let n = c.len();
+    let k = act.len();
+    let dim = n + k;
+    let mut m = vec![vec![0.0; dim + 1]; dim];
+    for i in 0..n {
+        for j in 0..n {
+            m[i][j] = h[i * n + j];
+        }
+        m[i][dim] = -c[i];
+        for (t, &r) in act.iter().enumerate() {
+            m[i][n + t] = a[r][i];
+            m[n + t][i] = a[r][i];
+        }
+    }
+    for (t, &r) in act.iter().enumerate() {
+        m[n + t][dim] = b[r];
+    }
+    for col in 0..dim {
+        let piv = (col..dim).max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))?;
+        if m[piv][col].abs() < 1e-12 {
+            return None;
+        }
+        m.swap(col, piv);
+        for r in 0..dim {
+            if r != col {
+                let f = m[r][col] / m[col][col];
+                for cc in col..=dim {
+                    m[r][cc] -= f * m[col][cc];
+                }
+            }
+        }
+    }
+    let sol: Vec<f64> = (0..dim).map(|i| m[i][dim] / m[i][i]).collect();
+    Some((sol[..n].to_vec(), sol[n..].to_vec()))
+}
+
+/// The KKT point by enumerating every subset of rows (second method, tiny problems only).
+fn brute_force(h: &[f64], c: &[f64], a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
+    let m = b.len();
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for mask in 0u32..(1 << m) {
+        let act: Vec<usize> = (0..m).filter(|i| mask >> i & 1 == 1).collect();
+        if act.len() > c.len() {
+            continue;
+        }
+        let Some((x, lam)) = equality_qp(h, c, a, b, &act) else {
+            continue;
+        };
+        // KKT of aᵢᵀx ≤ bᵢ: Hx + c + Aᵀλ = 0 with λ ≥ 0 (the system above).
+        if lam.iter().any(|l| *l < -1e-9) {
+            continue;
+        }
+        let feasible =
+            (0..m).all(|i| a[i].iter().zip(&x).map(|(p, q)| p * q).sum::<f64>() <= b[i] + 1e-9);
+        if !feasible {
+            continue;
+        }
+        let n = c.len();
+        let f: f64 = (0..n)
+            .map(|i| x[i] * (0.5 * (0..n).map(|j| h[i * n + j] * x[j]).sum::<f64>() + c[i]))
+            .sum();
+        if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
+            best = Some((f, x));
+        }
+    }
+    best.map(|(_, x)| x)
+}
+
+#[test]
+fn goldfarb_idnani_matches_active_set_enumeration() {
+    let mut rng = common::rng(7);
+    let mut solver = ActiveSet::new();
+    let mut compared = 0;
+    let mut with_active = 0;
+    for _ in 0..400 {
+        let n = rng.random_range(2..=4);
+        let m = rng.random_range(1..=6);
+        // H = GᵀG + 0.1 I
+        let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mut h = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| g[k * n + i] * g[k * n + j]).sum::<f64>()
+                    + if i == j { 0.1 } else { 0.0 };
+            }
+        }
+        let c: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let x_feas: Vec<f64> = (0..n).map(|_| rng.random_range(-0.5..0.5)).collect();
+        let a: Vec<Vec<f64>> = (0..m)
+            .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .collect();
+        let b: Vec<f64> = a
+            .iter()
+            .map(|r| {
+                r.iter().zip(&x_feas).map(|(p, q)| p * q).sum::<f64>() + rng.random_range(0.0..0.5)
+            })
+            .collect();
+        let flat: Vec<f64> = a.iter().flatten().copied().collect();
+        let big = vec![1e6; n];
+        let lb: Vec<f64> = big.iter().map(|v| -v).collect();
+        let mut x = vec![0.0; n];
+        let st = solver.solve_dense(&h, &c, &flat, &b, &lb, &big, &mut x);
+        assert_eq!(st.status, QpStatus::Solved);
+        let reference = brute_force(&h, &c, &a, &b).expect("feasible by construction");
+        for (p, q) in x.iter().zip(&reference) {
+            assert!(
+                (p - q).abs() < 1e-8,
+                "GI {x:?} vs enumeration {reference:?}"
+            );
+        }
+        compared += 1;
+        if st.active > 0 {
+            with_active += 1;
+        }
+    }
+    assert_eq!(compared, 400);
+    assert!(
+        with_active > 100,
+        "only {with_active} instances had active rows"
+    );
+}
+
+#[test]
+fn infeasible_and_bad_problems_do_not_panic() {
+    let mut s = ActiveSet::new();
+    let h = [1.0, 0.0, 0.0, 1.0];
+    let c = [0.0, 0.0];
+    // x₀ ≤ −1 and −x₀ ≤ −1 (x₀ ≥ 1): infeasible.
+    let a = [1.0, 0.0, -1.0, 0.0];
+    let b = [-1.0, -1.0];
+    let inf = [1e6, 1e6];
+    let ninf = [-1e6, -1e6];
+    let mut x = [0.0; 2];
+    let st = s.solve_dense(&h, &c, &a, &b, &ninf, &inf, &mut x);
+    assert_eq!(st.status, QpStatus::Infeasible);
+    assert!(x.iter().all(|v| v.is_finite()));
+    // Bounds contradicting a row.
+    let st = s.solve_dense(&h, &c, &a[..2], &b[..1], &[0.0, 0.0], &inf, &mut x);
+    assert_eq!(st.status, QpStatus::Infeasible);
+    // Not positive definite.
+    let st = s.solve_dense(&[1.0, 0.0, 0.0, -1.0], &c, &[], &[], &ninf, &inf, &mut x);
+    assert_eq!(st.status, QpStatus::NumericalError);
+    // NaN data.
+    let st = s.solve_dense(&h, &[f64::NAN, 0.0], &[], &[], &ninf, &inf, &mut x);
+    assert_eq!(st.status, QpStatus::NumericalError);
+    assert!(x.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn cholesky_reproduces_the_matrix() {
+    let mut rng = common::rng(3);
+    let n = 7;
+    let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut h = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            h[i * n + j] = (0..n).map(|k| g[k * n + i] * g[k * n + j]).sum::<f64>()
+                + if i == j { 0.5 } else { 0.0 };
+        }
+    }
+    let mut l = h.clone();
+    assert!(cholesky_lower(&mut l, n));
+    for i in 0..n {
+        for j in 0..=i {
+            let v: f64 = (0..=j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+            assert!((v - h[i * n + j]).abs() < 1e-12);
+        }
+    }
+}
