@@ -19,6 +19,7 @@
 //! Jacobians, ZYZ angles, the feasible workspace), the `twin fk` command, and the [`world`]:
 //! scenarios, the Rapier physics plant, the LiDAR and the collision truth.
 
+pub mod control;
 pub mod error;
 pub mod params;
 pub mod perception;
