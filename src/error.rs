@@ -51,7 +51,8 @@ impl Error {
         2
     }
 
-    pub(crate) fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
+    /// An [`Error::Invalid`] naming `what` and the problem.
+    pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Invalid {
             what: what.into(),
             message: message.into(),

@@ -25,6 +25,7 @@ pub mod params;
 pub mod perception;
 pub mod planner;
 pub mod robot;
+pub mod sim;
 pub mod world;
 
 pub use error::{Error, Result};

@@ -15,13 +15,20 @@ use twin::world::Scenario;
     version,
     about = "MyCobot280 digital twin: LiDAR, convex free-space planner, IK-MPC"
 )]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    run: run_cli::RunArgs,
 }
+
+mod run_cli;
 
 #[derive(Subcommand)]
 enum Command {
+    /// Many seeded runs of one scenario in parallel (no rendering): a table, or JSON.
+    Validate(run_cli::ValidateArgs),
     /// End-effector position and ZYZ angles for a joint configuration [rad].
     Fk {
         /// URDF file to use instead of the built-in MyCobot280 (its last frame after its six
@@ -97,8 +104,12 @@ fn scenario_json(s: &Scenario) -> serde_json::Value {
     })
 }
 
-fn run(cli: Cli) -> twin::Result<()> {
-    match cli.command {
+fn run(cli: Cli) -> twin::Result<u8> {
+    let Some(command) = cli.command else {
+        return run_cli::run_scenario(&cli.run);
+    };
+    match command {
+        Command::Validate(args) => return run_cli::run_validate(&args),
         Command::Fk { urdf, json, q } => {
             let chain = load_chain(&urdf)?;
             chain.check_configuration(&q)?;
@@ -230,13 +241,13 @@ fn run(cli: Cli) -> twin::Result<()> {
             }
         }
     }
-    Ok(())
+    Ok(0)
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => ExitCode::from(code),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code() as u8)

@@ -1,0 +1,237 @@
+//! The main job of `twin` (`--scenario …`) and `twin validate`: flags → [`RunConfig`], a progress
+//! bar on stderr, the summary on stdout, `summary.json` and `trajectory.csv` in the output folder.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use twin::control::SolverKind;
+use twin::params::LinkModel;
+use twin::sim::record::{write_summary, write_trajectory};
+use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
+use twin::sim::{run, LidarSchedule, PlantKind, RunConfig};
+use twin::world::Scenario;
+use twin::{Error, Result};
+
+/// Flags shared by a single run and `validate`.
+#[derive(Args, Clone, Debug)]
+pub struct RunFlags {
+    /// Plant: `physics` (Rapier multibody with servo motors) or `ideal` (the thesis' double
+    /// integrator).
+    #[arg(long, default_value = "physics")]
+    pub plant: String,
+    /// QP backend of the IK-MPC: `active-set` or `clarabel`.
+    #[arg(long, default_value = "active-set")]
+    pub solver: String,
+    /// MPC horizon M.
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// LiDAR refresh period τ_Li [s], or `step` (or 0) to scan every control step.
+    #[arg(long, default_value = "step")]
+    pub lidar_period: String,
+    /// Obstacle dampers on `joint-origins` (the thesis' link points) or `segments` (link bodies).
+    #[arg(long)]
+    pub link_model: Option<String>,
+    /// Goal tolerance [m].
+    #[arg(long, default_value_t = 0.01)]
+    pub goal_tolerance: f64,
+    /// Time limit [s] (default: the scenario's).
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+}
+
+impl RunFlags {
+    pub fn config(&self) -> Result<RunConfig> {
+        let mut c = RunConfig::default();
+        c.plant = match self.plant.as_str() {
+            "physics" => PlantKind::Physics,
+            "ideal" => PlantKind::Ideal,
+            other => {
+                return Err(Error::invalid(
+                    "--plant",
+                    format!("'{other}' is not physics or ideal"),
+                ))
+            }
+        };
+        c.solver = match self.solver.as_str() {
+            "active-set" => SolverKind::ActiveSet,
+            "clarabel" => SolverKind::Clarabel,
+            other => {
+                return Err(Error::invalid(
+                    "--solver",
+                    format!("'{other}' is not active-set or clarabel"),
+                ))
+            }
+        };
+        if let Some(m) = self.horizon {
+            if !(1..=50).contains(&m) {
+                return Err(Error::invalid(
+                    "--horizon",
+                    format!("{m} must be in 1..=50"),
+                ));
+            }
+            c.mpc.horizon = m;
+        }
+        c.lidar_schedule = match self.lidar_period.as_str() {
+            "step" => LidarSchedule::EveryStep,
+            s => match s.parse::<f64>() {
+                Ok(0.0) => LidarSchedule::EveryStep,
+                Ok(p) if p.is_finite() && p > 0.0 => LidarSchedule::Period(p),
+                _ => {
+                    return Err(Error::invalid(
+                        "--lidar-period",
+                        format!("'{s}' is not a positive number of seconds or 'step'"),
+                    ))
+                }
+            },
+        };
+        if let Some(m) = &self.link_model {
+            c.mpc.link_model = match m.as_str() {
+                "joint-origins" => LinkModel::JointOrigins,
+                "segments" => LinkModel::Segments,
+                other => {
+                    return Err(Error::invalid(
+                        "--link-model",
+                        format!("'{other}' is not joint-origins or segments"),
+                    ))
+                }
+            };
+        }
+        c.goal_tolerance = self.goal_tolerance;
+        c.time_limit = self.time_limit;
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+/// `twin --scenario NAME|FILE …`
+#[derive(Args, Clone, Debug)]
+pub struct RunArgs {
+    /// Built-in scenario (see `twin scenarios`) or a scenario TOML file.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub scenario: Option<String>,
+    /// Seed of the random obstacles (default: the scenario's own).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Write rendered PNG frames into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// Output folder for summary.json and trajectory.csv (default: the frames folder, or out/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the summary as JSON only.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub flags: RunFlags,
+}
+
+fn bar(total: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::stderr());
+    if let Ok(style) =
+        ProgressStyle::with_template(&format!("{what} {{bar:40}} {{pos}}/{{len}} {{msg}}"))
+    {
+        pb.set_style(style);
+    }
+    pb
+}
+
+/// Runs one scenario; returns the exit status (0 success, 1 task failed).
+pub fn run_scenario(args: &RunArgs) -> Result<u8> {
+    let name = args.scenario.as_deref().ok_or_else(|| {
+        Error::invalid(
+            "arguments",
+            "give --scenario NAME|FILE or a subcommand (see --help)",
+        )
+    })?;
+    let scenario = Scenario::resolve(name)?;
+    let config = args.flags.config()?;
+    let out = args
+        .out
+        .clone()
+        .or_else(|| args.frames.clone())
+        .unwrap_or_else(|| PathBuf::from("out"));
+    if args.frames.is_some() {
+        eprintln!(
+            "note: --frames: the off-screen renderer is not built yet; no frames are written"
+        );
+    }
+    let pb = bar(
+        (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
+        &scenario.name,
+    );
+    let result = run(&scenario, args.seed, &config, &mut |v| {
+        if v.k % 25 == 0 {
+            pb.set_position(v.k as u64);
+        }
+        true
+    })?;
+    pb.finish_and_clear();
+    write_summary(&out, &result.summary)?;
+    write_trajectory(&out, &result.rows)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&result.summary)
+                .map_err(|e| Error::invalid("summary", e.to_string()))?
+        );
+    } else {
+        print!("{}", result.summary.text());
+        println!("  wrote {}/summary.json and trajectory.csv", out.display());
+    }
+    Ok(if result.summary.success { 0 } else { 1 })
+}
+
+/// `twin validate`.
+#[derive(Args, Clone, Debug)]
+pub struct ValidateArgs {
+    /// Built-in scenario or a scenario TOML file.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub scenario: String,
+    /// Seed range A..B (B exclusive).
+    #[arg(long, value_name = "A..B")]
+    pub seeds: String,
+    /// Parallel runs (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Run only shard I of N of the seed range (1-based), for a cluster's job array.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Print JSON only.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub flags: RunFlags,
+}
+
+pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
+    let scenario = Scenario::resolve(&args.scenario)?;
+    let config = args.flags.config()?;
+    let mut seeds = parse_seeds(&args.seeds)?;
+    if let Some(s) = &args.shard {
+        seeds = shard(seeds, parse_shard(s)?);
+    }
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        return Err(Error::invalid("--jobs", "0 must be at least 1"));
+    }
+    let pb = bar(
+        seeds.end - seeds.start,
+        &format!("validate {}", scenario.name),
+    );
+    let rep = validate(&scenario, seeds, &config, jobs, &|d, _| {
+        pb.set_position(d as u64)
+    })?;
+    pb.finish_and_clear();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&rep).map_err(|e| Error::invalid("report", e.to_string()))?
+        );
+    } else {
+        print!("{}", rep.table());
+    }
+    Ok(if rep.failures.is_empty() { 0 } else { 1 })
+}

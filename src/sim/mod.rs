@@ -1,0 +1,10 @@
+//! The closed loop of Fig. 3.14 ([`runner`]): the LiDAR scans, the planner plans, the IK-MPC
+//! tracks, the plant moves, and the evaluator compares everything with the truth. Only this
+//! module holds both sides; [`record`] writes what a run did, [`validate`] runs seeded batches.
+
+pub mod record;
+pub mod runner;
+pub mod validate;
+
+pub use record::{RunSummary, Stats, StepRow};
+pub use runner::{run, LidarSchedule, PlantKind, RunConfig, RunResult};

@@ -1,0 +1,331 @@
+//! What a run did: `summary.json` (the fields of INTERFACE.md and more) and `trajectory.csv`
+//! (one row per control step, every column named in the header).
+
+use std::io::Write;
+use std::path::Path;
+
+use nalgebra::Vector6;
+use serde::Serialize;
+
+use super::runner::RunConfig;
+use crate::robot::JointVector;
+use crate::world::{Scenario, Task, TruthSummary};
+use crate::{Error, Result};
+
+/// Timings collected during a run (each entry one call).
+#[derive(Clone, Debug, Default)]
+pub struct Stats {
+    pub mpc_us: Vec<f64>,
+    pub planner_ms: Vec<f64>,
+    pub lidar_us: Vec<f64>,
+    pub sim_time: f64,
+    pub final_error: f64,
+}
+
+/// One control step of `trajectory.csv`.
+#[derive(Clone, Debug)]
+pub struct StepRow {
+    pub t: f64,
+    pub q: JointVector,
+    pub qd: JointVector,
+    pub qdd: JointVector,
+    /// End-effector pose [p; ZYZ] and its reference.
+    pub ee: Vector6<f64>,
+    pub reference: Vector6<f64>,
+    /// Smallest distance link point → obstacle point the controller was given [m] (∞: none).
+    pub perceived_m: f64,
+    /// True clearance robot → obstacles and ground, and between non-adjacent links [m].
+    pub clearance_m: f64,
+    pub self_clearance_m: f64,
+    pub mpc_us: f64,
+    pub fallback: bool,
+}
+
+/// Median, 99th percentile and maximum.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct Spread {
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+/// Median and maximum.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct MedMax {
+    pub median: f64,
+    pub max: f64,
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i]
+}
+
+impl Spread {
+    pub fn of(v: &[f64]) -> Spread {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        Spread {
+            median: quantile(&s, 0.5),
+            p99: quantile(&s, 0.99),
+            max: s.last().copied().unwrap_or(0.0),
+        }
+    }
+}
+
+impl MedMax {
+    pub fn of(v: &[f64]) -> MedMax {
+        let s = Spread::of(v);
+        MedMax {
+            median: s.median,
+            max: s.max,
+        }
+    }
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    pub seed: u64,
+    pub plant: String,
+    pub solver: String,
+    pub horizon: usize,
+    pub lidar_period_s: Option<f64>,
+    pub link_model: String,
+    pub task: String,
+    pub reached_target: bool,
+    pub returned_home: bool,
+    pub goal_tolerance_m: f64,
+    pub final_error_m: f64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+    pub segments: usize,
+    pub collisions: usize,
+    pub self_collisions: usize,
+    pub min_clearance_m: f64,
+    pub min_self_clearance_m: f64,
+    pub first_contact_time_s: Option<f64>,
+    pub limit_violations: usize,
+    pub qp_failures: usize,
+    pub mpc_step_us: Spread,
+    pub planner_ms: MedMax,
+    pub lidar_scan_us: MedMax,
+    /// Whether the run did its task: every goal reached, no collision, no self-collision.
+    pub success: bool,
+    /// Why not, when it did not (the first reason).
+    pub failure: Option<String>,
+    pub truth: TruthSummary,
+}
+
+impl RunSummary {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        scenario: &Scenario,
+        seed: u64,
+        config: &RunConfig,
+        reached: &[bool],
+        stats: Stats,
+        segments: usize,
+        truth: &TruthSummary,
+        qp_failures: usize,
+        failure: Option<String>,
+        wall: f64,
+    ) -> RunSummary {
+        let reached_target = reached.first().copied().unwrap_or(false);
+        let returned_home = match scenario.task {
+            Task::ReachAndReturn => reached.get(1).copied().unwrap_or(false),
+            Task::Reach => false,
+        };
+        let done = reached.iter().all(|&r| r);
+        let mut reason = failure;
+        if truth.collisions > 0 {
+            reason = Some(format!(
+                "collision: {} steps in contact, first at t = {:.2} s (min clearance {:.4} m)",
+                truth.collisions,
+                truth.first_contact_time_s.unwrap_or(f64::NAN),
+                truth.min_clearance_m
+            ));
+        } else if truth.self_collisions > 0 {
+            reason = Some(format!("self-collision in {} steps", truth.self_collisions));
+        } else if done {
+            reason = None;
+        } else if reason.is_none() {
+            reason = Some("goal not reached".into());
+        }
+        RunSummary {
+            scenario: scenario.name.clone(),
+            seed,
+            plant: config.plant.name().into(),
+            solver: config.solver.name().into(),
+            horizon: config.mpc.horizon,
+            lidar_period_s: match config.lidar_schedule {
+                super::runner::LidarSchedule::Period(p) => Some(p),
+                super::runner::LidarSchedule::EveryStep => None,
+            },
+            link_model: format!("{:?}", config.mpc.link_model),
+            task: scenario.task.as_str().into(),
+            reached_target,
+            returned_home,
+            goal_tolerance_m: config.goal_tolerance,
+            final_error_m: stats.final_error,
+            sim_time_s: stats.sim_time,
+            wall_time_s: wall,
+            real_time_factor: if wall > 0.0 {
+                stats.sim_time / wall
+            } else {
+                0.0
+            },
+            segments,
+            collisions: truth.collisions,
+            self_collisions: truth.self_collisions,
+            min_clearance_m: truth.min_clearance_m,
+            min_self_clearance_m: truth.min_self_clearance_m,
+            first_contact_time_s: truth.first_contact_time_s,
+            limit_violations: truth.limit_violations,
+            qp_failures,
+            mpc_step_us: Spread::of(&stats.mpc_us),
+            planner_ms: MedMax::of(&stats.planner_ms),
+            lidar_scan_us: MedMax::of(&stats.lidar_us),
+            success: reason.is_none(),
+            failure: reason,
+            truth: truth.clone(),
+        }
+    }
+
+    /// A short human summary.
+    pub fn text(&self) -> String {
+        format!(
+            "{} (seed {}, {} plant, {}, M = {}): {}\n  target reached {}, returned home {}, final error {:.4} m\n  \
+             {} segments, sim {:.2} s in {:.2} s wall ({:.0}× real time)\n  \
+             collisions {}, self-collisions {}, min clearance {:.4} m, min self clearance {:.4} m\n  \
+             limit violations {}, QP fallbacks {}\n  MPC step median {:.0} µs (p99 {:.0}, max {:.0}); planner median {:.2} ms (max {:.2}); scan median {:.0} µs\n",
+            self.scenario,
+            self.seed,
+            self.plant,
+            self.solver,
+            self.horizon,
+            match &self.failure {
+                None => "SUCCESS".to_string(),
+                Some(r) => format!("FAILED: {r}"),
+            },
+            self.reached_target,
+            self.returned_home,
+            self.final_error_m,
+            self.segments,
+            self.sim_time_s,
+            self.wall_time_s,
+            self.real_time_factor,
+            self.collisions,
+            self.self_collisions,
+            self.min_clearance_m,
+            self.min_self_clearance_m,
+            self.limit_violations,
+            self.qp_failures,
+            self.mpc_step_us.median,
+            self.mpc_step_us.p99,
+            self.mpc_step_us.max,
+            self.planner_ms.median,
+            self.planner_ms.max,
+            self.lidar_scan_us.median,
+        )
+    }
+
+    /// The summary without wall-clock figures (what must repeat exactly for a scenario, seed and
+    /// flags on one build).
+    pub fn deterministic_json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or(serde_json::Value::Null);
+        if let Some(o) = v.as_object_mut() {
+            for k in [
+                "wall_time_s",
+                "real_time_factor",
+                "mpc_step_us",
+                "planner_ms",
+                "lidar_scan_us",
+            ] {
+                o.remove(k);
+            }
+        }
+        v
+    }
+}
+
+fn io_err(path: &Path, source: std::io::Error) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Writes `summary.json` into `dir` (created if needed).
+pub fn write_summary(dir: &Path, s: &RunSummary) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let path = dir.join("summary.json");
+    let text =
+        serde_json::to_string_pretty(s).map_err(|e| Error::invalid("summary", e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|e| io_err(&path, e))
+}
+
+/// Writes `trajectory.csv` into `dir`.
+pub fn write_trajectory(dir: &Path, rows: &[StepRow]) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let path = dir.join("trajectory.csv");
+    let f = std::fs::File::create(&path).map_err(|e| io_err(&path, e))?;
+    let mut w = std::io::BufWriter::new(f);
+    let mut header = vec!["t_s".to_string()];
+    for name in ["q", "qd", "qdd"] {
+        for j in 1..=6 {
+            header.push(format!("{name}{j}"));
+        }
+    }
+    for p in ["ee", "ref"] {
+        for a in ["x", "y", "z", "phi", "theta", "psi"] {
+            header.push(format!("{p}_{a}"));
+        }
+    }
+    header.extend(
+        [
+            "perceived_min_m",
+            "true_clearance_m",
+            "true_self_clearance_m",
+            "mpc_us",
+            "fallback",
+        ]
+        .map(String::from),
+    );
+    let e = |r: std::io::Result<()>| r.map_err(|x| io_err(&path, x));
+    e(writeln!(w, "{}", header.join(",")))?;
+    for r in rows {
+        let mut line = format!("{:.4}", r.t);
+        for v in
+            r.q.iter()
+                .chain(r.qd.iter())
+                .chain(r.qdd.iter())
+                .chain(r.ee.iter())
+                .chain(r.reference.iter())
+        {
+            line.push_str(&format!(",{v:.9}"));
+        }
+        let fin = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.6}")
+            } else {
+                String::new()
+            }
+        };
+        line.push_str(&format!(
+            ",{},{},{},{:.1},{}",
+            fin(r.perceived_m),
+            fin(r.clearance_m),
+            fin(r.self_clearance_m),
+            r.mpc_us,
+            r.fallback as u8
+        ));
+        e(writeln!(w, "{line}"))?;
+    }
+    e(w.flush())
+}

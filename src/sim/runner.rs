@@ -1,0 +1,455 @@
+//! The loop of Fig. 3.14. Per control step T_s: scan when due (every τ_Li, or every step),
+//! re-plan when the segment is over or a new scan shows its polytope is no longer free, hand the
+//! MPC the reference over its horizon and the obstacle points of the latest clusters at the
+//! current configuration, apply its set-points to the plant, and let the evaluator record the
+//! truth. The controller side sees only [`Scan`]s and the measured joint state.
+
+use std::time::Instant;
+
+use nalgebra::{Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+use super::record::{RunSummary, Stats, StepRow};
+use crate::control::{
+    IdealPlant, IkMpc, MpcInput, ObstaclePoints as MpcObstacles, Plant as _, SolverKind,
+};
+use crate::params::{
+    LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
+};
+use crate::perception::{ObstacleFinder, ObstaclePoints, Scan};
+use crate::planner::{Plan, Planner};
+use crate::robot::{Chain, JointVector, Workspace, N_JOINTS};
+use crate::world::{self, Lidar, PhysicsParams, Scenario, Task, Truth, TruthParams, World};
+use crate::{Error, Result};
+
+/// Which plant closes the loop.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantKind {
+    /// The Rapier multibody with servo motors (the twin).
+    #[default]
+    Physics,
+    /// The thesis' ideal double integrator.
+    Ideal,
+}
+
+impl PlantKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Physics => "physics",
+            PlantKind::Ideal => "ideal",
+        }
+    }
+}
+
+/// When the LiDAR scans.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LidarSchedule {
+    /// Every `period` seconds (the thesis: 0.5 s).
+    Period(f64),
+    /// Every control step.
+    EveryStep,
+}
+
+/// Everything a run depends on besides the scenario and the seed.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    pub plant: PlantKind,
+    pub solver: SolverKind,
+    pub lidar_schedule: LidarSchedule,
+    /// The end effector has reached a goal within this distance [m].
+    pub goal_tolerance: f64,
+    /// Failure when the distance to the current goal has not improved by `stuck_progress` for
+    /// this long [s].
+    pub stuck_time: f64,
+    pub stuck_progress: f64,
+    /// Overrides the scenario's time limit [s].
+    pub time_limit: Option<f64>,
+    /// Keep one [`StepRow`] per control step (for trajectory.csv and reports).
+    pub keep_rows: bool,
+    pub limits: MotionLimits,
+    pub lidar: LidarParams,
+    pub planner: PlannerParams,
+    pub perception: PerceptionParams,
+    pub mpc: MpcParams,
+    pub physics: PhysicsParams,
+    pub truth: TruthParams,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            plant: PlantKind::Physics,
+            solver: SolverKind::ActiveSet,
+            lidar_schedule: LidarSchedule::EveryStep,
+            goal_tolerance: 0.01,
+            stuck_time: 8.0,
+            stuck_progress: 0.002,
+            time_limit: None,
+            keep_rows: true,
+            limits: MotionLimits::default(),
+            lidar: LidarParams::default(),
+            planner: PlannerParams::default(),
+            perception: PerceptionParams::default(),
+            mpc: MpcParams::default(),
+            physics: PhysicsParams::default(),
+            truth: TruthParams::default(),
+        }
+    }
+}
+
+impl RunConfig {
+    /// Checks the loop's own settings (the layers check theirs when they are built).
+    pub fn validate(&self) -> Result<()> {
+        let pos = |what: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    what,
+                    format!("{v} must be a positive number"),
+                ))
+            }
+        };
+        pos("goal tolerance", self.goal_tolerance)?;
+        pos("stuck time", self.stuck_time)?;
+        pos("stuck progress", self.stuck_progress)?;
+        if let Some(t) = self.time_limit {
+            pos("time limit", t)?;
+        }
+        if let LidarSchedule::Period(p) = self.lidar_schedule {
+            pos("lidar period", p)?;
+        }
+        if self.mpc.ts != self.physics.control_period {
+            return Err(Error::invalid(
+                "control period",
+                format!(
+                    "MPC T_s {} s differs from the plant's {} s",
+                    self.mpc.ts, self.physics.control_period
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What a run produced: the summary, the per-step rows and the planner's polytopes.
+pub struct RunResult {
+    pub summary: RunSummary,
+    pub rows: Vec<StepRow>,
+    /// Every plan of the run (segments, temporary targets, polytopes), in order.
+    pub plans: Vec<Plan>,
+    /// The world as instantiated (obstacles at t = 0), for drawing.
+    pub world: World,
+}
+
+enum AnyPlant {
+    Physics(Box<world::Plant>),
+    Ideal(IdealPlant),
+}
+
+/// Runs `scenario` with `seed` under `config`. `on_step(k, n_max)` is called after every step
+/// (progress bars, frame capture); returning `false` stops the run early.
+pub fn run(
+    scenario: &Scenario,
+    seed: Option<u64>,
+    config: &RunConfig,
+    on_step: &mut dyn FnMut(&StepView) -> bool,
+) -> Result<RunResult> {
+    config.validate()?;
+    let wall = Instant::now();
+    let chain = Chain::mycobot280();
+    let ws = Workspace::mycobot280();
+    let mut world = scenario.instantiate_with(seed, &chain, &ws)?;
+    let world0 = world.clone();
+    let ts = config.mpc.ts;
+    let q0 = scenario.q_init;
+    let mut plant = match config.plant {
+        PlantKind::Physics => AnyPlant::Physics(Box::new(world::Plant::new(
+            &chain,
+            &world.obstacles,
+            scenario.ground_z,
+            &config.physics,
+            &q0,
+        )?)),
+        PlantKind::Ideal => AnyPlant::Ideal(IdealPlant::at_rest(q0)),
+    };
+    let mut lidar = Lidar::new(&config.lidar)?;
+    let mut planner = Planner::new(
+        chain.clone(),
+        ws,
+        config.planner.clone(),
+        config.lidar.clone(),
+        config.limits.clone(),
+    )?;
+    let mut finder = ObstacleFinder::new(config.perception.clone())?;
+    let mut mpc = IkMpc::with(
+        chain.clone(),
+        config.mpc.clone(),
+        config.limits.clone(),
+        config.solver,
+    )?;
+    let mut truth = Truth::new(&chain, &config.limits, &config.truth)?;
+
+    let goals: Vec<Vector3<f64>> = match scenario.task {
+        Task::ReachAndReturn => vec![scenario.target, scenario.p_init],
+        Task::Reach => vec![scenario.target],
+    };
+    let time_limit = config.time_limit.unwrap_or(scenario.time_limit);
+    let n_max = (time_limit / ts).ceil() as usize;
+
+    let mut stats = Stats::default();
+    let mut rows: Vec<StepRow> = Vec::new();
+    let mut plans: Vec<Plan> = Vec::new();
+    let mut scan = Scan::default();
+    let mut last_scan_t = f64::NEG_INFINITY;
+    let mut obs = ObstaclePoints::default();
+    let mut mpc_obs = MpcObstacles::new();
+    let mut contacts = Vec::new();
+    let mut x_d = vec![Vector6::zeros(); config.mpc.horizon];
+    let mut xd_d = vec![Vector6::zeros(); config.mpc.horizon];
+    let mut qdd_prev = JointVector::zeros();
+    let mut goal_idx = 0usize;
+    let mut reached = vec![false; goals.len()];
+    let mut plan: Option<Plan> = None;
+    let mut best_dist = f64::INFINITY;
+    let mut best_t = 0.0;
+    let mut failure: Option<String> = None;
+    let mut fk = chain.fk(&q0);
+
+    for k in 0..n_max {
+        let t = k as f64 * ts;
+        world.set_time(t);
+        let (q, qd) = match &plant {
+            AnyPlant::Physics(p) => p.joint_state(),
+            AnyPlant::Ideal(p) => p.measure(),
+        };
+        if !(q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
+            failure = Some(format!(
+                "the plant's joint state became non-finite at t = {t:.2} s"
+            ));
+            break;
+        }
+        chain.fk_into(&q, &mut fk);
+        let p_ee = fk.ee_position();
+
+        // Sensor.
+        let due = match config.lidar_schedule {
+            LidarSchedule::EveryStep => true,
+            LidarSchedule::Period(p) => t - last_scan_t >= p - 1e-9,
+        };
+        let mut new_scan = false;
+        if due {
+            let t0 = Instant::now();
+            lidar.scan_into(&world.geometry, &p_ee, t, &mut scan);
+            stats.lidar_us.push(t0.elapsed().as_secs_f64() * 1e6);
+            finder.cluster(&scan);
+            last_scan_t = t;
+            new_scan = true;
+        }
+
+        // Goal bookkeeping.
+        let goal = goals[goal_idx];
+        let dist = (p_ee - goal).norm();
+        if dist <= config.goal_tolerance {
+            reached[goal_idx] = true;
+            if goal_idx + 1 < goals.len() {
+                goal_idx += 1;
+                plan = None; // plan towards the next goal now
+                best_dist = f64::INFINITY;
+                best_t = t;
+            } else {
+                stats.final_error = dist;
+                stats.sim_time = t;
+                on_step(&StepView {
+                    k,
+                    n_max,
+                    t,
+                    q: &q,
+                    scan: &scan,
+                    plan: plans.last(),
+                    world: &world,
+                    done: true,
+                });
+                break;
+            }
+        }
+        let goal = goals[goal_idx];
+        let dist = (p_ee - goal).norm();
+        if dist < best_dist - config.stuck_progress {
+            best_dist = dist;
+            best_t = t;
+        } else if t - best_t > config.stuck_time {
+            failure =
+                Some(format!(
+                "stuck: no progress towards the {} for {:.1} s (at {:.3} m from it, t = {t:.2} s)",
+                if goal_idx == 0 { "target" } else { "home position" },
+                config.stuck_time,
+                dist
+            ));
+            break;
+        }
+
+        // Planner: when the segment is over, or a new scan finds a return inside its polytope.
+        let replan = match &plan {
+            None => true,
+            Some(p) => {
+                t >= p.segment.t_end() - 1e-9
+                    || (new_scan
+                        && p.polytope
+                            .as_ref()
+                            .is_some_and(|poly| scan.returns().any(|r| poly.contains(r, 0.0))))
+            }
+        };
+        if replan {
+            let p_new = planner.plan(&scan, &q, &goal, t);
+            stats.planner_ms.push(p_new.total_time_s * 1e3);
+            plans.push(p_new.clone());
+            plan = Some(p_new);
+        }
+        let cur = plan.as_ref().expect("a plan exists after re-planning");
+
+        // Obstacle points of the latest clusters at the current configuration (Alg. 3.6).
+        match config.mpc.link_model {
+            LinkModel::JointOrigins => {
+                let pts: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| fk.frame_origin(i + 1));
+                finder.closest_to_points(&pts, &mut obs);
+            }
+            LinkModel::Segments => {
+                let segs: [(Vector3<f64>, Vector3<f64>); N_JOINTS] =
+                    std::array::from_fn(|i| (fk.frame_origin(i), fk.frame_origin(i + 1)));
+                finder.closest_to_segments(&segs, &mut obs);
+            }
+        }
+        mpc_obs.clear();
+        let mut perceived = f64::INFINITY;
+        for (i, list) in obs.per_link.iter().enumerate() {
+            for p in list.iter().take(crate::control::mpc::MAX_OBSTACLE_POINTS) {
+                mpc_obs.push(i + 1, *p)?;
+                perceived = perceived.min((p - fk.frame_origin(i + 1)).norm());
+            }
+        }
+
+        // Reference over the horizon and the MPC step.
+        for i in 0..config.mpc.horizon {
+            let s = cur.segment.sample(t + (i + 1) as f64 * ts);
+            x_d[i] = s.x;
+            xd_d[i] = s.xd;
+        }
+        let input = MpcInput {
+            q,
+            qd,
+            qdd_prev,
+            x_d: &x_d,
+            xd_d: &xd_d,
+            obstacles: &mpc_obs,
+            d_i: cur.d_influence,
+            d_s: cur.d_security,
+        };
+        let out = mpc.step(&input)?;
+        stats.mpc_us.push(out.diag.step_us);
+        qdd_prev = out.qdd;
+
+        // Plant.
+        let bodies = match &mut plant {
+            AnyPlant::Physics(p) => {
+                p.set_setpoint(&out.q_next, &out.qd_next);
+                p.step();
+                p.contacts(config.truth.contact_distance, &mut contacts);
+                p.link_poses()
+            }
+            AnyPlant::Ideal(p) => {
+                p.apply(&out, ts);
+                contacts.clear();
+                chain.fk(&p.q).bodies
+            }
+        };
+        let (q1, qd1) = match &plant {
+            AnyPlant::Physics(p) => p.joint_state(),
+            AnyPlant::Ideal(p) => p.measure(),
+        };
+        world.set_time(t + ts);
+        let step = truth.record(t + ts, &q1, &qd1, &bodies, &world.geometry, &contacts);
+        stats.sim_time = t + ts;
+        if config.keep_rows {
+            let ee = chain.fk(&q1).ee_pose();
+            let r = cur.segment.sample(t + ts).x;
+            rows.push(StepRow {
+                t: t + ts,
+                q: q1,
+                qd: qd1,
+                qdd: out.qdd,
+                ee,
+                reference: r,
+                perceived_m: perceived,
+                clearance_m: step.clearance,
+                self_clearance_m: step.self_clearance,
+                mpc_us: out.diag.step_us,
+                fallback: out.diag.fallback,
+            });
+        }
+        if !on_step(&StepView {
+            k,
+            n_max,
+            t: t + ts,
+            q: &q1,
+            scan: &scan,
+            plan: Some(cur),
+            world: &world,
+            done: false,
+        }) {
+            failure = Some("stopped by the caller".into());
+            break;
+        }
+        if k + 1 == n_max {
+            failure = Some(format!(
+                "time limit of {time_limit:.1} s reached at {:.3} m from the {}",
+                dist,
+                if goal_idx == 0 {
+                    "target"
+                } else {
+                    "home position"
+                }
+            ));
+        }
+    }
+    let (qf, _) = match &plant {
+        AnyPlant::Physics(p) => p.joint_state(),
+        AnyPlant::Ideal(p) => p.measure(),
+    };
+    let p_final = chain.fk(&qf).ee_position();
+    stats.final_error = (p_final - goals[goal_idx]).norm();
+    let counters = mpc.counters();
+    let summary = RunSummary::new(
+        scenario,
+        world.seed,
+        config,
+        &reached,
+        stats,
+        plans.len(),
+        truth.summary(),
+        counters.fallbacks,
+        failure,
+        wall.elapsed().as_secs_f64(),
+    );
+    Ok(RunResult {
+        summary,
+        rows,
+        plans,
+        world: world0,
+    })
+}
+
+/// What a step observer sees.
+pub struct StepView<'a> {
+    pub k: usize,
+    pub n_max: usize,
+    pub t: f64,
+    pub q: &'a JointVector,
+    pub scan: &'a Scan,
+    pub plan: Option<&'a Plan>,
+    pub world: &'a World,
+    /// The run ends with this step.
+    pub done: bool,
+}

@@ -1,0 +1,179 @@
+//! `twin validate`: many seeded runs of one scenario in parallel, their table and JSON, and the
+//! seed range split into shards for a cluster's job array.
+
+use serde::Serialize;
+
+use super::record::{RunSummary, Spread};
+use super::runner::{run, RunConfig};
+use crate::world::Scenario;
+use crate::{Error, Result};
+
+/// A seed range `A..B` (B exclusive), as `--seeds` takes it.
+pub fn parse_seeds(s: &str) -> Result<std::ops::Range<u64>> {
+    let bad = || Error::invalid("--seeds", format!("'{s}' is not a range A..B with A < B"));
+    let (a, b) = s.split_once("..").ok_or_else(bad)?;
+    let a: u64 = a.trim().parse().map_err(|_| bad())?;
+    let b: u64 = b.trim().parse().map_err(|_| bad())?;
+    if a >= b {
+        return Err(bad());
+    }
+    Ok(a..b)
+}
+
+/// `--shard I/N` (1-based I): the I-th of N contiguous parts of the seed range.
+pub fn parse_shard(s: &str) -> Result<(u64, u64)> {
+    let bad = || Error::invalid("--shard", format!("'{s}' is not I/N with 1 ≤ I ≤ N"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let i: u64 = i.trim().parse().map_err(|_| bad())?;
+    let n: u64 = n.trim().parse().map_err(|_| bad())?;
+    if n == 0 || i == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The seeds of shard (i, n) of `range`.
+pub fn shard(range: std::ops::Range<u64>, (i, n): (u64, u64)) -> std::ops::Range<u64> {
+    let len = range.end - range.start;
+    let lo = range.start + len * (i - 1) / n;
+    let hi = range.start + len * i / n;
+    lo..hi
+}
+
+/// One failed run.
+#[derive(Clone, Debug, Serialize)]
+pub struct Failure {
+    pub seed: u64,
+    pub reason: String,
+}
+
+/// The JSON of `twin validate`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub scenario: String,
+    pub seeds: [u64; 2],
+    pub runs: usize,
+    pub reached: usize,
+    pub returned: usize,
+    pub succeeded: usize,
+    pub collisions: usize,
+    pub self_collisions: usize,
+    pub limit_violations: usize,
+    pub qp_failures: usize,
+    pub min_clearance_m: f64,
+    pub mpc_step_us: Spread,
+    pub failures: Vec<Failure>,
+    pub wall_time_s: f64,
+}
+
+/// Runs every seed of `seeds` on `jobs` threads; `progress(done, total)` after each run.
+pub fn validate(
+    scenario: &Scenario,
+    seeds: std::ops::Range<u64>,
+    config: &RunConfig,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Report> {
+    use rayon::prelude::*;
+    let t0 = std::time::Instant::now();
+    let mut cfg = config.clone();
+    cfg.keep_rows = false;
+    let total = (seeds.end - seeds.start) as usize;
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| Error::invalid("--jobs", e.to_string()))?;
+    let results: Vec<(u64, Result<RunSummary>)> = pool.install(|| {
+        seeds
+            .clone()
+            .into_par_iter()
+            .map(|seed| {
+                let r = run(scenario, Some(seed), &cfg, &mut |_| true).map(|r| r.summary);
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress(d, total);
+                (seed, r)
+            })
+            .collect()
+    });
+    let mut rep = Report {
+        scenario: scenario.name.clone(),
+        seeds: [seeds.start, seeds.end],
+        runs: 0,
+        reached: 0,
+        returned: 0,
+        succeeded: 0,
+        collisions: 0,
+        self_collisions: 0,
+        limit_violations: 0,
+        qp_failures: 0,
+        min_clearance_m: f64::INFINITY,
+        mpc_step_us: Spread::default(),
+        failures: Vec::new(),
+        wall_time_s: 0.0,
+    };
+    let mut medians = Vec::new();
+    let mut p99 = Vec::new();
+    let mut max = 0.0f64;
+    for (seed, r) in results {
+        rep.runs += 1;
+        match r {
+            Ok(s) => {
+                rep.reached += s.reached_target as usize;
+                rep.returned += s.returned_home as usize;
+                rep.succeeded += s.success as usize;
+                rep.collisions += s.collisions;
+                rep.self_collisions += s.self_collisions;
+                rep.limit_violations += s.limit_violations;
+                rep.qp_failures += s.qp_failures;
+                rep.min_clearance_m = rep.min_clearance_m.min(s.min_clearance_m);
+                medians.push(s.mpc_step_us.median);
+                p99.push(s.mpc_step_us.p99);
+                max = max.max(s.mpc_step_us.max);
+                if let Some(reason) = s.failure {
+                    rep.failures.push(Failure { seed, reason });
+                }
+            }
+            Err(e) => rep.failures.push(Failure {
+                seed,
+                reason: format!("error: {e}"),
+            }),
+        }
+    }
+    rep.mpc_step_us = Spread {
+        median: Spread::of(&medians).median,
+        p99: Spread::of(&p99).median,
+        max,
+    };
+    rep.wall_time_s = t0.elapsed().as_secs_f64();
+    Ok(rep)
+}
+
+impl Report {
+    /// The human table.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{} seeds {}..{}: {} runs\n  reached {:>4}   returned {:>4}   succeeded {:>4}\n  collisions {} (steps)   self-collisions {}   limit violations {}   QP fallbacks {}\n  min clearance {:.4} m   MPC step median {:.0} µs (p99 {:.0}, max {:.0})   wall {:.1} s\n",
+            self.scenario,
+            self.seeds[0],
+            self.seeds[1],
+            self.runs,
+            self.reached,
+            self.returned,
+            self.succeeded,
+            self.collisions,
+            self.self_collisions,
+            self.limit_violations,
+            self.qp_failures,
+            self.min_clearance_m,
+            self.mpc_step_us.median,
+            self.mpc_step_us.p99,
+            self.mpc_step_us.max,
+            self.wall_time_s
+        );
+        for f in &self.failures {
+            s += &format!("  seed {:>5}: {}\n", f.seed, f.reason);
+        }
+        s
+    }
+}
