@@ -202,7 +202,7 @@ impl Default for PlannerParams {
             t_min: 0.2,
             limit_fraction: 0.8,
             d_step: 0.005,
-            n_vertices: 92,
+            n_vertices: 62,
             d_influence: 0.05,
             d_security: 0.04,
             relax_inside: 0.01,

@@ -125,6 +125,8 @@ pub struct MpcDiagnostics {
     pub status: QpStatus,
     /// Whether the braking fallback was applied instead of the QP solution.
     pub fallback: bool,
+    /// Whether damper rows had to be relaxed to what braking achieves before the QP solved.
+    pub relaxed: bool,
     /// Active rows at the solution.
     pub active: usize,
     /// Inequality rows written (after removing rows the acceleration bounds make redundant).
@@ -158,6 +160,8 @@ pub struct MpcOutput {
 pub struct MpcCounters {
     pub steps: usize,
     pub fallbacks: usize,
+    /// Steps whose damper rows were relaxed (see [`MpcDiagnostics::relaxed`]).
+    pub relaxed: usize,
 }
 
 /// One step of the ideal double integrator (eq. 3.5): q⁺ = q + T q̇ + ½T² u, q̇⁺ = q̇ + T u.
@@ -558,6 +562,7 @@ impl IkMpc {
             iterations: 0,
             status: QpStatus::Solved,
             fallback: false,
+            relaxed: false,
             active: 0,
             rows: 0,
             obstacle_rows: 0,
@@ -720,6 +725,49 @@ impl IkMpc {
         Ok(diag)
     }
 
+    fn accepts(&self, stats: &super::qp::QpStats) -> bool {
+        stats.status == QpStatus::Solved
+            && self.u_sol.iter().all(|v| v.is_finite())
+            && self.qp.max_violation(&self.u_sol) <= ACCEPT_TOL
+    }
+
+    /// Raises the right-hand side of every damper row that the braking sequence violates to
+    /// the braking sequence's value; returns whether any row changed.
+    fn relax_dampers(&mut self, inp: &MpcInput) -> bool {
+        let m = self.params.horizon;
+        let ts = self.params.ts;
+        let mut v = inp.qd;
+        for j in 0..m {
+            let u = braking_input(&v, &self.amax, ts);
+            self.row_buf[6 * j..6 * j + 6].copy_from_slice(u.as_slice());
+            v += u * ts;
+        }
+        let mut changed = false;
+        for i in 0..self.qp.rows() {
+            let kind = self.qp.tags[i].kind();
+            if kind != RowKind::Obstacle as u8 && kind != RowKind::SelfCollision as u8 {
+                continue;
+            }
+            let ax: f64 = self
+                .qp
+                .row(i)
+                .iter()
+                .zip(&self.row_buf)
+                .map(|(a, x)| a * x)
+                .sum();
+            let need = ax + 1e-9 * (1.0 + ax.abs());
+            if need > self.qp.b[i] {
+                let d = need - self.qp.b[i];
+                self.qp.b[i] += d;
+                if let Some(r) = self.qp.stage_rows.get_mut(i) {
+                    r.rhs += d;
+                }
+                changed = true;
+            }
+        }
+        changed
+    }
+
     /// One MPC step (Algorithm 3.7 lines 4–6): build the QP, solve it, return q̈(k) and the
     /// set-points. A failed or infeasible QP falls back to braking within the acceleration
     /// limits (counted in [`IkMpc::counters`]); bad input is an error.
@@ -727,16 +775,24 @@ impl IkMpc {
         let t0 = Instant::now();
         let mut diag = self.build(inp)?;
         let t1 = Instant::now();
-        let stats = self.solver.solve(&self.qp, &mut self.u_sol);
+        let mut stats = self.solver.solve(&self.qp, &mut self.u_sol);
+        if !self.accepts(&stats) && self.relax_dampers(inp) {
+            // The obstacle and self-collision dampers could not all be met (a scan revealed an
+            // obstacle nearer than expected, or the distance quantisation jumped): relax each
+            // violated damper to what braking achieves, so the QP is feasible by construction,
+            // and solve again. This is the thesis' "constraint violated for an instant".
+            self.solver.reset();
+            stats = self.solver.solve(&self.qp, &mut self.u_sol);
+            diag.relaxed = true;
+            self.counters.relaxed += 1;
+        }
         let t2 = Instant::now();
         diag.iterations = stats.iterations;
         diag.status = stats.status;
         diag.active = stats.active;
         let ts = self.params.ts;
         let m = self.params.horizon;
-        let ok = stats.status == QpStatus::Solved
-            && self.u_sol.iter().all(|v| v.is_finite())
-            && self.qp.max_violation(&self.u_sol) <= ACCEPT_TOL;
+        let ok = self.accepts(&stats);
         if ok {
             // Clip to the bounds (removes round-off only; the check above bounds the excess).
             for (j, v) in self.u_sol.iter_mut().enumerate() {

@@ -110,7 +110,16 @@ pub struct PolytopeBuilder {
     blocked: Vec<bool>,
     /// Returns bucketed by the triangle whose cone holds them: (point, inflation δ).
     buckets: Vec<Vec<(Vector3<f64>, f64)>>,
+    /// All returns with their inflation, for the final check against the true hull.
+    returns: Vec<(Vector3<f64>, f64)>,
+    /// Planes of the current hull (outward normal, offset).
+    planes: Vec<(Vector3<f64>, f64)>,
+    /// Keep the grown surface locally convex while growing.
+    pub enforce_convexity: bool,
 }
+
+/// Most repair rounds (hull + check) before the safety net.
+const REPAIR_ROUNDS: usize = 200;
 
 /// Tolerance of the edge-convexity test, relative to the squared vertex scale.
 const CONVEX_TOL: f64 = 1e-12;
@@ -125,6 +134,9 @@ impl PolytopeBuilder {
             radius: vec![0.0; n],
             blocked: vec![false; n],
             buckets: vec![Vec::new(); nt],
+            returns: Vec::new(),
+            planes: Vec::new(),
+            enforce_convexity: false,
         })
     }
 
@@ -163,6 +175,7 @@ impl PolytopeBuilder {
         for b in &mut self.buckets {
             b.clear();
         }
+        self.returns.clear();
         for (pt, &hit) in scan.points.iter().zip(&scan.hit) {
             let v = pt - p;
             let dist = v.norm();
@@ -175,6 +188,7 @@ impl PolytopeBuilder {
             if dist > 1e-12 {
                 let t = self.mesh.locate(&(v / dist));
                 self.buckets[t as usize].push((*pt, dl));
+                self.returns.push((*pt, dl));
             }
         }
         d_min = d_min.min(range);
@@ -200,7 +214,7 @@ impl PolytopeBuilder {
                     continue;
                 }
                 self.radius[i] = new;
-                if !self.star_is_convex(i, p) {
+                if self.enforce_convexity && !self.star_is_convex(i, p) {
                     self.radius[i] = old; // neighbours must catch up first
                     continue;
                 }
@@ -215,6 +229,7 @@ impl PolytopeBuilder {
                 break;
             }
         }
+        self.repair(p, d_step, r0);
         if let Some((spacing, _)) = inflate {
             // Shrink by one ray gap: an obstacle edge can hide between two rays up to one gap
             // (ρ·Δ at distance ρ) inside a face that no return touched. Uniform scaling about p
@@ -225,6 +240,121 @@ impl PolytopeBuilder {
         Ok(self.assemble(p, ws, d_min))
     }
 
+    /// Planes of the convex hull of the current vertices, outward from `p`.
+    fn hull_planes(&mut self, p: &Vector3<f64>) -> bool {
+        self.planes.clear();
+        let pts: Vec<PVec> = (0..self.radius.len())
+            .map(|i| {
+                let v = self.vertex(i as u32, p);
+                PVec::new(v.x, v.y, v.z)
+            })
+            .collect();
+        let Ok((hv, ht)) = parry3d_f64::transformation::try_convex_hull(&pts) else {
+            return false;
+        };
+        for t in &ht {
+            let a = Vector3::new(
+                hv[t[0] as usize].x,
+                hv[t[0] as usize].y,
+                hv[t[0] as usize].z,
+            );
+            let b = Vector3::new(
+                hv[t[1] as usize].x,
+                hv[t[1] as usize].y,
+                hv[t[1] as usize].z,
+            );
+            let c = Vector3::new(
+                hv[t[2] as usize].x,
+                hv[t[2] as usize].y,
+                hv[t[2] as usize].z,
+            );
+            let n = (b - a).cross(&(c - a));
+            let len = n.norm();
+            if len < 1e-18 {
+                continue;
+            }
+            let mut n = n / len;
+            if n.dot(&(p - a)) > 0.0 {
+                n = -n;
+            }
+            self.planes.push((n, n.dot(&a)));
+        }
+        true
+    }
+
+    /// Makes the true hull of the vertices hold no (inflated) return: while some return lies
+    /// within δ of the hull, pull in by d_step the vertices nearest to the ray from p through
+    /// it (the printed method's "remove the last expansion"), recompute the hull and check again.
+    /// Ends, at worst, with every vertex back at the start radius, where no return can be.
+    fn repair(&mut self, p: &Vector3<f64>, d_step: f64, r0: f64) {
+        for _ in 0..REPAIR_ROUNDS {
+            if !self.hull_planes(p) {
+                return;
+            }
+            // The hull only shrinks here, so a return found outside stays outside: keep checking
+            // only the ones found inside.
+            let planes = &self.planes;
+            self.returns
+                .retain(|(r, dl)| planes.iter().all(|(n, b)| n.dot(r) - b <= *dl));
+            let bad = self.returns.clone();
+            if bad.is_empty() {
+                return;
+            }
+            let mut moved = false;
+            for (r, dl) in bad {
+                // The face the return is nearest to leaving through (best first, among the few
+                // nearest): scale its movable vertices about p so that its plane passes δ below
+                // the return (scaling a face's vertices scales its plane's offset alike).
+                let mut order: Vec<(f64, usize)> = self
+                    .planes
+                    .iter()
+                    .enumerate()
+                    .map(|(f, (n, b))| (n.dot(&r) - b, f))
+                    .collect();
+                order.sort_by(|x, y| y.0.total_cmp(&x.0));
+                for &(_, f) in order.iter().take(8) {
+                    let (n, b) = self.planes[f];
+                    let h = b - n.dot(p);
+                    if h <= 0.0 {
+                        continue;
+                    }
+                    let scale = (((n.dot(&(r - p)) - dl) / h) * 0.999).clamp(0.0, 1.0 - 1e-3);
+                    let mut any = false;
+                    for i in 0..self.radius.len() {
+                        let v = self.vertex(i as u32, p);
+                        if (n.dot(&v) - b).abs() < 1e-9 * (1.0 + b.abs()) && self.radius[i] > r0 {
+                            self.radius[i] = (self.radius[i] * scale).max(r0);
+                            self.blocked[i] = true;
+                            any = true;
+                        }
+                    }
+                    if any {
+                        moved = true;
+                        break;
+                    }
+                }
+            }
+            if !moved {
+                // Pull every vertex in: the hull shrinks towards the start sphere.
+                for r in &mut self.radius {
+                    *r = (*r - d_step).max(r0);
+                }
+            }
+        }
+        // Safety net: if returns are still inside after the rounds, fall back to the start
+        // sphere, which holds none by construction.
+        if self.hull_planes(p) {
+            let planes = &self.planes;
+            if self
+                .returns
+                .iter()
+                .any(|(r, dl)| planes.iter().all(|(n, b)| n.dot(r) - b <= *dl))
+            {
+                self.radius.iter_mut().for_each(|r| *r = r0);
+            }
+        }
+    }
+
     fn vertex(&self, i: u32, p: &Vector3<f64>) -> Vector3<f64> {
         p + self.mesh.directions[i as usize] * self.radius[i as usize]
     }
@@ -232,6 +362,14 @@ impl PolytopeBuilder {
     fn star_is_convex(&self, i: usize, p: &Vector3<f64>) -> bool {
         self.mesh.vertex_edges[i].iter().all(|&e| {
             let e = self.mesh.edges[e as usize];
+            // A blocked vertex may sink below the surface (the printed method lets the hull pass
+            // over it); the final hull check keeps the result sound.
+            if [e.a, e.b, e.c, e.d]
+                .iter()
+                .any(|&v| v as usize != i && self.blocked[v as usize])
+            {
+                return true;
+            }
             let (a, b, c, d) = (
                 self.vertex(e.a, p),
                 self.vertex(e.b, p),
@@ -260,27 +398,17 @@ impl PolytopeBuilder {
 
     /// H-form of the grown surface stacked with the faces of W that can cut it, and the vertices
     /// of the intersection (through the dual hull).
-    fn assemble(&self, p: &Vector3<f64>, ws: &Workspace, d_min: f64) -> Polytope {
+    fn assemble(&mut self, p: &Vector3<f64>, ws: &Workspace, d_min: f64) -> Polytope {
+        self.hull_planes(p);
         let mut normals = Vec::with_capacity(self.mesh.triangles.len() + 32);
         let mut offsets = Vec::with_capacity(self.mesh.triangles.len() + 32);
         let mut reach = 0.0f64;
         for i in 0..self.radius.len() {
             reach = reach.max(self.radius[i]);
         }
-        for tri in &self.mesh.triangles {
-            let (a, b, c) = (
-                self.vertex(tri[0], p),
-                self.vertex(tri[1], p),
-                self.vertex(tri[2], p),
-            );
-            let n = (b - a).cross(&(c - a));
-            let len = n.norm();
-            if len < 1e-18 {
-                continue;
-            }
-            let n = n / len;
-            normals.push(n);
-            offsets.push(n.dot(&a));
+        for (n, b) in &self.planes {
+            normals.push(*n);
+            offsets.push(*b);
         }
         for (n, &b) in ws.normals.iter().zip(&ws.offsets) {
             let n = Vector3::from(*n);

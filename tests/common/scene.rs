@@ -98,6 +98,15 @@ impl Scene {
         Scene { obstacles }
     }
 
+    /// True distance from a point to obstacle `i`.
+    pub fn distance_to_obstacle(&self, i: usize, p: &Vector3<f64>) -> f64 {
+        let ball = Ball::new(1e-9);
+        let (pose, s) = self.obstacles[i].shape();
+        parry3d_f64::query::distance(&Pose::from_translation(pv(p)), &ball, &pose, s.as_ref())
+            .map(|d| d.distance)
+            .unwrap_or(0.0)
+    }
+
     /// True distance from a point to the nearest obstacle (ground excluded).
     pub fn distance_to_point(&self, p: &Vector3<f64>) -> f64 {
         let ball = Ball::new(1e-9);
