@@ -1,5 +1,5 @@
 //! One physics step (one control period T_s = 10 ms: ten substeps) of the arm among the 14
-//! obstacles of `cluttered`, tracking a moving set-point; and one collision-truth record.
+//! obstacles of `cluttered`, tracking a moving set-point; and the collision truth's distances of one step.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
@@ -32,10 +32,9 @@ fn physics(c: &mut Criterion) {
     let poses = plant.link_poses();
     let mut contacts = Vec::new();
     plant.contacts(0.0, &mut contacts);
-    c.bench_function("truth record cluttered", |b| {
-        b.iter(|| {
-            black_box(truth.record(0.0, &q, &qd, &poses, &world.geometry, &contacts));
-        })
+    truth.record(0.0, &q, &qd, &poses, &world.geometry, &contacts);
+    c.bench_function("truth distances cluttered", |b| {
+        b.iter(|| black_box(truth.distances(black_box(&poses), &world.geometry)))
     });
 }
 

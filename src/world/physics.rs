@@ -169,6 +169,8 @@ pub struct Plant {
     /// Set-point at the start of the current control step, and the one to reach at its end.
     sp_prev: (JointVector, JointVector),
     sp_next: (JointVector, JointVector),
+    /// Joint velocity measured over the last substep (see [`Plant::joint_state`]).
+    qd: JointVector,
     time: f64,
 }
 
@@ -328,6 +330,7 @@ impl Plant {
             obstacle_bodies,
             sp_prev: (*q, JointVector::zeros()),
             sp_next: (*q, JointVector::zeros()),
+            qd: JointVector::zeros(),
             time: 0.0,
         };
         plant.settle_root();
@@ -451,6 +454,7 @@ impl Plant {
         }
         self.sp_prev = (*q, JointVector::zeros());
         self.sp_next = self.sp_prev;
+        self.qd = JointVector::zeros();
         self.apply_motor_targets(q, &JointVector::zeros());
     }
 
@@ -492,23 +496,39 @@ impl Plant {
                     }
                 }
             }
+            let before = if i + 1 == n {
+                Some(self.joint_positions())
+            } else {
+                None
+            };
             self.world.step();
+            if let Some(q0) = before {
+                self.qd = (self.joint_positions() - q0) / h;
+            }
         }
         self.time += t_s;
         self.sp_prev = self.sp_next;
     }
 
-    /// Joint positions [rad] and velocities [rad/s] of the simulated arm.
-    pub fn joint_state(&self) -> (JointVector, JointVector) {
+    /// Joint positions [rad] of the simulated arm.
+    pub fn joint_positions(&self) -> JointVector {
         let mb = self.multibody();
-        let mut q = JointVector::zeros();
-        let mut qd = JointVector::zeros();
-        for k in 0..N_JOINTS {
-            let link = mb.link(self.link_id(k)).expect("link");
-            q[k] = link.joint.coords()[3];
-            qd[k] = mb.generalized_velocity()[self.dof[k]];
-        }
-        (q, qd)
+        JointVector::from_fn(|k, _| mb.link(self.link_id(k)).expect("link").joint.coords()[3])
+    }
+
+    /// Joint positions [rad] and velocities [rad/s] of the simulated arm. The velocity is the
+    /// displacement of the last substep over its duration, as an encoder would measure it:
+    /// Rapier's own generalised velocity carries the solver's position-correction bias (a
+    /// steady ~0.01 rad/s on a joint held against gravity that does not move).
+    pub fn joint_state(&self) -> (JointVector, JointVector) {
+        (self.joint_positions(), self.qd)
+    }
+
+    /// Rapier's generalised joint velocities [rad/s] (solver bias included; see
+    /// [`Plant::joint_state`]).
+    pub fn solver_velocities(&self) -> JointVector {
+        let mb = self.multibody();
+        JointVector::from_fn(|k, _| mb.generalized_velocity()[self.dof[k]])
     }
 
     /// World poses of the bodies 0..=6 (same numbering as `Fk::bodies`).
