@@ -1,0 +1,287 @@
+//! Collision truth catches what it must: the arm driven into an obstacle on purpose (no
+//! controller) touches it, reads a clearance ≤ 0 and the step it happened; distances equal a
+//! brute-force computation; penetration is negative; self-collisions and limit violations count.
+
+mod common;
+
+use nalgebra::Vector3;
+use twin::params::MotionLimits;
+use twin::robot::{Chain, Iso, JointVector, N_JOINTS};
+use twin::world::geometry::ArmGeometry;
+use twin::world::physics::Owner;
+use twin::world::truth::signed_distance;
+use twin::world::{
+    Motion, Obstacle, Part, PhysicsParams, Plant, Primitive, Scenario, SceneGeometry, Truth,
+    TruthParams,
+};
+
+const GROUND: f64 = -0.05;
+
+fn cube(name: &str, at: Vector3<f64>, half: f64) -> Obstacle {
+    Obstacle {
+        name: name.into(),
+        pose: Iso::translation(at.x, at.y, at.z),
+        parts: vec![Part {
+            pose: Iso::identity(),
+            primitive: Primitive::Box {
+                half_extents: Vector3::repeat(half),
+            },
+        }],
+        motion: Motion::Static,
+    }
+}
+
+/// Minimum-jerk blend 0 → 1 over [0, 1] and its derivative.
+fn min_jerk(s: f64) -> (f64, f64) {
+    let s = s.clamp(0.0, 1.0);
+    (
+        10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5),
+        30.0 * s.powi(2) - 60.0 * s.powi(3) + 30.0 * s.powi(4),
+    )
+}
+
+#[test]
+fn driving_the_arm_into_an_obstacle_is_caught_at_the_right_step() {
+    let chain = Chain::mycobot280();
+    let q0 = Scenario::builtin("circle").unwrap().q_init;
+    // A 4 cm cube where the end effector would be after turning joint 1 by +0.8 rad.
+    let mut q_hit = q0;
+    q_hit[0] += 0.8;
+    let obstacles = vec![cube("block", chain.fk(&q_hit).ee_position(), 0.02)];
+    let scene = SceneGeometry::new(&obstacles, GROUND);
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    let start = truth.distances(&chain.fk(&q0).bodies, &scene).clearance;
+    assert!(start > 0.01, "clear at the start: {start}");
+
+    // Joint 1 swings +1 rad in 1 s (minimum jerk), no controller, straight through the cube.
+    let params = PhysicsParams::default();
+    let ts = params.control_period;
+    let reference = |t: f64| {
+        let (s, ds) = min_jerk(t);
+        let mut q = q0;
+        q[0] += s;
+        let mut qd = JointVector::zeros();
+        qd[0] = ds;
+        (q, qd)
+    };
+    // Where kinematics alone says the arm would first touch the cube.
+    let steps = 150;
+    let ideal = (0..steps)
+        .find(|&i| {
+            let (q, _) = reference((i + 1) as f64 * ts);
+            truth.distances(&chain.fk(&q).bodies, &scene).clearance <= 0.0
+        })
+        .expect("the swing passes through the cube");
+
+    let mut plant = Plant::new(&chain, &obstacles, GROUND, &params, &q0).unwrap();
+    let mut contacts = Vec::new();
+    let mut narrow_phase_contacts = 0;
+    for i in 0..steps {
+        let (q, qd) = reference((i + 1) as f64 * ts);
+        plant.set_setpoint(&q, &qd);
+        plant.step();
+        let (qm, qdm) = plant.joint_state();
+        plant.contacts(0.0, &mut contacts);
+        narrow_phase_contacts += contacts
+            .iter()
+            .filter(|c| c.other == Owner::Obstacle(0))
+            .count();
+        truth.record(
+            plant.time(),
+            &qm,
+            &qdm,
+            &plant.link_poses(),
+            &scene,
+            &contacts,
+        );
+    }
+    let s = truth.summary().clone();
+    eprintln!(
+        "contact: first at step {:?} (t = {:?} s; kinematics alone: step {ideal}), min clearance {:.4} m, {} steps in contact, {narrow_phase_contacts} narrow-phase contacts",
+        s.first_contact_step, s.first_contact_time_s, s.min_clearance_m, s.collisions
+    );
+    assert!(
+        narrow_phase_contacts > 0,
+        "the narrow phase reports the contact"
+    );
+    assert!(s.min_clearance_m <= 0.0);
+    let first = s.first_contact_step.expect("a contact");
+    assert!(
+        first + 2 >= ideal && first <= ideal + 2,
+        "first contact at step {first}, kinematics say {ideal}"
+    );
+    assert!((s.first_contact_time_s.unwrap() - (first + 1) as f64 * ts).abs() < 1e-9);
+    let step = &truth.steps()[first];
+    assert!(step.collision && step.clearance <= 0.0);
+    assert_eq!(step.closest.1, Owner::Obstacle(0));
+    assert!(step.obstacle[0].iter().any(|&d| d <= 0.0));
+    // The contact is physical: the cube stops the arm short of the commanded swing.
+    let (q_end, _) = plant.joint_state();
+    let (q_cmd, _) = reference(steps as f64 * ts);
+    assert!(
+        q_cmd[0] - q_end[0] > 0.1,
+        "blocked: {} vs {}",
+        q_end[0],
+        q_cmd[0]
+    );
+    // Before the first contact, nothing was flagged.
+    assert!(truth.steps()[..first].iter().all(|s| !s.collision));
+}
+
+#[test]
+fn clearances_equal_a_brute_force_computation() {
+    let chain = Chain::mycobot280();
+    let arm = ArmGeometry::new(&chain).unwrap();
+    let s = Scenario::builtin("cluttered").unwrap();
+    let params = TruthParams::default();
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &params).unwrap();
+    let mut rng = common::rng(77);
+    let mut poses = Vec::new();
+    for seed in 0..40 {
+        let world = s.instantiate(Some(seed)).unwrap();
+        let q = common::random_q(&chain, &mut rng);
+        let fk = chain.fk(&q);
+        arm.world_poses(&fk.bodies, &mut poses);
+        let d = truth.distances(&fk.bodies, &world.geometry);
+        let mut best = f64::INFINITY;
+        let mut per = vec![[f64::INFINITY; N_JOINTS + 1]; world.obstacles.len()];
+        for (a, pa) in arm.shapes.iter().zip(&poses) {
+            for part in &world.geometry.parts {
+                let x = signed_distance(pa, a.shape.as_ref(), &part.world, part.shape.as_ref());
+                per[part.obstacle][a.body] = per[part.obstacle][a.body].min(x);
+                best = best.min(x);
+            }
+            if a.body > 0 {
+                let low = a.shape.compute_aabb(pa).mins.z - GROUND;
+                best = best.min(low);
+            }
+        }
+        let mut self_best = f64::INFINITY;
+        for (i, a) in arm.shapes.iter().enumerate() {
+            for (j, b) in arm.shapes.iter().enumerate() {
+                if b.body > a.body + 1 {
+                    self_best = self_best.min(signed_distance(
+                        &poses[i],
+                        a.shape.as_ref(),
+                        &poses[j],
+                        b.shape.as_ref(),
+                    ));
+                }
+            }
+        }
+        assert!(
+            (d.clearance - best).abs() < 1e-9,
+            "seed {seed}: {} vs {best}",
+            d.clearance
+        );
+        assert!((d.self_clearance - self_best).abs() < 1e-9);
+        for (o, row) in per.iter().enumerate() {
+            for b in 0..=N_JOINTS {
+                if row[b] < params.exact_within {
+                    assert!((d.obstacle[o][b] - row[b]).abs() < 1e-9);
+                } else {
+                    assert!(d.obstacle[o][b] <= row[b] + 1e-12, "a lower bound");
+                    assert!(d.obstacle[o][b] >= params.exact_within.min(row[b]) - 1e-12);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn penetration_reads_negative() {
+    // A 1 cm ball centred on the flange face (the end effector) sinks 1 cm into link 6.
+    let chain = Chain::mycobot280();
+    let q = Scenario::builtin("circle").unwrap().q_init;
+    let fk = chain.fk(&q);
+    let ball = Obstacle {
+        name: "ball".into(),
+        pose: Iso::from_parts(fk.ee().translation, nalgebra::Rotation3::identity()),
+        parts: vec![Part {
+            pose: Iso::identity(),
+            primitive: Primitive::Sphere { radius: 0.01 },
+        }],
+        motion: Motion::Static,
+    };
+    let scene = SceneGeometry::new(std::slice::from_ref(&ball), GROUND);
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    let d = truth.distances(&fk.bodies, &scene);
+    assert!((d.clearance + 0.01).abs() < 1e-6, "{}", d.clearance);
+    assert_eq!(d.closest, (6, Owner::Obstacle(0)));
+    let rec = truth.record(0.01, &q, &JointVector::zeros(), &fk.bodies, &scene, &[]);
+    assert!(rec.collision);
+    assert_eq!(truth.summary().collisions, 1);
+}
+
+#[test]
+fn self_collisions_are_counted_and_the_thesis_starts_are_free() {
+    let chain = Chain::mycobot280();
+    let scene = SceneGeometry::new(&[], GROUND);
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    for name in ["circle", "table", "cluttered", "test1", "test2"] {
+        let q = Scenario::builtin(name).unwrap().q_init;
+        let d = truth.distances(&chain.fk(&q).bodies, &scene);
+        assert!(d.self_clearance > 0.02, "{name}: {}", d.self_clearance);
+    }
+    let mut rng = common::rng(3);
+    let folded = (0..100_000)
+        .map(|_| common::random_q(&chain, &mut rng))
+        .find(|q| truth.distances(&chain.fk(q).bodies, &scene).self_clearance < -0.005)
+        .expect("some configuration folds the arm onto itself");
+    let rec = truth.record(
+        0.01,
+        &folded,
+        &JointVector::zeros(),
+        &chain.fk(&folded).bodies,
+        &scene,
+        &[],
+    );
+    assert!(rec.self_collision);
+    assert!(rec.self_pair.1 > rec.self_pair.0 + 1, "non-adjacent pair");
+    assert_eq!(truth.summary().self_collisions, 1);
+    assert!(truth.summary().min_self_clearance_m < -0.005);
+}
+
+#[test]
+fn limit_violations_beyond_one_percent_are_counted() {
+    let chain = Chain::mycobot280();
+    let limits = MotionLimits::default();
+    let scene = SceneGeometry::new(&[], GROUND);
+    let mut truth = Truth::new(&chain, &limits, &TruthParams::default()).unwrap();
+    let bodies = chain.fk(&JointVector::zeros()).bodies;
+    let upper = chain.joints[1].limits.upper;
+    let ts = 0.01;
+    let at = |k: usize, v: f64| {
+        let mut x = JointVector::zeros();
+        x[k] = v;
+        x
+    };
+    // (q, q̇) per step and what must be flagged.
+    let z = JointVector::zeros();
+    let cases = [
+        (at(1, upper * 1.005), z, false, false, false), // 0.5 % over: tolerated
+        (at(1, upper * 1.02), z, true, false, false),   // 2 % over
+        (z, at(3, limits.qd_max[3] * 1.02), false, true, true), // and 3.2 rad/s in 0.01 s
+        (z, at(3, limits.qd_max[3] * 1.05), false, true, false), // 9.4 rad/s²
+        (z, at(3, limits.qd_max[3] * 1.05 - 0.1), false, true, false), // −10 rad/s²
+        (z, z, false, false, true),                     // 310 rad/s²
+    ];
+    for (i, (q, qd, p, v, a)) in cases.iter().enumerate() {
+        let rec = truth.record((i + 1) as f64 * ts, q, qd, &bodies, &scene, &[]);
+        assert_eq!(
+            (
+                rec.violations.position,
+                rec.violations.velocity,
+                rec.violations.acceleration
+            ),
+            (*p, *v, *a),
+            "case {i}"
+        );
+    }
+    let s = truth.summary();
+    assert_eq!(s.position_violations, 1);
+    assert_eq!(s.velocity_violations, 3);
+    assert_eq!(s.acceleration_violations, 2);
+    assert_eq!(s.limit_violations, 5);
+    assert_eq!(s.steps, cases.len());
+}
