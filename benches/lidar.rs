@@ -14,7 +14,8 @@ fn lidar(c: &mut Criterion) {
     s.random.as_mut().expect("random obstacles").count = 16;
     let world = s.instantiate(Some(1)).expect("16 obstacles fit");
     assert_eq!(world.obstacles.len(), 16);
-    let origin = s.p_init;
+    // The sensor where the task ends, among the obstacles and 0.2 m above the ground.
+    let origin = s.target;
     let params = LidarParams::default();
     let mut l = Lidar::new(&params).expect("valid parameters");
     let mut scan = Scan::default();

@@ -17,12 +17,12 @@ target = [-0.1522, -0.2238, 0.2000]
 "#;
 
 fn parse(extra: &str) -> twin::Result<Scenario> {
-    Scenario::from_str(&format!("{BASE}{extra}"), "test.toml")
+    Scenario::from_toml(&format!("{BASE}{extra}"), "test.toml")
 }
 
 /// The error's field and message, for a text that must be refused.
 fn refused(text: &str) -> (String, String) {
-    match Scenario::from_str(text, "test.toml") {
+    match Scenario::from_toml(text, "test.toml") {
         Ok(_) => panic!("accepted a bad scenario:\n{text}"),
         Err(Error::Scenario {
             file,

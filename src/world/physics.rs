@@ -215,7 +215,7 @@ impl Plant {
                         body.name
                     ))
                 })?;
-                if !(inertial.mass > 0.0) {
+                if inertial.mass.is_nan() || inertial.mass <= 0.0 {
                     return Err(Error::Geometry(format!(
                         "link '{}' has mass {} kg: the physics needs a positive mass",
                         body.name, inertial.mass

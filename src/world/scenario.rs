@@ -568,7 +568,7 @@ impl ScenarioFile {
 
 impl Scenario {
     /// Parses and validates scenario text for the MyCobot280.
-    pub fn from_str(text: &str, file: &str) -> Result<Scenario> {
+    pub fn from_toml(text: &str, file: &str) -> Result<Scenario> {
         ScenarioFile::parse(text, file)?.validate(
             file,
             &Chain::mycobot280(),
@@ -582,13 +582,13 @@ impl Scenario {
             path: path.to_path_buf(),
             source,
         })?;
-        Scenario::from_str(&text, &path.display().to_string())
+        Scenario::from_toml(&text, &path.display().to_string())
     }
 
     /// A built-in scenario by name.
     pub fn builtin(name: &str) -> Option<Scenario> {
         BUILTIN.iter().find(|(n, _)| *n == name).map(|(n, text)| {
-            let mut s = Scenario::from_str(text, &format!("scenarios/{n}.toml"))
+            let mut s = Scenario::from_toml(text, &format!("scenarios/{n}.toml"))
                 .expect("built-in scenarios are tested to validate");
             s.source = "built-in".into();
             s
