@@ -285,3 +285,96 @@ fn limit_violations_beyond_one_percent_are_counted() {
     assert_eq!(s.limit_violations, 5);
     assert_eq!(s.steps, cases.len());
 }
+
+#[test]
+fn driving_the_arm_into_the_ground_is_caught() {
+    // Shoulder (joint 2) swung +2 rad in 1 s from the circle's start: the arm comes down and
+    // meets the ground (0.05 m below the base; at +2 rad FK is 2.8 cm into it), which stops it.
+    let chain = Chain::mycobot280();
+    let s = Scenario::builtin("circle").unwrap();
+    let world = s.instantiate(None).unwrap();
+    let params = PhysicsParams::default();
+    let mut plant = Plant::for_world(&chain, &world, &params).unwrap();
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    let mut contacts = Vec::new();
+    let mut ground_contacts = 0;
+    let swing = |t: f64| {
+        let (s, ds) = min_jerk(t);
+        let mut q = world.scenario.q_init;
+        q[1] += 2.0 * s;
+        let mut qd = JointVector::zeros();
+        qd[1] = 2.0 * ds;
+        (q, qd)
+    };
+    for i in 0..150 {
+        let (q, qd) = swing((i + 1) as f64 * params.control_period);
+        plant.set_setpoint(&q, &qd);
+        plant.step();
+        let (qm, qdm) = plant.joint_state();
+        plant.contacts(0.0, &mut contacts);
+        ground_contacts += contacts.iter().filter(|c| c.other == Owner::Ground).count();
+        truth.record(
+            plant.time(),
+            &qm,
+            &qdm,
+            &plant.link_poses(),
+            &world.geometry,
+            &contacts,
+        );
+    }
+    let sum = truth.summary();
+    assert!(ground_contacts > 0);
+    assert!(sum.collisions > 0 && sum.min_clearance_m <= 0.0);
+    let first = &truth.steps()[sum.first_contact_step.unwrap()];
+    assert_eq!(first.closest.1, Owner::Ground);
+    assert!(first.ground.iter().any(|&d| d <= 0.0));
+    let (q_end, _) = plant.joint_state();
+    assert!(
+        swing(1.5).0[1] - q_end[1] > 0.05,
+        "the ground holds the arm up: {}",
+        q_end[1]
+    );
+}
+
+#[test]
+fn a_moving_obstacle_that_hits_a_holding_arm_is_caught() {
+    // The arm holds q_init while a 4 cm cube slides at 5 cm/s into its end effector.
+    let chain = Chain::mycobot280();
+    let q0 = Scenario::builtin("circle").unwrap().q_init;
+    let p = chain.fk(&q0).ee_position();
+    let mut slider = cube("slider", p + Vector3::new(0.15, 0.0, 0.0), 0.02);
+    slider.motion = Motion::Linear {
+        velocity: Vector3::new(-0.05, 0.0, 0.0),
+    };
+    let obstacles = vec![slider];
+    let params = PhysicsParams::default();
+    let mut plant = Plant::new(&chain, &obstacles, GROUND, &params, &q0).unwrap();
+    let mut scene = SceneGeometry::new(&obstacles, GROUND);
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    let mut contacts = Vec::new();
+    for _ in 0..300 {
+        plant.step();
+        scene.update(&obstacles, plant.time());
+        let (q, qd) = plant.joint_state();
+        plant.contacts(0.0, &mut contacts);
+        truth.record(
+            plant.time(),
+            &q,
+            &qd,
+            &plant.link_poses(),
+            &scene,
+            &contacts,
+        );
+    }
+    let s = truth.summary();
+    let t = s.first_contact_time_s.expect("the cube reaches the arm");
+    // The cube's face starts 0.13 m from the end effector's centre line: contact after
+    // roughly (0.13 − flange radius) / 0.05 m/s.
+    assert!(t > 1.5 && t < 2.8, "first contact at {t} s");
+    assert!(s.min_clearance_m <= 0.0);
+    let (q_end, _) = plant.joint_state();
+    assert!(
+        (q_end - q0).amax() > 0.01,
+        "pushed: the contact is physical"
+    );
+}

@@ -257,7 +257,7 @@ impl ArmGeometry {
     /// World poses of every shape given the world poses of the bodies.
     pub fn world_poses(&self, bodies: &[Iso; N_JOINTS + 1], out: &mut Vec<Pose>) {
         out.clear();
-        let b: Vec<Pose> = bodies.iter().map(iso_to_pose).collect();
+        let b: [Pose; N_JOINTS + 1] = std::array::from_fn(|k| iso_to_pose(&bodies[k]));
         out.extend(self.shapes.iter().map(|s| b[s.body] * s.local));
     }
 }

@@ -164,6 +164,8 @@ pub struct Plant {
     joints: [MultibodyJointHandle; N_JOINTS],
     /// Index of each joint's velocity in the multibody's generalised velocity.
     dof: [usize; N_JOINTS],
+    /// Multibody link id of each joint's child body.
+    link_ids: [usize; N_JOINTS],
     obstacles: Vec<Obstacle>,
     obstacle_bodies: Vec<RigidBodyHandle>,
     /// Set-point at the start of the current control step, and the one to reach at its end.
@@ -326,6 +328,7 @@ impl Plant {
             link_bodies,
             joints,
             dof: [0; N_JOINTS],
+            link_ids: [0; N_JOINTS],
             obstacles: obstacles.to_vec(),
             obstacle_bodies,
             sp_prev: (*q, JointVector::zeros()),
@@ -334,6 +337,14 @@ impl Plant {
             time: 0.0,
         };
         plant.settle_root();
+        plant.link_ids = std::array::from_fn(|k| {
+            plant
+                .world
+                .multibody_joints
+                .get(plant.joints[k])
+                .expect("joint exists")
+                .1
+        });
         plant.map_dofs()?;
         if params.joint_dynamics {
             let dof = plant.dof;
@@ -346,6 +357,17 @@ impl Plant {
         }
         plant.teleport(q);
         Ok(plant)
+    }
+
+    /// The plant of an instantiated scene, the arm at the scenario's q_init at rest.
+    pub fn for_world(chain: &Chain, world: &super::World, params: &PhysicsParams) -> Result<Plant> {
+        Plant::new(
+            chain,
+            &world.obstacles,
+            world.scenario.ground_z,
+            params,
+            &world.scenario.q_init,
+        )
     }
 
     /// Resolves the fixed root (the multibody reads 12 extra DOFs until then).
@@ -373,16 +395,12 @@ impl Plant {
     }
 
     fn link_id(&self, k: usize) -> usize {
-        self.world
-            .multibody_joints
-            .get(self.joints[k])
-            .expect("joint exists")
-            .1
+        self.link_ids[k]
     }
 
     /// Finds which generalised-velocity entry belongs to each joint.
     fn map_dofs(&mut self) -> Result<()> {
-        let ids: Vec<usize> = (0..N_JOINTS).map(|k| self.link_id(k)).collect();
+        let ids = self.link_ids;
         let (mb, _) = self.multibody_mut();
         if mb.ndofs() != N_JOINTS {
             return Err(Error::Geometry(format!(
@@ -422,7 +440,7 @@ impl Plant {
 
     /// Puts the arm at `q` at rest (no dynamics) and makes the motors hold it.
     pub fn teleport(&mut self, q: &JointVector) {
-        let ids: Vec<usize> = (0..N_JOINTS).map(|k| self.link_id(k)).collect();
+        let ids = self.link_ids;
         let dof = self.dof;
         let h = self.joints[0];
         let (mb, _) = self
@@ -466,7 +484,7 @@ impl Plant {
 
     fn apply_motor_targets(&mut self, q: &JointVector, qd: &JointVector) {
         let (k_p, k_d) = (self.params.motor_stiffness, self.params.motor_damping);
-        let ids: Vec<usize> = (0..N_JOINTS).map(|k| self.link_id(k)).collect();
+        let ids = self.link_ids;
         let (mb, _) = self.multibody_mut();
         for (k, &id) in ids.iter().enumerate() {
             let link = mb.link_mut(id).expect("link");
