@@ -255,3 +255,19 @@ fn bad_physics_parameters_are_refused() {
     let out = JointVector::from_row_slice(&[3.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     assert!(Plant::new(&chain, &[], GROUND, &PhysicsParams::default(), &out).is_err());
 }
+
+#[test]
+fn setpoint_interpolation_meets_both_ends() {
+    use twin::world::physics::hermite;
+    let p0 = JointVector::repeat(0.1);
+    let v0 = JointVector::repeat(-0.5);
+    let p1 = JointVector::repeat(0.3);
+    let v1 = JointVector::repeat(2.0);
+    let (q, qd) = hermite(&p0, &v0, &p1, &v1, 0.0, 0.01);
+    assert!((q - p0).amax() < 1e-15 && (qd - v0).amax() < 1e-12);
+    let (q, qd) = hermite(&p0, &v0, &p1, &v1, 1.0, 0.01);
+    assert!((q - p1).amax() < 1e-15 && (qd - v1).amax() < 1e-12);
+    // A constant velocity is reproduced exactly in between.
+    let (q, qd) = hermite(&p0, &v1, &(p0 + v1 * 0.01), &v1, 0.3, 0.01);
+    assert!((q - (p0 + v1 * 0.003)).amax() < 1e-15 && (qd - v1).amax() < 1e-12);
+}

@@ -442,3 +442,57 @@ fn twin_scenarios_check_exits_2_on_bad_files() {
     assert_eq!(v["obstacles"].as_array().unwrap().len(), 14);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn dynamic_sweeper_crosses_the_path_but_spares_the_start_and_the_target() {
+    let chain = Chain::mycobot280();
+    let arm = ArmGeometry::new(&chain).unwrap();
+    let s = Scenario::builtin("dynamic").unwrap();
+    let o = s.obstacles.iter().find(|o| o.is_moving()).unwrap();
+    let twin::world::Motion::BackAndForth { to, speed } = o.motion else {
+        panic!("back and forth");
+    };
+    let period = 2.0 * (to - o.pose.translation.vector).norm() / speed;
+    let fk = chain.fk(&s.q_init);
+    let mut poses = Vec::new();
+    arm.world_poses(&fk.bodies, &mut poses);
+    let mid = (s.p_init + s.target) / 2.0;
+    let mut closest_to_mid = f64::INFINITY;
+    for i in 0..=200 {
+        let t = period * i as f64 / 200.0;
+        let mut moved = o.clone();
+        moved.pose = o.pose_at(t);
+        moved.motion = twin::world::Motion::Static;
+        let g = twin::world::SceneGeometry::new(std::slice::from_ref(&moved), s.ground_z);
+        assert!(
+            g.obstacle_distance(&s.target) > 0.05,
+            "t = {t}: near the target"
+        );
+        closest_to_mid = closest_to_mid.min(g.obstacle_distance(&mid));
+        let (shape, fix) = primitive_shape(&moved.parts[0].primitive);
+        let pose = iso_to_pose(&(moved.pose * fix));
+        for (a, p) in arm.shapes.iter().zip(&poses) {
+            let d = parry3d_f64::query::distance(p, a.shape.as_ref(), &pose, shape.as_ref())
+                .unwrap()
+                .distance;
+            assert!(d > 0.02, "t = {t}: the sweep reaches the arm at rest ({d})");
+        }
+    }
+    assert!(
+        closest_to_mid <= 0.0,
+        "the sweep crosses the middle of the path"
+    );
+}
+
+#[test]
+fn an_overcrowded_random_scene_is_an_error_not_a_hang() {
+    let s = parse("[random]\ncount = 64\nsize = [0.1, 0.12]\nmax_attempts = 50\n").unwrap();
+    match s.instantiate(Some(1)) {
+        Err(Error::Scenario { field, message, .. }) => {
+            assert_eq!(field, "random");
+            assert!(message.contains("could not place"), "{message}");
+        }
+        Err(e) => panic!("wrong error: {e}"),
+        Ok(w) => panic!("placed {} large obstacles", w.obstacles.len()),
+    }
+}

@@ -19,7 +19,7 @@ use super::geometry::{iso_to_pose, primitive_shape, vec_to_glam, ArmGeometry};
 use super::obstacle::{Motion, Obstacle, Part, Primitive};
 use super::scenario::{err, point_obstacle_distance, positive, Scenario};
 use crate::robot::{Chain, Iso, Workspace};
-use crate::{Error, Result};
+use crate::Result;
 
 /// Shapes the generator may draw.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
@@ -262,13 +262,16 @@ pub fn generate(
         match found {
             Some(o) => out.push(o),
             None => {
-                return Err(Error::Geometry(format!(
-                    "scenario '{}', seed {seed}: could not place random obstacle {} of {} in {} attempts (relax random.size or the clearances)",
-                    scenario.name,
-                    i + 1,
-                    spec.count,
-                    spec.max_attempts
-                )))
+                return Err(err(
+                    &scenario.source,
+                    "random",
+                    format!(
+                        "seed {seed}: could not place random obstacle {} of {} in {} attempts (relax random.size or the clearances)",
+                        i + 1,
+                        spec.count,
+                        spec.max_attempts
+                    ),
+                ))
             }
         }
     }
