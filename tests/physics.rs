@@ -271,3 +271,23 @@ fn setpoint_interpolation_meets_both_ends() {
     let (q, qd) = hermite(&p0, &v1, &(p0 + v1 * 0.01), &v1, 0.3, 0.01);
     assert!((q - (p0 + v1 * 0.003)).amax() < 1e-15 && (qd - v1).amax() < 1e-12);
 }
+
+#[test]
+fn physics_parameters_read_from_config_with_defaults() {
+    let p: PhysicsParams =
+        serde_json::from_str(r#"{"substeps": 5, "solver_iterations": 4}"#).unwrap();
+    assert_eq!(p.substeps, 5);
+    assert_eq!(p.solver_iterations, 4);
+    assert_eq!(p.motor_stiffness, PhysicsParams::default().motor_stiffness);
+    assert!(
+        serde_json::from_str::<PhysicsParams>(r#"{"substep": 5}"#).is_err(),
+        "unknown keys refused"
+    );
+    let d = PhysicsParams::default();
+    assert_eq!(
+        (d.substeps, d.solver_iterations, d.control_period),
+        (10, 2, 0.01)
+    );
+    assert_eq!((d.motor_stiffness, d.motor_damping), (1e5, 300.0));
+    assert!(d.max_torque.is_none(), "URDF efforts by default");
+}

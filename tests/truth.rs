@@ -378,3 +378,34 @@ fn a_moving_obstacle_that_hits_a_holding_arm_is_caught() {
         "pushed: the contact is physical"
     );
 }
+
+#[test]
+fn the_summary_carries_the_summary_json_fields() {
+    let chain = Chain::mycobot280();
+    let scene = SceneGeometry::new(&[], GROUND);
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    let q = Scenario::builtin("circle").unwrap().q_init;
+    truth.record(
+        0.01,
+        &q,
+        &JointVector::zeros(),
+        &chain.fk(&q).bodies,
+        &scene,
+        &[],
+    );
+    let v = serde_json::to_value(truth.summary()).unwrap();
+    for key in [
+        "collisions",
+        "self_collisions",
+        "min_clearance_m",
+        "min_self_clearance_m",
+        "limit_violations",
+        "first_contact_time_s",
+        "contact_events",
+    ] {
+        assert!(v.get(key).is_some(), "summary lacks {key}");
+    }
+    assert_eq!(v["collisions"], 0);
+    assert!(v["first_contact_time_s"].is_null());
+    assert!(v["min_clearance_m"].as_f64().unwrap() > 0.0);
+}

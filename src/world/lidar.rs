@@ -104,17 +104,20 @@ impl Lidar {
         }
         let below = origin.z <= scene.ground_z;
         for (k, d) in self.gdirs.iter().enumerate() {
+            // The best hit so far (≤ range) and whether there is one.
             let mut best = range;
+            let mut hit = false;
             // The ground z = ground_z (solid below).
             if below {
                 best = 0.0;
+                hit = true;
             } else if d.z < 0.0 {
                 let t = (scene.ground_z - o.z) / d.z;
-                if t < best {
+                if t <= best {
                     best = t;
+                    hit = true;
                 }
             }
-            let mut hit = below || best < range;
             if !below {
                 for &(i, v, l2, r2) in &self.near {
                     let b = v.dot(*d);
