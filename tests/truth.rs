@@ -409,3 +409,83 @@ fn the_summary_carries_the_summary_json_fields() {
     assert!(v["first_contact_time_s"].is_null());
     assert!(v["min_clearance_m"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn folding_the_arm_onto_itself_makes_physical_self_contact() {
+    // A folded configuration (non-adjacent bodies 1 cm into each other, clear of the ground)
+    // reached by one joint from a free one: commanding that motion, the links meet and stop.
+    let chain = Chain::mycobot280();
+    let scene = SceneGeometry::new(&[], GROUND);
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    let mut rng = common::rng(11);
+    let mut dist = |q: &JointVector| truth.distances(&chain.fk(q).bodies, &scene);
+    let (q0, fold) = (0..200_000)
+        .find_map(|_| {
+            let fold = common::random_q(&chain, &mut rng);
+            let d = dist(&fold);
+            if d.self_clearance > -0.01 || d.clearance < 0.02 {
+                return None;
+            }
+            for k in 0..N_JOINTS {
+                for delta in [-1.2, -0.8, 0.8, 1.2] {
+                    let mut q0 = fold;
+                    q0[k] += delta;
+                    if !chain.joints[k].limits.contains(q0[k]) {
+                        continue;
+                    }
+                    let path_clear = (0..=20).all(|i| {
+                        let q = q0 + (fold - q0) * (i as f64 / 20.0);
+                        dist(&q).clearance > 0.01
+                    });
+                    let start = dist(&q0);
+                    if path_clear && start.self_clearance > 0.01 {
+                        return Some((q0, fold));
+                    }
+                }
+            }
+            None
+        })
+        .expect("a one-joint fold exists");
+    let params = PhysicsParams::default();
+    let mut plant = Plant::new(&chain, &[], GROUND, &params, &q0).unwrap();
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    let mut contacts = Vec::new();
+    let mut self_contacts = 0;
+    for i in 0..200 {
+        let (s, ds) = min_jerk((i + 1) as f64 * params.control_period / 1.5);
+        let q = q0 + (fold - q0) * s;
+        let qd = (fold - q0) * (ds / 1.5);
+        plant.set_setpoint(&q, &qd);
+        plant.step();
+        let (qm, qdm) = plant.joint_state();
+        plant.contacts(0.0, &mut contacts);
+        self_contacts += contacts
+            .iter()
+            .filter(|c| matches!(c.other, Owner::Link(_)))
+            .count();
+        truth.record(
+            plant.time(),
+            &qm,
+            &qdm,
+            &plant.link_poses(),
+            &scene,
+            &contacts,
+        );
+    }
+    let s = truth.summary();
+    eprintln!(
+        "fold {:?}: {self_contacts} self contacts, {} self-collision steps, min self clearance {:.4} m",
+        fold.as_slice(),
+        s.self_collisions,
+        s.min_self_clearance_m
+    );
+    assert!(
+        self_contacts > 0,
+        "the narrow phase reports link-link contacts"
+    );
+    assert!(s.self_collisions > 0);
+    assert!(s.min_self_clearance_m <= 0.0);
+    assert!(s.min_self_clearance_m > -0.005, "the links stop each other");
+    let (q_end, _) = plant.joint_state();
+    assert!((q_end - fold).amax() > 0.02, "held short of the fold");
+}
