@@ -496,3 +496,44 @@ fn an_overcrowded_random_scene_is_an_error_not_a_hang() {
         Ok(w) => panic!("placed {} large obstacles", w.obstacles.len()),
     }
 }
+
+#[test]
+fn test1_block_obstructs_the_straight_path_but_not_the_line_of_sight() {
+    // Appendix A.1.1: "target visible but an obstacle obstructs the planned path". The straight
+    // segment p_init → target misses the block (the target is visible from p_init) but passes
+    // within the security distance d̄_s = 0.04 m of it, so the arm cannot follow it.
+    let s = Scenario::builtin("test1").unwrap();
+    let w = s.instantiate(None).unwrap();
+    let closest = (0..=1000)
+        .map(|i| {
+            let p = s.p_init + (s.target - s.p_init) * (i as f64 / 1000.0);
+            w.geometry.obstacle_distance(&p)
+        })
+        .fold(f64::INFINITY, f64::min);
+    eprintln!("test1: straight path passes {closest:.4} m from the block");
+    assert!(closest > 0.0 && closest < 0.04, "{closest}");
+}
+
+/// Smallest obstacle distance along the straight segment p_init → target (negative: through).
+fn straight_path_clearance(name: &str) -> f64 {
+    let s = Scenario::builtin(name).unwrap();
+    let w = s.instantiate(None).unwrap();
+    (0..=1000)
+        .map(|i| {
+            let p = s.p_init + (s.target - s.p_init) * (i as f64 / 1000.0);
+            w.geometry.obstacle_distance(&p)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn sphere_and_table_block_the_straight_path() {
+    // §4.2.2: a sphere in the middle of the path; §4.2.3: no direct visibility of the target
+    // under the table from p_init.
+    let sphere = straight_path_clearance("sphere");
+    assert!(sphere < -0.02, "the path goes through the sphere: {sphere}");
+    let table = straight_path_clearance("table");
+    assert!(table < 0.0, "the table top hides the target: {table}");
+    let circle = straight_path_clearance("circle");
+    assert!(circle.is_infinite(), "no obstacles");
+}
