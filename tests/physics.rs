@@ -291,3 +291,27 @@ fn physics_parameters_read_from_config_with_defaults() {
     assert_eq!((d.motor_stiffness, d.motor_damping), (1e5, 300.0));
     assert!(d.max_torque.is_none(), "URDF efforts by default");
 }
+
+#[test]
+fn the_same_inputs_give_the_same_simulation() {
+    // Seeded validation runs rely on it: two plants fed the same set-points agree bit for bit,
+    // contacts with a moving obstacle included.
+    let chain = Chain::mycobot280();
+    let s = Scenario::builtin("dynamic").unwrap();
+    let world = s.instantiate(None).unwrap();
+    let run = || {
+        let mut plant = Plant::for_world(&chain, &world, &PhysicsParams::default()).unwrap();
+        let mut trace = Vec::new();
+        for i in 0..300 {
+            let t = (i + 1) as f64 * 0.01;
+            let q = s.q_init + JointVector::repeat(0.3 * (1.0 - (2.0 * t).cos()));
+            let qd = JointVector::repeat(0.6 * (2.0 * t).sin());
+            plant.set_setpoint(&q, &qd);
+            plant.step();
+            let (q, qd) = plant.joint_state();
+            trace.push((q, qd));
+        }
+        trace
+    };
+    assert_eq!(run(), run());
+}
