@@ -537,3 +537,17 @@ fn sphere_and_table_block_the_straight_path() {
     let circle = straight_path_clearance("circle");
     assert!(circle.is_infinite(), "no obstacles");
 }
+
+#[test]
+fn absurd_coordinates_and_sizes_are_refused() {
+    let (field, msg) = refused(&format!(
+        "{BASE}[[obstacles]]\nposition = [1e300, 0.2, 0.1]\nsphere = {{ radius = 0.02 }}\n"
+    ));
+    assert_eq!(field, "obstacles[0] ('obstacle1').position[0]");
+    assert!(msg.contains("exceeds"), "{msg}");
+    let (field, _) = refused(&format!(
+        "{BASE}[[obstacles]]\nposition = [0.2, 0.2, 0.1]\nsphere = {{ radius = 1e9 }}\n"
+    ));
+    assert_eq!(field, "obstacles[0] ('obstacle1').sphere.radius");
+    assert!(parse("time_limit = 300.0\n").is_ok(), "long runs are fine");
+}

@@ -21,6 +21,9 @@ use crate::{Error, Result};
 /// Height of the ground plane below the robot base frame (§4.1: 5 cm under the base).
 pub const DEFAULT_GROUND_Z: f64 = -0.05;
 
+/// Largest coordinate, size or speed a scenario may give (the arm reaches 0.45 m) [m, m/s].
+pub const MAX_EXTENT: f64 = 10.0;
+
 /// Default time limit of a run [s].
 pub const DEFAULT_TIME_LIMIT: f64 = 60.0;
 
@@ -212,18 +215,25 @@ pub(crate) fn finite3(file: &str, field: &str, v: &[f64; 3]) -> Result<Vector3<f
                 format!("{x} is not a finite number"),
             ));
         }
+        if x.abs() > MAX_EXTENT {
+            return Err(err(
+                file,
+                format!("{field}[{i}]"),
+                format!("{x} exceeds ±{MAX_EXTENT}"),
+            ));
+        }
     }
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
 pub(crate) fn positive(file: &str, field: &str, v: f64) -> Result<f64> {
-    if v.is_finite() && v > 0.0 {
+    if v.is_finite() && v > 0.0 && v <= MAX_EXTENT {
         Ok(v)
     } else {
         Err(err(
             file,
             field,
-            format!("{v} must be a positive finite size"),
+            format!("{v} must be a positive finite size (at most {MAX_EXTENT})"),
         ))
     }
 }
@@ -495,7 +505,13 @@ impl ScenarioFile {
                 format!("{} is not a finite number", self.ground_z),
             ));
         }
-        positive(file, "time_limit", self.time_limit)?;
+        if !(self.time_limit.is_finite() && self.time_limit > 0.0) {
+            return Err(err(
+                file,
+                "time_limit",
+                format!("{} s must be a positive finite time", self.time_limit),
+            ));
+        }
         let target = finite3(file, "target", &self.target)?;
         if !ws.contains(&target, 0.0) {
             return Err(err(
