@@ -17,12 +17,12 @@ target = [-0.1522, -0.2238, 0.2000]
 "#;
 
 fn parse(extra: &str) -> twin::Result<Scenario> {
-    Scenario::from_str(&format!("{BASE}{extra}"), "test.toml")
+    Scenario::from_toml(&format!("{BASE}{extra}"), "test.toml")
 }
 
 /// The error's field and message, for a text that must be refused.
 fn refused(text: &str) -> (String, String) {
-    match Scenario::from_str(text, "test.toml") {
+    match Scenario::from_toml(text, "test.toml") {
         Ok(_) => panic!("accepted a bad scenario:\n{text}"),
         Err(Error::Scenario {
             file,
@@ -441,4 +441,113 @@ fn twin_scenarios_check_exits_2_on_bad_files() {
     assert_eq!(v["seed"], 7);
     assert_eq!(v["obstacles"].as_array().unwrap().len(), 14);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn dynamic_sweeper_crosses_the_path_but_spares_the_start_and_the_target() {
+    let chain = Chain::mycobot280();
+    let arm = ArmGeometry::new(&chain).unwrap();
+    let s = Scenario::builtin("dynamic").unwrap();
+    let o = s.obstacles.iter().find(|o| o.is_moving()).unwrap();
+    let twin::world::Motion::BackAndForth { to, speed } = o.motion else {
+        panic!("back and forth");
+    };
+    let period = 2.0 * (to - o.pose.translation.vector).norm() / speed;
+    let fk = chain.fk(&s.q_init);
+    let mut poses = Vec::new();
+    arm.world_poses(&fk.bodies, &mut poses);
+    let mid = (s.p_init + s.target) / 2.0;
+    let mut closest_to_mid = f64::INFINITY;
+    for i in 0..=200 {
+        let t = period * i as f64 / 200.0;
+        let mut moved = o.clone();
+        moved.pose = o.pose_at(t);
+        moved.motion = twin::world::Motion::Static;
+        let g = twin::world::SceneGeometry::new(std::slice::from_ref(&moved), s.ground_z);
+        assert!(
+            g.obstacle_distance(&s.target) > 0.05,
+            "t = {t}: near the target"
+        );
+        closest_to_mid = closest_to_mid.min(g.obstacle_distance(&mid));
+        let (shape, fix) = primitive_shape(&moved.parts[0].primitive);
+        let pose = iso_to_pose(&(moved.pose * fix));
+        for (a, p) in arm.shapes.iter().zip(&poses) {
+            let d = parry3d_f64::query::distance(p, a.shape.as_ref(), &pose, shape.as_ref())
+                .unwrap()
+                .distance;
+            assert!(d > 0.02, "t = {t}: the sweep reaches the arm at rest ({d})");
+        }
+    }
+    assert!(
+        closest_to_mid <= 0.0,
+        "the sweep crosses the middle of the path"
+    );
+}
+
+#[test]
+fn an_overcrowded_random_scene_is_an_error_not_a_hang() {
+    let s = parse("[random]\ncount = 64\nsize = [0.1, 0.12]\nmax_attempts = 50\n").unwrap();
+    match s.instantiate(Some(1)) {
+        Err(Error::Scenario { field, message, .. }) => {
+            assert_eq!(field, "random");
+            assert!(message.contains("could not place"), "{message}");
+        }
+        Err(e) => panic!("wrong error: {e}"),
+        Ok(w) => panic!("placed {} large obstacles", w.obstacles.len()),
+    }
+}
+
+#[test]
+fn test1_block_obstructs_the_straight_path_but_not_the_line_of_sight() {
+    // Appendix A.1.1: "target visible but an obstacle obstructs the planned path". The straight
+    // segment p_init → target misses the block (the target is visible from p_init) but passes
+    // within the security distance d̄_s = 0.04 m of it, so the arm cannot follow it.
+    let s = Scenario::builtin("test1").unwrap();
+    let w = s.instantiate(None).unwrap();
+    let closest = (0..=1000)
+        .map(|i| {
+            let p = s.p_init + (s.target - s.p_init) * (i as f64 / 1000.0);
+            w.geometry.obstacle_distance(&p)
+        })
+        .fold(f64::INFINITY, f64::min);
+    eprintln!("test1: straight path passes {closest:.4} m from the block");
+    assert!(closest > 0.0 && closest < 0.04, "{closest}");
+}
+
+/// Smallest obstacle distance along the straight segment p_init → target (negative: through).
+fn straight_path_clearance(name: &str) -> f64 {
+    let s = Scenario::builtin(name).unwrap();
+    let w = s.instantiate(None).unwrap();
+    (0..=1000)
+        .map(|i| {
+            let p = s.p_init + (s.target - s.p_init) * (i as f64 / 1000.0);
+            w.geometry.obstacle_distance(&p)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn sphere_and_table_block_the_straight_path() {
+    // §4.2.2: a sphere in the middle of the path; §4.2.3: no direct visibility of the target
+    // under the table from p_init.
+    let sphere = straight_path_clearance("sphere");
+    assert!(sphere < -0.02, "the path goes through the sphere: {sphere}");
+    let table = straight_path_clearance("table");
+    assert!(table < 0.0, "the table top hides the target: {table}");
+    let circle = straight_path_clearance("circle");
+    assert!(circle.is_infinite(), "no obstacles");
+}
+
+#[test]
+fn absurd_coordinates_and_sizes_are_refused() {
+    let (field, msg) = refused(&format!(
+        "{BASE}[[obstacles]]\nposition = [1e300, 0.2, 0.1]\nsphere = {{ radius = 0.02 }}\n"
+    ));
+    assert_eq!(field, "obstacles[0] ('obstacle1').position[0]");
+    assert!(msg.contains("exceeds"), "{msg}");
+    let (field, _) = refused(&format!(
+        "{BASE}[[obstacles]]\nposition = [0.2, 0.2, 0.1]\nsphere = {{ radius = 1e9 }}\n"
+    ));
+    assert_eq!(field, "obstacles[0] ('obstacle1').sphere.radius");
+    assert!(parse("time_limit = 300.0\n").is_ok(), "long runs are fine");
 }

@@ -164,11 +164,15 @@ pub struct Plant {
     joints: [MultibodyJointHandle; N_JOINTS],
     /// Index of each joint's velocity in the multibody's generalised velocity.
     dof: [usize; N_JOINTS],
+    /// Multibody link id of each joint's child body.
+    link_ids: [usize; N_JOINTS],
     obstacles: Vec<Obstacle>,
     obstacle_bodies: Vec<RigidBodyHandle>,
     /// Set-point at the start of the current control step, and the one to reach at its end.
     sp_prev: (JointVector, JointVector),
     sp_next: (JointVector, JointVector),
+    /// Joint velocity measured over the last substep (see [`Plant::joint_state`]).
+    qd: JointVector,
     time: f64,
 }
 
@@ -213,7 +217,7 @@ impl Plant {
                         body.name
                     ))
                 })?;
-                if !(inertial.mass > 0.0) {
+                if inertial.mass.is_nan() || inertial.mass <= 0.0 {
                     return Err(Error::Geometry(format!(
                         "link '{}' has mass {} kg: the physics needs a positive mass",
                         body.name, inertial.mass
@@ -324,13 +328,23 @@ impl Plant {
             link_bodies,
             joints,
             dof: [0; N_JOINTS],
+            link_ids: [0; N_JOINTS],
             obstacles: obstacles.to_vec(),
             obstacle_bodies,
             sp_prev: (*q, JointVector::zeros()),
             sp_next: (*q, JointVector::zeros()),
+            qd: JointVector::zeros(),
             time: 0.0,
         };
         plant.settle_root();
+        plant.link_ids = std::array::from_fn(|k| {
+            plant
+                .world
+                .multibody_joints
+                .get(plant.joints[k])
+                .expect("joint exists")
+                .1
+        });
         plant.map_dofs()?;
         if params.joint_dynamics {
             let dof = plant.dof;
@@ -343,6 +357,17 @@ impl Plant {
         }
         plant.teleport(q);
         Ok(plant)
+    }
+
+    /// The plant of an instantiated scene, the arm at the scenario's q_init at rest.
+    pub fn for_world(chain: &Chain, world: &super::World, params: &PhysicsParams) -> Result<Plant> {
+        Plant::new(
+            chain,
+            &world.obstacles,
+            world.scenario.ground_z,
+            params,
+            &world.scenario.q_init,
+        )
     }
 
     /// Resolves the fixed root (the multibody reads 12 extra DOFs until then).
@@ -370,16 +395,12 @@ impl Plant {
     }
 
     fn link_id(&self, k: usize) -> usize {
-        self.world
-            .multibody_joints
-            .get(self.joints[k])
-            .expect("joint exists")
-            .1
+        self.link_ids[k]
     }
 
     /// Finds which generalised-velocity entry belongs to each joint.
     fn map_dofs(&mut self) -> Result<()> {
-        let ids: Vec<usize> = (0..N_JOINTS).map(|k| self.link_id(k)).collect();
+        let ids = self.link_ids;
         let (mb, _) = self.multibody_mut();
         if mb.ndofs() != N_JOINTS {
             return Err(Error::Geometry(format!(
@@ -419,7 +440,7 @@ impl Plant {
 
     /// Puts the arm at `q` at rest (no dynamics) and makes the motors hold it.
     pub fn teleport(&mut self, q: &JointVector) {
-        let ids: Vec<usize> = (0..N_JOINTS).map(|k| self.link_id(k)).collect();
+        let ids = self.link_ids;
         let dof = self.dof;
         let h = self.joints[0];
         let (mb, _) = self
@@ -451,6 +472,7 @@ impl Plant {
         }
         self.sp_prev = (*q, JointVector::zeros());
         self.sp_next = self.sp_prev;
+        self.qd = JointVector::zeros();
         self.apply_motor_targets(q, &JointVector::zeros());
     }
 
@@ -462,7 +484,7 @@ impl Plant {
 
     fn apply_motor_targets(&mut self, q: &JointVector, qd: &JointVector) {
         let (k_p, k_d) = (self.params.motor_stiffness, self.params.motor_damping);
-        let ids: Vec<usize> = (0..N_JOINTS).map(|k| self.link_id(k)).collect();
+        let ids = self.link_ids;
         let (mb, _) = self.multibody_mut();
         for (k, &id) in ids.iter().enumerate() {
             let link = mb.link_mut(id).expect("link");
@@ -492,23 +514,39 @@ impl Plant {
                     }
                 }
             }
+            let before = if i + 1 == n {
+                Some(self.joint_positions())
+            } else {
+                None
+            };
             self.world.step();
+            if let Some(q0) = before {
+                self.qd = (self.joint_positions() - q0) / h;
+            }
         }
         self.time += t_s;
         self.sp_prev = self.sp_next;
     }
 
-    /// Joint positions [rad] and velocities [rad/s] of the simulated arm.
-    pub fn joint_state(&self) -> (JointVector, JointVector) {
+    /// Joint positions [rad] of the simulated arm.
+    pub fn joint_positions(&self) -> JointVector {
         let mb = self.multibody();
-        let mut q = JointVector::zeros();
-        let mut qd = JointVector::zeros();
-        for k in 0..N_JOINTS {
-            let link = mb.link(self.link_id(k)).expect("link");
-            q[k] = link.joint.coords()[3];
-            qd[k] = mb.generalized_velocity()[self.dof[k]];
-        }
-        (q, qd)
+        JointVector::from_fn(|k, _| mb.link(self.link_id(k)).expect("link").joint.coords()[3])
+    }
+
+    /// Joint positions [rad] and velocities [rad/s] of the simulated arm. The velocity is the
+    /// displacement of the last substep over its duration, as an encoder would measure it:
+    /// Rapier's own generalised velocity carries the solver's position-correction bias (a
+    /// steady ~0.01 rad/s on a joint held against gravity that does not move).
+    pub fn joint_state(&self) -> (JointVector, JointVector) {
+        (self.joint_positions(), self.qd)
+    }
+
+    /// Rapier's generalised joint velocities [rad/s] (solver bias included; see
+    /// [`Plant::joint_state`]).
+    pub fn solver_velocities(&self) -> JointVector {
+        let mb = self.multibody();
+        JointVector::from_fn(|k, _| mb.generalized_velocity()[self.dof[k]])
     }
 
     /// World poses of the bodies 0..=6 (same numbering as `Fk::bodies`).
