@@ -23,6 +23,61 @@ use crate::perception::Scan;
 use crate::robot::{Chain, JointVector, Workspace};
 use crate::Result;
 
+/// How far the polytope must keep from each return (its inflation δ) [m]. Every reading may lie
+/// up to d_res beyond the surface (distances are rounded up), so δ ≥ d_res. Where a return sits on
+/// a silhouette — a neighbouring ray on the scan grid missed, or returned from a depth farther than
+/// the surface could slope between the two rays — an edge or corner can hide in the gap, up to
+/// one ray gap ρ·2 sin(Δ/2) wide: there δ adds that gap. Inside a surface seen by all four
+/// neighbouring rays the surface between them is known to within d_res.
+pub fn return_inflation(scan: &Scan, lidar: &LidarParams, out: &mut Vec<f64>) {
+    let n = scan.len();
+    out.clear();
+    out.resize(n, 0.0);
+    let (na, ne) = (lidar.n_azimuth(), lidar.n_elevation());
+    let grid = na * ne == n;
+    let step = lidar
+        .azimuth_step_deg
+        .max(lidar.elevation_step_deg)
+        .to_radians();
+    let gap = 2.0 * (step / 2.0).sin();
+    let full_turn = lidar.azimuth_fov_deg >= 360.0 - 1e-9;
+    for k in 0..n {
+        if !scan.hit[k] {
+            continue;
+        }
+        let d = scan.distances[k];
+        let edge = if grid {
+            let (e, a) = (k / na, k % na);
+            let mut nb = [None; 4];
+            if a + 1 < na {
+                nb[0] = Some(k + 1);
+            } else if full_turn {
+                nb[0] = Some(e * na);
+            }
+            if a > 0 {
+                nb[1] = Some(k - 1);
+            } else if full_turn {
+                nb[1] = Some(e * na + na - 1);
+            }
+            if e + 1 < ne {
+                nb[2] = Some(k + na);
+            }
+            if e > 0 {
+                nb[3] = Some(k - na);
+            }
+            // Depth change a surface sloped up to ~63° off the ray can make over one gap.
+            let slope = 2.0 * d * gap + lidar.d_res;
+            nb.iter().any(|j| match j {
+                Some(j) => !scan.hit[*j] || (scan.distances[*j] - d).abs() > slope,
+                None => true,
+            })
+        } else {
+            true
+        };
+        out[k] = lidar.d_res + if edge { d * gap } else { 0.0 };
+    }
+}
+
 /// IK position residual [m] below which a segment counts as followable along its path. Damped
 /// least squares converges to ~1e-12 m where the arm is well conditioned and stalls at ~1e-5 m
 /// near singular configurations, where the joint rates a straight segment asks for grow
@@ -69,6 +124,7 @@ pub struct Planner {
     chain: Chain,
     workspace: Workspace,
     builder: PolytopeBuilder,
+    inflation: Vec<f64>,
     /// flag₁ of Algorithm 3.5 (1 = not stuck).
     pub flag1: u32,
     pub map: FreeSpaceMap,
@@ -115,6 +171,7 @@ impl Planner {
             chain,
             workspace,
             builder,
+            inflation: Vec::new(),
             flag1: 1,
             map: FreeSpaceMap::default(),
         })
@@ -131,14 +188,18 @@ impl Planner {
         scan: &Scan,
         p: &Vector3<f64>,
     ) -> std::result::Result<Polytope, NoFreeSpace> {
-        let inflate = self.params.inflate_returns.then(|| {
-            let step = self
-                .lidar
-                .azimuth_step_deg
-                .max(self.lidar.elevation_step_deg)
-                .to_radians();
-            (step, self.lidar.d_res)
-        });
+        let step = self
+            .lidar
+            .azimuth_step_deg
+            .max(self.lidar.elevation_step_deg)
+            .to_radians();
+        if self.params.inflate_returns {
+            return_inflation(scan, &self.lidar, &mut self.inflation);
+        }
+        let inflate = self
+            .params
+            .inflate_returns
+            .then_some((self.inflation.as_slice(), step));
         self.builder.build(
             scan,
             p,

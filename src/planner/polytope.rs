@@ -158,15 +158,13 @@ impl PolytopeBuilder {
         ws: &Workspace,
         d_step: f64,
         range: f64,
-        inflate: Option<(f64, f64)>,
+        inflate: Option<(&[f64], f64)>,
     ) -> Result<Polytope, NoFreeSpace> {
         if scan.is_empty() {
             return Err(NoFreeSpace::EmptyScan);
         }
-        let delta = |r: &Vector3<f64>| match inflate {
-            Some((spacing, d_res)) => {
-                d_res + (r - scan.origin).norm() * 2.0 * (spacing / 2.0).sin()
-            }
+        let delta = |k: usize| match inflate {
+            Some((d, _)) => d.get(k).copied().unwrap_or(0.0),
             None => 0.0,
         };
         // d_min: the closest reading (returns and max-range readings alike, as printed), less
@@ -176,14 +174,14 @@ impl PolytopeBuilder {
             b.clear();
         }
         self.returns.clear();
-        for (pt, &hit) in scan.points.iter().zip(&scan.hit) {
+        for (k, (pt, &hit)) in scan.points.iter().zip(&scan.hit).enumerate() {
             let v = pt - p;
             let dist = v.norm();
             if !hit {
                 d_min = d_min.min(dist);
                 continue;
             }
-            let dl = delta(pt);
+            let dl = delta(k);
             d_min = d_min.min(dist - dl);
             if dist > 1e-12 {
                 let t = self.mesh.locate(&(v / dist));
@@ -230,7 +228,7 @@ impl PolytopeBuilder {
             }
         }
         self.repair(p, d_step, r0);
-        if let Some((spacing, _)) = inflate {
+        if let Some((_, spacing)) = inflate {
             // Shrink by one ray gap: an obstacle edge can hide between two rays up to one gap
             // (ρ·Δ at distance ρ) inside a face that no return touched. Uniform scaling about p
             // keeps the surface convex.
