@@ -32,6 +32,11 @@ pub struct Clarabel {
     a_csc: Csc,
     q: Vec<f64>,
     b: Vec<f64>,
+    active: Vec<usize>,
+    /// Whether to polish the interior-point solution (see [`polish`]); on by default.
+    pub polish: bool,
+    /// Whether the last solution was polished.
+    pub polished: bool,
 }
 
 #[derive(Default)]
@@ -117,13 +122,18 @@ impl Default for Clarabel {
 impl Clarabel {
     /// A fresh backend.
     pub fn new() -> Self {
+        Self::with_tolerance(TOL)
+    }
+
+    /// A backend with its own gap and feasibility tolerances.
+    pub fn with_tolerance(tol: f64) -> Self {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
             .input_sparse_dropzeros(false)
-            .tol_gap_abs(TOL)
-            .tol_gap_rel(TOL)
-            .tol_feas(TOL)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
             .tol_ktratio(1e-9)
             .max_iter(100)
             .max_threads(1)
@@ -141,6 +151,9 @@ impl Clarabel {
             a_csc: Csc::default(),
             q: Vec::new(),
             b: Vec::new(),
+            active: Vec::new(),
+            polish: true,
+            polished: false,
         }
     }
 
@@ -366,11 +379,26 @@ impl QpSolver for Clarabel {
             };
         }
         u.copy_from_slice(&sol.x[..qp.n]);
-        let active = sol.s[n_eq..]
-            .iter()
-            .zip(&sol.z[n_eq..])
-            .filter(|(s, z)| **s < **z)
-            .count();
+        // Rows the interior point leaves active (slack below its multiplier); in the order
+        // stage rows, x ≤ ub, −x ≤ −lb — the same order as the active-set backend's rows.
+        // Weakly active rows sit near s ≈ z, so polishing tries a few thresholds s < t·z.
+        let (s_in, z_in) = (&sol.s[n_eq..], &sol.z[n_eq..]);
+        let pick = |t: f64, out: &mut Vec<usize>| {
+            out.clear();
+            out.extend((0..s_in.len()).filter(|&i| s_in[i] < t * z_in[i]));
+        };
+        pick(1.0, &mut self.active);
+        let active = self.active.len();
+        self.polished = false;
+        if self.polish {
+            for t in [1.0, 1e2, 1e-2, 1e4, 1e-4] {
+                pick(t, &mut self.active);
+                if polish(qp, &self.active, u) {
+                    self.polished = true;
+                    break;
+                }
+            }
+        }
         QpStats {
             status,
             iterations,
@@ -381,4 +409,97 @@ impl QpSolver for Clarabel {
     fn reset(&mut self) {
         self.solver = None;
     }
+}
+
+/// Solution polishing (as OSQP does, with a short crossover): an interior point stops at a gap
+/// of ~1e-11 of the normalised cost, which pins the solution only to ~√(gap/λ_min(H)) in its
+/// weakly curved directions (1e-4 here, where R is 1e-5 of W·T_s²). Starting from the rows the
+/// interior point left active, the equality-constrained QP min ½UᵀHU + cᵀU s.t. A_act U = b_act
+/// is solved exactly (KKT by Cholesky); a row with a negative multiplier leaves, the most
+/// violated row joins, up to a few times. The result replaces `u` only if it satisfies every row
+/// within 1e-9 with all multipliers ≥ 0, i.e. only if it is provably the optimum. Returns whether
+/// it did.
+pub fn polish(qp: &MpcQp, start: &[usize], u: &mut [f64]) -> bool {
+    use nalgebra::{DMatrix, DVector};
+    let n = qp.n;
+    let m = qp.rows();
+    if qp.h.len() != n * n {
+        return false;
+    }
+    let Some(chol) = DMatrix::from_row_slice(n, n, &qp.h).cholesky() else {
+        return false;
+    };
+    let c = DVector::from_column_slice(&qp.c);
+    let hinv_c = chol.solve(&c);
+    let row = |i: usize| -> (DVector<f64>, f64) {
+        let mut r = DVector::zeros(n);
+        if i < m {
+            r.copy_from_slice(qp.row(i));
+            (r, qp.b[i])
+        } else if i < m + n {
+            r[i - m] = 1.0;
+            (r, qp.ub[i - m])
+        } else {
+            r[i - m - n] = -1.0;
+            (r, -qp.lb[i - m - n])
+        }
+    };
+    let total = m + 2 * n;
+    let mut act: Vec<usize> = start.iter().copied().filter(|&i| i < total).collect();
+    for _ in 0..8 {
+        let k = act.len();
+        if k > n {
+            return false;
+        }
+        let (x, lambda) = if k == 0 {
+            (-&hinv_c, DVector::zeros(0))
+        } else {
+            let mut a = DMatrix::zeros(k, n);
+            let mut b = DVector::zeros(k);
+            for (t, &i) in act.iter().enumerate() {
+                let (r, bi) = row(i);
+                a.row_mut(t).copy_from(&r.transpose());
+                b[t] = bi;
+            }
+            let hinv_at = chol.solve(&a.transpose());
+            let s = &a * &hinv_at;
+            let rhs = -(&b + &a * &hinv_c);
+            let Some(sc) = s.cholesky() else {
+                return false;
+            };
+            let lambda = sc.solve(&rhs);
+            (-(&hinv_c + hinv_at * &lambda), lambda)
+        };
+        if x.iter().chain(lambda.iter()).any(|v| !v.is_finite()) {
+            return false;
+        }
+        let lmax = lambda.amax();
+        let (mut worst_l, mut li) = (-1e-9 * (1.0 + lmax), usize::MAX);
+        for (t, l) in lambda.iter().enumerate() {
+            if *l < worst_l {
+                worst_l = *l;
+                li = t;
+            }
+        }
+        if li != usize::MAX {
+            act.remove(li);
+            continue;
+        }
+        let (mut worst_v, mut vi) = (1e-9, usize::MAX);
+        for i in 0..total {
+            let (r, bi) = row(i);
+            let v = r.dot(&x) - bi;
+            if v > worst_v && !act.contains(&i) {
+                worst_v = v;
+                vi = i;
+            }
+        }
+        if vi != usize::MAX {
+            act.push(vi);
+            continue;
+        }
+        u.copy_from_slice(x.as_slice());
+        return true;
+    }
+    false
 }

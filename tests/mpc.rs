@@ -1,0 +1,806 @@
+//! The IK-MPC of §3.4: prediction and cost against direct evaluation, constraint rows against
+//! finite differences and simulation, the viability bound, solver agreement on real instances,
+//! Table 4.2 on the ideal plant, limits, fallback and input errors.
+
+mod common;
+
+use nalgebra::{Vector3, Vector6};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use twin::control::constraints::{
+    closest_point_on_segment, link_point, viability_g, viability_pieces, VelocityDamper,
+    SELF_COLLISION_PAIRS,
+};
+use twin::control::ikbench::{self, count_violations, thesis_row, track, tuned_weights};
+use twin::control::mpc::{braking_input, double_integrator, lambda_u, phi_u, pose_error};
+use twin::control::qp::{ActiveSet, Clarabel, MpcQp, QpSolver, QpStatus};
+use twin::control::{IkMpc, MpcInput, ObstaclePoints, SolverKind};
+use twin::params::{LinkModel, MotionLimits, MpcParams};
+use twin::robot::{Chain, JointVector};
+
+fn jv(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> JointVector {
+    JointVector::from_fn(|_, _| rng.random_range(lo..hi))
+}
+
+/// Simulated q_s, q̇_s (s = 1…M) of U from (q0, v0).
+fn simulate(
+    q0: &JointVector,
+    v0: &JointVector,
+    u: &[f64],
+    ts: f64,
+) -> Vec<(JointVector, JointVector)> {
+    let mut out = Vec::new();
+    let (mut q, mut v) = (*q0, *v0);
+    for j in 0..u.len() / 6 {
+        let uj = JointVector::from_column_slice(&u[6 * j..6 * j + 6]);
+        let (a, b) = double_integrator(&q, &v, &uj, ts);
+        q = a;
+        v = b;
+        out.push((q, v));
+    }
+    out
+}
+
+#[test]
+fn prediction_matrices_match_simulation() {
+    let mut rng = common::rng(1);
+    let ts = 0.01;
+    for m in [1, 5, 10] {
+        let q0 = jv(&mut rng, -1.0, 1.0);
+        let v0 = jv(&mut rng, -2.0, 2.0);
+        let u: Vec<f64> = (0..6 * m).map(|_| rng.random_range(-15.0..15.0)).collect();
+        let sim = simulate(&q0, &v0, &u, ts);
+        for s in 1..=m {
+            for k in 0..6 {
+                let mut q = q0[k] + s as f64 * ts * v0[k];
+                let mut v = v0[k];
+                for j in 0..m {
+                    q += lambda_u(s, j, ts) * u[6 * j + k];
+                    v += phi_u(s, j, ts) * u[6 * j + k];
+                }
+                assert!((q - sim[s - 1].0[k]).abs() < 1e-13);
+                assert!((v - sim[s - 1].1[k]).abs() < 1e-13);
+            }
+        }
+    }
+}
+
+/// A moving state away from the limits, a reference near the current pose, no obstacles.
+fn random_scene(
+    rng: &mut ChaCha8Rng,
+    chain: &Chain,
+    m: usize,
+) -> (
+    JointVector,
+    JointVector,
+    Vec<Vector6<f64>>,
+    Vec<Vector6<f64>>,
+) {
+    let q = common::random_q(chain, rng) * 0.8;
+    let qd = jv(rng, -1.0, 1.0);
+    let pose = chain.fk(&q).ee_pose();
+    let x: Vec<Vector6<f64>> = (0..m)
+        .map(|_| {
+            pose + Vector6::from_fn(|r, _| {
+                if r < 3 {
+                    rng.random_range(-0.01..0.01)
+                } else {
+                    rng.random_range(-0.05..0.05)
+                }
+            })
+        })
+        .collect();
+    let xd: Vec<Vector6<f64>> = (0..m)
+        .map(|_| Vector6::from_fn(|_, _| rng.random_range(-0.1..0.1)))
+        .collect();
+    (q, qd, x, xd)
+}
+
+/// The thesis' cost (eq. 3.22 residual sign, J1–J4 with the first jerk difference against q̈(k−1))
+/// evaluated directly at U, with J_A and x_e at the linearisation point.
+fn direct_cost(
+    chain: &Chain,
+    p: &MpcParams,
+    lin: &[JointVector],
+    inp: &MpcInput,
+    u: &[f64],
+) -> f64 {
+    let m = p.horizon;
+    let sim = simulate(&inp.q, &inp.qd, u, p.ts);
+    let mut l = 0.0;
+    for s in 1..=m {
+        let fk = chain.fk(&lin[s]);
+        let ja = fk
+            .analytical_jacobian()
+            .expect("away from the ZYZ singularity");
+        let e = pose_error(&inp.x_d[s - 1], &fk.ee_pose());
+        let v = sim[s - 1].1;
+        let r = inp.xd_d[s - 1] + Vector6::from_column_slice(&p.k).component_mul(&e) - ja * v;
+        for k in 0..6 {
+            l += p.w[k] * r[k] * r[k] + p.s[k] * v[k] * v[k];
+        }
+    }
+    for j in 0..m {
+        for k in 0..6 {
+            let uj = u[6 * j + k];
+            let prev = if j == 0 {
+                inp.qdd_prev[k]
+            } else {
+                u[6 * (j - 1) + k]
+            };
+            l += p.r[k] * uj * uj + p.r_jerk[k] * (uj - prev) * (uj - prev);
+        }
+    }
+    l
+}
+
+#[test]
+fn condensed_cost_equals_direct_evaluation() {
+    let chain = Chain::mycobot280();
+    let mut rng = common::rng(2);
+    let none = ObstaclePoints::new();
+    for trial in 0..30 {
+        let m = [1, 5, 10][trial % 3];
+        for params in [
+            MpcParams {
+                horizon: m,
+                ..Default::default()
+            },
+            tuned_weights(m),
+        ] {
+            let (q, qd, x, xd) = random_scene(&mut rng, &chain, m);
+            let qdd_prev = jv(&mut rng, -5.0, 5.0);
+            let inp = MpcInput {
+                q,
+                qd,
+                qdd_prev,
+                x_d: &x,
+                xd_d: &xd,
+                obstacles: &none,
+                d_i: 0.05,
+                d_s: 0.04,
+            };
+            let mut mpc = IkMpc::new(chain.clone(), params.clone()).unwrap();
+            mpc.build(&inp).unwrap();
+            let qp = mpc.qp();
+            let lin = mpc.linearization().to_vec();
+            let u1: Vec<f64> = (0..6 * m).map(|_| rng.random_range(-15.0..15.0)).collect();
+            let u2: Vec<f64> = (0..6 * m).map(|_| rng.random_range(-15.0..15.0)).collect();
+            let dq = qp.objective(&u1) - qp.objective(&u2);
+            let dl = qp.scale
+                * (direct_cost(&chain, &params, &lin, &inp, &u1)
+                    - direct_cost(&chain, &params, &lin, &inp, &u2));
+            assert!(
+                (dq - dl).abs() <= 1e-9 * dl.abs().max(1e-300),
+                "condensed {dq} vs direct {dl}"
+            );
+            // The stage form is the same cost.
+            let stage = |u: &[f64]| {
+                let sim = simulate(&qp.q0, &qp.v0, u, qp.ts);
+                let mut f = 0.0;
+                for s in 0..m {
+                    let v = sim[s].1;
+                    f += 0.5 * v.dot(&(qp.stage_p[s] * v)) + qp.stage_g[s].dot(&v);
+                }
+                for j in 0..m {
+                    for k in 0..6 {
+                        let prev = if j == 0 {
+                            qp.u_prev[k]
+                        } else {
+                            u[6 * (j - 1) + k]
+                        };
+                        f += 0.5 * qp.r_u[k] * u[6 * j + k].powi(2)
+                            + 0.5 * qp.r_du[k] * (u[6 * j + k] - prev).powi(2);
+                    }
+                }
+                f
+            };
+            let ds = stage(&u1) - stage(&u2);
+            assert!(
+                (dq - ds).abs() <= 1e-9 * ds.abs().max(1e-300),
+                "condensed {dq} vs stage {ds}"
+            );
+        }
+    }
+}
+
+/// Obstacle points 3–5 cm from link points, biased toward where the links are heading.
+fn approaching_obstacles(
+    rng: &mut ChaCha8Rng,
+    chain: &Chain,
+    q: &JointVector,
+    qd: &JointVector,
+) -> ObstaclePoints {
+    let fk = chain.fk(q);
+    let mut obs = ObstaclePoints::new();
+    for link in 2..=6 {
+        if rng.random_bool(0.35) {
+            continue;
+        }
+        let vel = fk.frame_jacobian(link) * qd;
+        for _ in 0..rng.random_range(1..=4) {
+            let rnd = Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let dir = (vel.normalize() * 1.5 + rnd).normalize();
+            let d = rng.random_range(0.041..0.05);
+            let o = fk.frame_origin(link) + dir * d;
+            // Keep points the current motion respects (as in a running loop), often just so.
+            let n = (fk.frame_origin(link) - o).normalize();
+            let approach = -n.dot(&vel);
+            if approach <= 0.9 * 0.5 * (d - 0.04) / (0.05 - 0.04) {
+                obs.push(link, o).unwrap();
+            }
+        }
+    }
+    obs
+}
+
+#[test]
+fn stage_rows_equal_condensed_rows() {
+    let chain = Chain::mycobot280();
+    let mut rng = common::rng(4);
+    let mut checked = 0;
+    for _ in 0..50 {
+        let m = 5;
+        let (q, qd, x, xd) = random_scene(&mut rng, &chain, m);
+        let obs = approaching_obstacles(&mut rng, &chain, &q, &qd);
+        let inp = MpcInput {
+            q,
+            qd,
+            qdd_prev: JointVector::zeros(),
+            x_d: &x,
+            xd_d: &xd,
+            obstacles: &obs,
+            d_i: 0.05,
+            d_s: 0.04,
+        };
+        let mut mpc = IkMpc::new(chain.clone(), MpcParams::default()).unwrap();
+        mpc.build(&inp).unwrap();
+        let qp = mpc.qp();
+        let u: Vec<f64> = (0..6 * m).map(|_| rng.random_range(-15.0..15.0)).collect();
+        let sim = simulate(&qp.q0, &qp.v0, &u, qp.ts);
+        for (i, sr) in qp.stage_rows.iter().enumerate() {
+            let (qs, vs) = sim[sr.step - 1];
+            let stage = sr.alpha.dot(&qs) + sr.beta.dot(&vs) - sr.rhs;
+            let cond: f64 = qp.row(i).iter().zip(&u).map(|(a, b)| a * b).sum::<f64>() - qp.b[i];
+            assert!(
+                (stage - cond).abs() < 1e-10 * (1.0 + sr.rhs.abs()),
+                "row {i}: {stage} vs {cond}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 500, "only {checked} rows checked");
+}
+
+#[test]
+fn velocity_dampers_match_finite_differences() {
+    let chain = Chain::mycobot280();
+    let mut rng = common::rng(5);
+    let h = 1e-6;
+    let mut n = 0;
+    for _ in 0..200 {
+        let q = common::random_q(&chain, &mut rng) * 0.9;
+        let qd = jv(&mut rng, -1.0, 1.0);
+        let fk = chain.fk(&q);
+        let fkp = chain.fk(&(q + qd * h));
+        let fkm = chain.fk(&(q - qd * h));
+        for link in 2..=6 {
+            let o = fk.frame_origin(link) + Vector3::from_fn(|_, _| rng.random_range(-0.03..0.03));
+            for segments in [false, true] {
+                let (p, jac) = link_point(&fk, link, &o, segments);
+                let Some(vd) = VelocityDamper::new(&p, &o, &jac, 0.5, 0.1, 0.04) else {
+                    continue;
+                };
+                let dist = |f: &twin::robot::Fk| {
+                    if segments {
+                        (closest_point_on_segment(
+                            &f.frame_origin(link - 1),
+                            &f.frame_origin(link),
+                            &o,
+                        ) - o)
+                            .norm()
+                    } else {
+                        (f.frame_origin(link) - o).norm()
+                    }
+                };
+                let fd = (dist(&fkp) - dist(&fkm)) / (2.0 * h);
+                assert!(
+                    (fd + vd.beta.dot(&qd)).abs() < 1e-6,
+                    "link {link} segments {segments}: ḋ {fd} vs {}",
+                    -vd.beta.dot(&qd)
+                );
+                assert!((vd.distance - dist(&fk)).abs() < 1e-12);
+                n += 1;
+            }
+        }
+        for &(a, b) in &SELF_COLLISION_PAIRS {
+            let jac = fk.frame_jacobian(a) - fk.frame_jacobian(b);
+            if let Some(vd) = VelocityDamper::new(
+                &fk.frame_origin(a),
+                &fk.frame_origin(b),
+                &jac,
+                0.5,
+                10.0,
+                0.04,
+            ) {
+                let d = |f: &twin::robot::Fk| (f.frame_origin(a) - f.frame_origin(b)).norm();
+                let fd = (d(&fkp) - d(&fkm)) / (2.0 * h);
+                assert!((fd + vd.beta.dot(&qd)).abs() < 1e-6);
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 1500);
+}
+
+#[test]
+fn viability_polygon_is_conservative_and_invariant_under_braking() {
+    let (vmax, a, ts) = (3.1416, 15.0, 0.01);
+    for pieces in [1, 2, 3, 6] {
+        let mut pc = Vec::new();
+        viability_pieces(vmax, a, pieces, &mut pc);
+        assert_eq!(pc.len(), pieces);
+        assert!(viability_g(&pc, 0.0).abs() < 1e-15);
+        for i in 0..=1000 {
+            let v = vmax * i as f64 / 1000.0;
+            // Inside the true viable set: g(v) ≥ v²/2a.
+            assert!(viability_g(&pc, v) >= v * v / (2.0 * a) - 1e-12);
+            // Invariance: one step of full braking from the boundary q = B − g(v) stays inside.
+            let qmax = 1.0;
+            let q = qmax - viability_g(&pc, v);
+            let u = braking_input(&JointVector::repeat(v), &JointVector::repeat(a), ts)[0];
+            let q1 = q + ts * v + 0.5 * ts * ts * u;
+            let v1 = v + ts * u;
+            assert!(
+                q1 + viability_g(&pc, v1) <= qmax + 1e-12,
+                "pieces {pieces} v {v}"
+            );
+        }
+    }
+}
+
+/// A real instance with obstacle points and a joint driven toward its limit.
+fn limit_instance(
+    rng: &mut ChaCha8Rng,
+    chain: &Chain,
+) -> (
+    usize,
+    JointVector,
+    JointVector,
+    JointVector,
+    Vec<Vector6<f64>>,
+    Vec<Vector6<f64>>,
+    ObstaclePoints,
+) {
+    let m = [1, 5, 5, 5, 10][rng.random_range(0..5)];
+    let (mut q, mut qd, x, xd) = random_scene(rng, chain, m);
+    let j = rng.random_range(0..6);
+    let (lo, hi) = chain.position_limits();
+    // Viable (the joint can still stop: gap ≥ g(speed)), often just so.
+    let speed = rng.random_range(0.3..3.0);
+    let mut pieces = Vec::new();
+    viability_pieces(
+        3.1416,
+        15.0,
+        MpcParams::default().viability_pieces,
+        &mut pieces,
+    );
+    let gap = viability_g(&pieces, speed) + 1e-3 + rng.random_range(0.0..0.05f64).powi(2) * 20.0;
+    if rng.random_bool(0.5) {
+        q[j] = hi[j] - gap;
+        qd[j] = speed;
+    } else {
+        q[j] = lo[j] + gap;
+        qd[j] = -speed;
+    }
+    if rng.random_bool(0.3) {
+        qd[rng.random_range(0..6)] = rng.random_range(-3.1..3.1);
+    }
+    let obs = approaching_obstacles(rng, chain, &q, &qd);
+    (m, q, qd, jv(rng, -5.0, 5.0), x, xd, obs)
+}
+
+#[test]
+fn solvers_agree_on_1000_real_instances_with_active_obstacle_and_limit_rows() {
+    let chain = Chain::mycobot280();
+    let mut rng = common::rng(6);
+    let (mut qualifying, mut generated, mut solved_both, mut infeasible_both, mut disagree_status) =
+        (0, 0, 0, 0, 0);
+    let (mut with_state_limit, mut with_accel_bound, mut polished, mut worst_raw) =
+        (0, 0, 0, 0.0f64);
+    let (mut worst_rel, mut worst_viol_as, mut worst_viol_cl) =
+        (0.0f64, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut mpcs: Vec<IkMpc> = [1, 5, 10]
+        .iter()
+        .map(|&m| {
+            IkMpc::new(
+                chain.clone(),
+                MpcParams {
+                    horizon: m,
+                    ..Default::default()
+                },
+            )
+            .unwrap()
+        })
+        .collect();
+    while qualifying < 1000 && generated < 20000 {
+        generated += 1;
+        let (m, q, qd, qdd_prev, x, xd, obs) = limit_instance(&mut rng, &chain);
+        let inp = MpcInput {
+            q,
+            qd,
+            qdd_prev,
+            x_d: &x,
+            xd_d: &xd,
+            obstacles: &obs,
+            d_i: 0.05,
+            d_s: 0.04,
+        };
+        let mpc = &mut mpcs[[1, 5, 10].iter().position(|&v| v == m).unwrap()];
+        mpc.reset();
+        mpc.build(&inp).unwrap();
+        let qp: &MpcQp = mpc.qp();
+        let mut ua = vec![0.0; qp.n];
+        let mut uc = vec![0.0; qp.n];
+        let sa = ActiveSet::new().solve(qp, &mut ua);
+        let mut cl = Clarabel::new();
+        let sc = cl.solve(qp, &mut uc);
+        polished += cl.polished as usize;
+        // The interior point alone, for the record (not asserted).
+        let mut raw = Clarabel::new();
+        raw.polish = false;
+        let mut ur = vec![0.0; qp.n];
+        if raw.solve(qp, &mut ur).status == QpStatus::Solved {
+            let norm = ua.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+            worst_raw = worst_raw.max(
+                ua.iter()
+                    .zip(&ur)
+                    .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()))
+                    / norm,
+            );
+        }
+        match (sa.status, sc.status) {
+            (QpStatus::Solved, QpStatus::Solved) => {}
+            (QpStatus::Infeasible, QpStatus::Infeasible) => {
+                infeasible_both += 1;
+                continue;
+            }
+            (a, c) => {
+                eprintln!("status: active-set {a:?}, clarabel {c:?}");
+                disagree_status += 1;
+                continue;
+            }
+        }
+        solved_both += 1;
+        let norm = ua.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+        let diff = ua
+            .iter()
+            .zip(&uc)
+            .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+        worst_rel = worst_rel.max(diff / norm);
+        worst_viol_as = worst_viol_as.max(qp.max_violation(&ua));
+        worst_viol_cl = worst_viol_cl.max(qp.max_violation(&uc));
+        // Which rows are active at the solution.
+        let active = |i: usize| {
+            let ax: f64 = qp.row(i).iter().zip(&ua).map(|(a, b)| a * b).sum();
+            qp.b[i] - ax < 1e-9 * (1.0 + qp.b[i].abs())
+        };
+        let damper = (0..qp.rows()).any(|i| qp.tags[i].is_damper() && active(i));
+        let state_limit = (0..qp.rows()).any(|i| qp.tags[i].is_limit() && active(i));
+        let accel = ua
+            .iter()
+            .zip(&qp.ub)
+            .any(|(u, b)| (u.abs() - b).abs() < 1e-9);
+        if damper && (state_limit || accel) {
+            qualifying += 1;
+            with_state_limit += state_limit as usize;
+            with_accel_bound += accel as usize;
+        }
+    }
+    eprintln!(
+        "generated {generated}, both solved {solved_both}, both infeasible {infeasible_both}, status disagreement {disagree_status}, \
+         qualifying {qualifying} (state-limit rows active {with_state_limit}, acceleration bounds active {with_accel_bound}); \
+         worst relative difference {worst_rel:.2e}, worst violation active-set {worst_viol_as:.2e}, clarabel {worst_viol_cl:.2e}; \
+         clarabel solutions polished {polished}, unpolished interior point worst relative difference {worst_raw:.2e}"
+    );
+    assert!(
+        qualifying >= 1000,
+        "only {qualifying} instances with active obstacle and limit rows"
+    );
+    assert!(with_state_limit >= 200 && with_accel_bound >= 200);
+    assert!(
+        worst_rel <= 1e-6,
+        "solutions differ by {worst_rel:.3e} (relative)"
+    );
+    assert!(worst_viol_as <= 1e-7 && worst_viol_cl <= 1e-7);
+    assert!(
+        disagree_status * 100 <= solved_both,
+        "{disagree_status} status disagreements"
+    );
+}
+
+#[test]
+fn table_4_2_on_the_ideal_plant() {
+    let chain = Chain::mycobot280();
+    let report = ikbench::run(&chain).unwrap();
+    eprintln!("{}", report.table());
+    assert_eq!(report.rows.len(), 12);
+    let get = |w: &str, s: &str, m: usize| {
+        report
+            .rows
+            .iter()
+            .find(|r| r.weights == w && r.solver == s && r.horizon == m)
+            .unwrap()
+    };
+    for solver in ["active-set", "clarabel"] {
+        let (m1, m5) = (get("thesis", solver, 1), get("thesis", solver, 5));
+        for (a, b) in m5.mse.as_array().iter().zip(m1.mse.as_array()) {
+            assert!(a < &b, "{solver}: thesis weights M=5 {a} not below M=1 {b}");
+        }
+        let printed = thesis_row(5, SolverKind::ActiveSet).unwrap().mse.as_array();
+        for (a, b) in get("tuned", solver, 5).mse.as_array().iter().zip(printed) {
+            assert!(
+                a <= &b,
+                "{solver}: tuned M=5 {a} worse than the thesis' M=5 {b}"
+            );
+        }
+    }
+    for r in &report.rows {
+        assert_eq!(
+            r.limit_violations, 0,
+            "{} {} M={}",
+            r.weights, r.solver, r.horizon
+        );
+        assert_eq!(r.fallbacks, 0, "{} {} M={}", r.weights, r.solver, r.horizon);
+        assert_eq!(r.iterations, 1000);
+        assert!(r.mse.as_array().iter().all(|v| v.is_finite()));
+    }
+    // Both backends track identically (same QP).
+    for w in ["thesis", "tuned"] {
+        for m in [1, 5, 10] {
+            let (a, c) = (
+                get(w, "active-set", m).mse.as_array(),
+                get(w, "clarabel", m).mse.as_array(),
+            );
+            for (x, y) in a.iter().zip(c) {
+                assert!(
+                    (x - y).abs() <= 1e-3 * x.max(y) + 1e-18,
+                    "{w} M={m}: {x} vs {y}"
+                );
+            }
+        }
+    }
+}
+
+/// A pose whose IK needs joint 1 beyond its limit: the MPC drives joint 1 at full speed toward
+/// q_max; the viability bound must brake in time, with no fallback and no limit violation.
+#[test]
+fn viability_bound_brakes_before_the_joint_limit() {
+    let chain = Chain::mycobot280();
+    let (_, hi) = chain.position_limits();
+    let q0 = JointVector::from_column_slice(&[1.2, 0.0, 0.3927, 0.0, -2.4435, 0.0]);
+    let mut far = q0;
+    far[0] = 3.1;
+    let target = chain.fk(&far).ee_pose();
+    let x = vec![target; 5];
+    let xd = vec![Vector6::zeros(); 5];
+    let none = ObstaclePoints::new();
+    for solver in [SolverKind::ActiveSet, SolverKind::Clarabel] {
+        let mut mpc = IkMpc::with(
+            chain.clone(),
+            tuned_weights(5),
+            MotionLimits::default(),
+            solver,
+        )
+        .unwrap();
+        let (mut q, mut qd, mut u) = (q0, JointVector::zeros(), JointVector::zeros());
+        let (mut qmax1, mut vmax1, mut viol) = (f64::MIN, 0.0f64, 0);
+        for _ in 0..300 {
+            let out = mpc
+                .step(&MpcInput {
+                    q,
+                    qd,
+                    qdd_prev: u,
+                    x_d: &x,
+                    xd_d: &xd,
+                    obstacles: &none,
+                    d_i: 0.05,
+                    d_s: 0.04,
+                })
+                .unwrap();
+            viol += count_violations(&mpc, &out.q_next, &out.qd_next, Some(&out.qdd));
+            for (pq, pv) in mpc.predicted_q().iter().zip(mpc.predicted_qd()) {
+                viol += count_violations(&mpc, pq, pv, None);
+            }
+            (q, qd, u) = (out.q_next, out.qd_next, out.qdd);
+            qmax1 = qmax1.max(q[0]);
+            vmax1 = vmax1.max(qd[0].abs());
+        }
+        assert_eq!(mpc.counters().fallbacks, 0, "{}", solver.name());
+        assert_eq!(viol, 0);
+        assert!(qmax1 <= hi[0] + 1e-12);
+        assert!(qmax1 > hi[0] - 0.02, "joint 1 stopped early at {qmax1}");
+        assert!(vmax1 > 1.0, "joint 1 never moved fast ({vmax1} rad/s)");
+    }
+}
+
+#[test]
+fn infeasible_qp_falls_back_to_braking() {
+    let chain = Chain::mycobot280();
+    let q = JointVector::from_column_slice(&[0.3, -0.4, 0.5, 0.2, -2.0, 0.1]);
+    let fk = chain.fk(&q);
+    // End effector moving toward an obstacle point already inside d_s.
+    let jp = fk.frame_jacobian(6);
+    let dir = Vector3::new(0.0, 0.0, -1.0);
+    let qd = (jp.transpose() * dir).normalize() * 2.0;
+    let vel = (jp * qd).normalize();
+    let mut obs = ObstaclePoints::new();
+    obs.push(6, fk.frame_origin(6) + vel * 0.02).unwrap();
+    let pose = fk.ee_pose();
+    let x = vec![pose; 5];
+    let xd = vec![Vector6::zeros(); 5];
+    for solver in [SolverKind::ActiveSet, SolverKind::Clarabel] {
+        let mut mpc = IkMpc::with(
+            chain.clone(),
+            MpcParams::default(),
+            MotionLimits::default(),
+            solver,
+        )
+        .unwrap();
+        let inp = MpcInput {
+            q,
+            qd,
+            qdd_prev: JointVector::zeros(),
+            x_d: &x,
+            xd_d: &xd,
+            obstacles: &obs,
+            d_i: 0.05,
+            d_s: 0.04,
+        };
+        let out = mpc.step(&inp).unwrap();
+        assert!(
+            out.diag.fallback,
+            "{}: {:?}",
+            solver.name(),
+            out.diag.status
+        );
+        assert_ne!(out.diag.status, QpStatus::Solved);
+        assert_eq!(mpc.counters().fallbacks, 1);
+        let brake = braking_input(&qd, &JointVector::repeat(15.0), 0.01);
+        assert!((out.qdd - brake).norm() < 1e-12);
+        assert!(out
+            .q_next
+            .iter()
+            .chain(out.qd_next.iter())
+            .all(|v| v.is_finite()));
+        assert_eq!(
+            count_violations(&mpc, &out.q_next, &out.qd_next, Some(&out.qdd)),
+            0
+        );
+    }
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let chain = Chain::mycobot280();
+    let mut mpc = IkMpc::new(chain.clone(), MpcParams::default()).unwrap();
+    let q = JointVector::zeros();
+    let x = vec![chain.fk(&q).ee_pose(); 5];
+    let xd = vec![Vector6::zeros(); 5];
+    let none = ObstaclePoints::new();
+    let ok = MpcInput {
+        q,
+        qd: q,
+        qdd_prev: q,
+        x_d: &x,
+        xd_d: &xd,
+        obstacles: &none,
+        d_i: 0.05,
+        d_s: 0.04,
+    };
+    assert!(mpc.step(&ok).is_ok());
+    let mut nan_q = q;
+    nan_q[2] = f64::NAN;
+    assert!(mpc.step(&MpcInput { q: nan_q, ..ok }).is_err());
+    assert!(mpc
+        .step(&MpcInput {
+            qd: JointVector::repeat(f64::INFINITY),
+            ..ok
+        })
+        .is_err());
+    assert!(mpc
+        .step(&MpcInput {
+            x_d: &[],
+            xd_d: &[],
+            ..ok
+        })
+        .is_err());
+    assert!(mpc
+        .step(&MpcInput {
+            xd_d: &xd[..3],
+            ..ok
+        })
+        .is_err());
+    let mut bad_x = x.clone();
+    bad_x[1][4] = f64::NAN;
+    assert!(mpc.step(&MpcInput { x_d: &bad_x, ..ok }).is_err());
+    assert!(mpc
+        .step(&MpcInput {
+            d_i: 0.04,
+            d_s: 0.04,
+            ..ok
+        })
+        .is_err());
+    assert!(mpc.step(&MpcInput { d_s: -0.01, ..ok }).is_err());
+    // Fewer samples than M: the last one is held.
+    assert!(mpc
+        .step(&MpcInput {
+            x_d: &x[..1],
+            xd_d: &xd[..1],
+            ..ok
+        })
+        .is_ok());
+    let mut obs = ObstaclePoints::new();
+    assert!(obs.push(0, Vector3::zeros()).is_err());
+    assert!(obs.push(7, Vector3::zeros()).is_err());
+    assert!(obs.push(3, Vector3::new(f64::NAN, 0.0, 0.0)).is_err());
+    for _ in 0..twin::control::mpc::MAX_OBSTACLE_POINTS {
+        obs.push(3, Vector3::x()).unwrap();
+    }
+    assert!(obs.push(3, Vector3::x()).is_err());
+    for bad in [
+        MpcParams {
+            horizon: 0,
+            ..Default::default()
+        },
+        MpcParams {
+            r: [0.0; 6],
+            ..Default::default()
+        },
+        MpcParams {
+            ts: f64::NAN,
+            ..Default::default()
+        },
+        MpcParams {
+            self_d_i: 0.01,
+            ..Default::default()
+        },
+    ] {
+        assert!(IkMpc::new(chain.clone(), bad).is_err());
+    }
+    assert!("quadprog".parse::<SolverKind>().is_err());
+    assert_eq!(
+        "clarabel".parse::<SolverKind>().unwrap(),
+        SolverKind::Clarabel
+    );
+}
+
+#[test]
+fn link_segment_model_tracks_like_joint_origins_without_obstacles() {
+    let chain = Chain::mycobot280();
+    let (q0, reference) = ikbench::arc_reference(&chain);
+    let none = ObstaclePoints::new();
+    let a = track(
+        &chain,
+        tuned_weights(5),
+        SolverKind::ActiveSet,
+        q0,
+        &reference,
+        &none,
+    )
+    .unwrap();
+    let b = track(
+        &chain,
+        MpcParams {
+            link_model: LinkModel::Segments,
+            ..tuned_weights(5)
+        },
+        SolverKind::ActiveSet,
+        q0,
+        &reference,
+        &none,
+    )
+    .unwrap();
+    assert_eq!(a.mse, b.mse);
+    assert_eq!(a.limit_violations + b.limit_violations, 0);
+}
