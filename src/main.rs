@@ -55,6 +55,12 @@ enum Command {
         /// Print JSON only: {"rows": [...]} (INTERFACE.md).
         #[arg(long)]
         json: bool,
+        /// Only this backend (active-set or clarabel).
+        #[arg(long)]
+        solver: Option<String>,
+        /// Only this horizon (1, 5 or 10 have thesis numbers; any M ≥ 1 runs).
+        #[arg(long)]
+        horizon: Option<usize>,
     },
 }
 
@@ -123,8 +129,30 @@ fn run(cli: Cli) -> twin::Result<()> {
                 out.display()
             );
         }
-        Command::IkBench { json } => {
-            let report = twin::control::ikbench::run(&Chain::mycobot280())?;
+        Command::IkBench {
+            json,
+            solver,
+            horizon,
+        } => {
+            let solvers = match solver {
+                Some(s) => vec![s.parse::<twin::control::SolverKind>()?],
+                None => vec![
+                    twin::control::SolverKind::ActiveSet,
+                    twin::control::SolverKind::Clarabel,
+                ],
+            };
+            let horizons = match horizon {
+                Some(0) => {
+                    return Err(twin::Error::Invalid {
+                        what: "horizon".into(),
+                        message: "must be ≥ 1".into(),
+                    })
+                }
+                Some(m) => vec![m],
+                None => vec![1, 5, 10],
+            };
+            let report =
+                twin::control::ikbench::run_rows(&Chain::mycobot280(), &solvers, &horizons)?;
             if json {
                 let text = serde_json::to_string(&report)
                     .map_err(|e| twin::Error::Geometry(e.to_string()))?;

@@ -166,6 +166,11 @@ pub struct MpcParams {
     pub zeta_init: f64,
     /// ζ at the last predicted step.
     pub zeta_end: f64,
+    /// d̄_i: default influence distance of the obstacle dampers [m] (Table 4.3). The current
+    /// value travels in every `MpcInput` (the planner relaxes it by −0.01 m near the target).
+    pub d_i: f64,
+    /// d̄_s: default security distance [m] (Table 4.3), likewise.
+    pub d_s: f64,
     /// ζ schedule of the self-collision dampers.
     pub self_zeta_init: f64,
     pub self_zeta_end: f64,
@@ -197,6 +202,8 @@ impl Default for MpcParams {
             k: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0],
             zeta_init: 0.5,
             zeta_end: 0.1,
+            d_i: 0.05,
+            d_s: 0.04,
             self_zeta_init: 0.5,
             self_zeta_end: 0.1,
             self_d_i: 0.05,
@@ -245,10 +252,14 @@ impl MpcParams {
             ("self_zeta_init", self.self_zeta_init),
             ("self_zeta_end", self.self_zeta_end),
             ("self_d_s", self.self_d_s),
+            ("d_s", self.d_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} must be a finite number ≥ 0"));
             }
+        }
+        if !(self.d_i.is_finite() && self.d_i > self.d_s) {
+            return bad("d_i", format!("{} must exceed d_s", self.d_i));
         }
         if !(self.self_d_i.is_finite() && self.self_d_i > self.self_d_s) {
             return bad(

@@ -99,3 +99,38 @@ fn fk_bad_input_exits_2_with_one_line() {
     assert_eq!(err.lines().count(), 1, "one line: {err}");
     assert!(err.contains("joint 5"), "{err}");
 }
+
+#[test]
+fn ik_bench_json_follows_the_interface() {
+    let (code, out, _) = twin(&["ik-bench", "--json", "--horizon", "5"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    for r in rows {
+        assert_eq!(r["plant"], "ideal");
+        assert!(["thesis", "tuned"].contains(&r["weights"].as_str().unwrap()));
+        assert!(["active-set", "clarabel"].contains(&r["solver"].as_str().unwrap()));
+        assert_eq!(r["horizon"], 5);
+        for axis in ["x", "y", "z", "phi", "theta", "psi"] {
+            assert!(r["mse"][axis].as_f64().unwrap() >= 0.0);
+            assert!(r["thesis"]["mse"][axis].as_f64().unwrap() > 0.0);
+        }
+        assert!(r["time_per_iter_us"].as_f64().unwrap() > 0.0);
+        assert!(r["total_time_s"].as_f64().unwrap() > 0.0);
+        assert_eq!(r["iterations"], 1000);
+        assert!(r["thesis"]["time_per_iter_us"].as_f64().unwrap() > 0.0);
+    }
+    assert!(v["weight_values"]["tuned"]["w"].as_array().is_some());
+}
+
+#[test]
+fn ik_bench_rejects_an_unknown_solver() {
+    let (code, out, err) = twin(&["ik-bench", "--solver", "quadprog"]);
+    assert_eq!(code, 2);
+    assert!(out.is_empty());
+    assert!(
+        err.contains("quadprog") && err.lines().count() == 1,
+        "{err}"
+    );
+}

@@ -74,7 +74,7 @@ fn run(params: MpcParams, solver: SolverKind) -> Outcome {
         centre: (p_init + p_target) / 2.0 + side * 0.015,
         radius: 0.02,
     };
-    let (d_i, d_s) = (0.05, 0.04);
+    let (d_i, d_s) = (params.d_i, params.d_s);
     let segments = params.link_model == LinkModel::Segments;
     let m = params.horizon;
     let mut mpc = IkMpc::with(

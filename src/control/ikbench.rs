@@ -257,8 +257,8 @@ pub fn track(
             x_d: &reference.x[k + 1..hi],
             xd_d: &reference.xd[k + 1..hi],
             obstacles,
-            d_i: 0.05,
-            d_s: 0.04,
+            d_i: params.d_i,
+            d_s: params.d_s,
         };
         let out = mpc.step(&inp)?;
         violations += count_violations(&mpc, &out.q_next, &out.qd_next, Some(&out.qdd));
@@ -302,6 +302,19 @@ pub fn arc_reference(chain: &Chain) -> (JointVector, Reference) {
 
 /// Runs every row: ideal plant × {thesis, tuned} × {active-set, clarabel} × M ∈ {1, 5, 10}.
 pub fn run(chain: &Chain) -> Result<IkBenchReport> {
+    run_rows(
+        chain,
+        &[SolverKind::ActiveSet, SolverKind::Clarabel],
+        &[1, 5, 10],
+    )
+}
+
+/// The rows for the given backends and horizons (both weight sets).
+pub fn run_rows(
+    chain: &Chain,
+    solvers: &[SolverKind],
+    horizons: &[usize],
+) -> Result<IkBenchReport> {
     let (q0, reference) = arc_reference(chain);
     let none = ObstaclePoints::new();
     let mut rows = Vec::new();
@@ -309,8 +322,8 @@ pub fn run(chain: &Chain) -> Result<IkBenchReport> {
         ("thesis", thesis_weights as fn(usize) -> MpcParams),
         ("tuned", tuned_weights),
     ] {
-        for solver in [SolverKind::ActiveSet, SolverKind::Clarabel] {
-            for m in [1usize, 5, 10] {
+        for &solver in solvers {
+            for &m in horizons {
                 let run = track(chain, wf(m), solver, q0, &reference, &none)?;
                 let total: f64 = run.step_us.iter().sum::<f64>() * 1e-6;
                 let steps = run.step_us.len();

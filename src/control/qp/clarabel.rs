@@ -14,8 +14,8 @@ use clarabel::solver::{
 
 use super::{MpcQp, QpSolver, QpStats, QpStatus, RowKind, RowTag};
 
-/// Clarabel's tolerances (tight, so that both backends agree to 1e-6).
-const TOL: f64 = 1e-11;
+/// Clarabel's gap and feasibility tolerance; polishing (see [`polish`]) makes the solution exact.
+const TOL: f64 = 1e-9;
 
 /// The clarabel backend and its buffers.
 pub struct Clarabel {
@@ -127,7 +127,13 @@ impl Clarabel {
 
     /// A backend with its own gap and feasibility tolerances.
     pub fn with_tolerance(tol: f64) -> Self {
-        let settings = DefaultSettingsBuilder::default()
+        Self::with_settings(Self::settings(tol))
+    }
+
+    /// The settings this backend uses at tolerance `tol` (a starting point for
+    /// [`Clarabel::with_settings`]).
+    pub fn settings(tol: f64) -> DefaultSettings<f64> {
+        DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
             .input_sparse_dropzeros(false)
@@ -136,9 +142,15 @@ impl Clarabel {
             .tol_feas(tol)
             .tol_ktratio(1e-9)
             .max_iter(100)
+            // Polishing replaces what iterative refinement would buy, at a third of its cost.
+            .iterative_refinement_enable(false)
             .max_threads(1)
             .build()
-            .expect("static clarabel settings are valid");
+            .expect("static clarabel settings are valid")
+    }
+
+    /// A backend with explicit Clarabel settings.
+    pub fn with_settings(settings: DefaultSettings<f64>) -> Self {
         Clarabel {
             settings,
             solver: None,
@@ -487,8 +499,18 @@ pub fn polish(qp: &MpcQp, start: &[usize], u: &mut [f64]) -> bool {
         }
         let (mut worst_v, mut vi) = (1e-9, usize::MAX);
         for i in 0..total {
-            let (r, bi) = row(i);
-            let v = r.dot(&x) - bi;
+            let v = if i < m {
+                qp.row(i)
+                    .iter()
+                    .zip(x.iter())
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    - qp.b[i]
+            } else if i < m + n {
+                x[i - m] - qp.ub[i - m]
+            } else {
+                qp.lb[i - m - n] - x[i - m - n]
+            };
             if v > worst_v && !act.contains(&i) {
                 worst_v = v;
                 vi = i;
