@@ -17,6 +17,8 @@ pub struct MotionLimits {
 }
 
 impl Default for MotionLimits {
+    // Table 1.1 prints 3.1416 rad/s, not π.
+    #[allow(clippy::approx_constant)]
     fn default() -> Self {
         MotionLimits {
             qd_max: [3.1416; N_JOINTS],

@@ -335,7 +335,8 @@ fn velocity_dampers_match_finite_differences() {
 
 #[test]
 fn viability_polygon_is_conservative_and_invariant_under_braking() {
-    let (vmax, a, ts) = (3.1416, 15.0, 0.01);
+    let lim = MotionLimits::default();
+    let (vmax, a, ts) = (lim.qd_max[0], lim.qdd_max[0], MpcParams::default().ts);
     for pieces in [1, 2, 3, 6] {
         let mut pc = Vec::new();
         viability_pieces(vmax, a, pieces, &mut pc);
@@ -380,8 +381,8 @@ fn limit_instance(
     let speed = rng.random_range(0.3..3.0);
     let mut pieces = Vec::new();
     viability_pieces(
-        3.1416,
-        15.0,
+        MotionLimits::default().qd_max[0],
+        MotionLimits::default().qdd_max[0],
         MpcParams::default().viability_pieces,
         &mut pieces,
     );
@@ -578,7 +579,7 @@ fn table_4_2_on_the_ideal_plant() {
 fn viability_bound_brakes_before_the_joint_limit() {
     let chain = Chain::mycobot280();
     let (_, hi) = chain.position_limits();
-    let q0 = JointVector::from_column_slice(&[1.2, 0.0, 0.3927, 0.0, -2.4435, 0.0]);
+    let q0 = JointVector::from_column_slice(&[1.2, 0.0, std::f64::consts::FRAC_PI_8, 0.0, -2.4435, 0.0]);
     let mut far = q0;
     far[0] = 3.1;
     let target = chain.fk(&far).ee_pose();

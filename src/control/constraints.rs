@@ -55,7 +55,7 @@ impl VelocityDamper {
     ) -> Option<Self> {
         let diff = p - o;
         let d = diff.norm();
-        if !(d < d_i) || d < 1e-9 {
+        if d.is_nan() || d >= d_i || d < 1e-9 {
             return None;
         }
         let normal = diff / d;

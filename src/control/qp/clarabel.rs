@@ -52,7 +52,7 @@ struct Csc {
 impl Csc {
     /// Builds the CSC arrays from triplets (entries of one column keep their insertion order,
     /// columns are filled in order; duplicates are not merged: the builders never emit any).
-    fn from_triplets(&mut self, m: usize, n: usize, ti: &[usize], tj: &[usize], tv: &[f64]) {
+    fn fill_from_triplets(&mut self, m: usize, n: usize, ti: &[usize], tj: &[usize], tv: &[f64]) {
         self.m = m;
         self.n = n;
         self.count.clear();
@@ -213,7 +213,7 @@ impl Clarabel {
             }
         }
         self.p_csc
-            .from_triplets(nx, nx, &self.ti, &self.tj, &self.tv);
+            .fill_from_triplets(nx, nx, &self.ti, &self.tj, &self.tv);
 
         // A and b: dynamics (zero cone), stage rows, bounds on u (nonnegative cone).
         self.ti.clear();
@@ -303,7 +303,7 @@ impl Clarabel {
             row += 1;
         }
         self.a_csc
-            .from_triplets(row, nx, &self.ti, &self.tj, &self.tv);
+            .fill_from_triplets(row, nx, &self.ti, &self.tj, &self.tv);
     }
 }
 

@@ -168,8 +168,8 @@ impl MpcQp {
             let ax: f64 = self.row(i).iter().zip(u).map(|(a, x)| a * x).sum();
             worst = worst.max(ax - self.b[i]);
         }
-        for j in 0..self.n {
-            worst = worst.max(u[j] - self.ub[j]).max(self.lb[j] - u[j]);
+        for ((x, lo), hi) in u.iter().zip(&self.lb).zip(&self.ub) {
+            worst = worst.max(x - hi).max(lo - x);
         }
         worst
     }
