@@ -579,7 +579,8 @@ fn table_4_2_on_the_ideal_plant() {
 fn viability_bound_brakes_before_the_joint_limit() {
     let chain = Chain::mycobot280();
     let (_, hi) = chain.position_limits();
-    let q0 = JointVector::from_column_slice(&[1.2, 0.0, std::f64::consts::FRAC_PI_8, 0.0, -2.4435, 0.0]);
+    let q0 =
+        JointVector::from_column_slice(&[1.2, 0.0, std::f64::consts::FRAC_PI_8, 0.0, -2.4435, 0.0]);
     let mut far = q0;
     far[0] = 3.1;
     let target = chain.fk(&far).ee_pose();

@@ -570,7 +570,14 @@ impl IkMpc {
         let z6 = Vector6::zeros();
         let margin = p.viability_margin;
         for s in 1..=m {
+            let sf = s as f64;
             for k in 0..6 {
+                // Ranges the acceleration bounds allow at step s: q_s ∈ qc ± rq, q̇_s ∈ vc ± rv.
+                // A limit row whose worst case stays inside is redundant and skipped here
+                // (the same test push_row applies, without building the row).
+                let a = self.amax[k];
+                let (qc, rq) = (inp.q[k] + sf * ts * inp.qd[k], 0.5 * a * t2 * sf * sf);
+                let (vc, rv) = (inp.qd[k], a * ts * sf);
                 let ek = e(k);
                 let mut push = |kind,
                                 a,
@@ -593,62 +600,77 @@ impl IkMpc {
                         d,
                     );
                 };
-                push(
-                    RowKind::PositionUpper,
-                    k,
-                    0,
-                    ek,
-                    z6,
-                    self.qmax[k],
-                    &mut diag,
-                );
-                push(
-                    RowKind::PositionLower,
-                    k,
-                    0,
-                    -ek,
-                    z6,
-                    -self.qmin[k],
-                    &mut diag,
-                );
-                push(
-                    RowKind::VelocityUpper,
-                    k,
-                    0,
-                    z6,
-                    ek,
-                    self.vmax[k],
-                    &mut diag,
-                );
-                push(
-                    RowKind::VelocityLower,
-                    k,
-                    0,
-                    z6,
-                    -ek,
-                    self.vmax[k],
-                    &mut diag,
-                );
+                if qc + rq > self.qmax[k] - 1e-9 {
+                    push(
+                        RowKind::PositionUpper,
+                        k,
+                        0,
+                        ek,
+                        z6,
+                        self.qmax[k],
+                        &mut diag,
+                    );
+                }
+                if -qc + rq > -self.qmin[k] - 1e-9 {
+                    push(
+                        RowKind::PositionLower,
+                        k,
+                        0,
+                        -ek,
+                        z6,
+                        -self.qmin[k],
+                        &mut diag,
+                    );
+                }
+                if vc + rv > self.vmax[k] - 1e-9 {
+                    push(
+                        RowKind::VelocityUpper,
+                        k,
+                        0,
+                        z6,
+                        ek,
+                        self.vmax[k],
+                        &mut diag,
+                    );
+                }
+                if -vc + rv > self.vmax[k] - 1e-9 {
+                    push(
+                        RowKind::VelocityLower,
+                        k,
+                        0,
+                        z6,
+                        -ek,
+                        self.vmax[k],
+                        &mut diag,
+                    );
+                }
                 for (pi, pc) in self.pieces[k].iter().enumerate() {
                     // q + c v ≤ q_max − margin − offset;  −q − c v ≤ −q_min − margin − offset
-                    push(
-                        RowKind::ViabilityUpper,
-                        k,
-                        pi,
-                        ek,
-                        ek * pc.slope,
-                        self.qmax[k] - margin - pc.offset,
-                        &mut diag,
-                    );
-                    push(
-                        RowKind::ViabilityLower,
-                        k,
-                        pi,
-                        -ek,
-                        -ek * pc.slope,
-                        -self.qmin[k] - margin - pc.offset,
-                        &mut diag,
-                    );
+                    let reach = rq + pc.slope * rv;
+                    let up = self.qmax[k] - margin - pc.offset;
+                    if qc + pc.slope * vc + reach > up - 1e-9 {
+                        push(
+                            RowKind::ViabilityUpper,
+                            k,
+                            pi,
+                            ek,
+                            ek * pc.slope,
+                            up,
+                            &mut diag,
+                        );
+                    }
+                    let lo = -self.qmin[k] - margin - pc.offset;
+                    if -qc - pc.slope * vc + reach > lo - 1e-9 {
+                        push(
+                            RowKind::ViabilityLower,
+                            k,
+                            pi,
+                            -ek,
+                            -ek * pc.slope,
+                            lo,
+                            &mut diag,
+                        );
+                    }
                 }
             }
         }

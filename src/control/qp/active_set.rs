@@ -156,23 +156,22 @@ impl ActiveSet {
         }
         self.j.clear();
         self.j.resize(n * n, 0.0);
-        // Solve L Y = I column by column: Y = L⁻¹ (lower); J = Yᵀ, i.e. J column-major
-        // element (row k, col i) = Y[i][k]. Store J[col i][row k] at i*n + k? We need
-        // J(k, i) = Y(i, k): for column i of J, the entries are row i of Y.
-        // Compute Y by forward substitution on each unit vector e_c: Y[:, c].
+        // Y = L⁻¹ (lower) column by column by forward substitution; J = Yᵀ, so column k of J
+        // (column-major, at k·n…) is row k of Y: J(c, k) = Y(k, c) is stored at k·n + c.
+        self.d.clear();
+        self.d.resize(n, 0.0);
         for col in 0..n {
-            // y = L⁻¹ e_col; y[k] = 0 for k < col.
+            let y = &mut self.d;
             for k in col..n {
-                let mut s = if k == col { 1.0 } else { 0.0 };
-                for p in col..k {
-                    // Y(p, col) is J(col, p) stored at p*n + col.
-                    s -= self.l[k * n + p] * self.j[p * n + col];
-                }
-                self.j[k * n + col] = s / self.l[k * n + k];
+                let lrow = &self.l[k * n + col..k * n + k];
+                let acc: f64 = lrow.iter().zip(&y[col..k]).map(|(a, b)| a * b).sum();
+                let rhs = if k == col { 1.0 } else { 0.0 };
+                y[k] = (rhs - acc) / self.l[k * n + k];
+            }
+            for k in col..n {
+                self.j[k * n + col] = y[k];
             }
         }
-        // Now j[k*n + col] = Y(k, col) = J(col, k): column k of J (column-major) holds
-        // J(·, k) = Y(k, ·): exactly the layout we want (column k at k*n…).
         // 2. Unconstrained minimum x = −H⁻¹ c = −J Jᵀ c.
         self.d.clear();
         self.d.resize(n, 0.0);
@@ -491,21 +490,19 @@ impl QpSolver for ActiveSet {
 /// as is); false when H is not (numerically) positive definite.
 pub fn cholesky_lower(a: &mut [f64], n: usize) -> bool {
     for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
-        }
+        let rowj = &mut a[j * n..(j + 1) * n];
+        let d = rowj[j] - rowj[..j].iter().map(|v| v * v).sum::<f64>();
         if d.is_nan() || d <= 0.0 || !d.is_finite() {
             return false;
         }
         let d = d.sqrt();
-        a[j * n + j] = d;
+        rowj[j] = d;
         for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
-            }
-            a[i * n + j] = s / d;
+            let (upper, lower) = a.split_at_mut(i * n);
+            let rj = &upper[j * n..j * n + j];
+            let ri = &mut lower[..n];
+            let s = ri[j] - ri[..j].iter().zip(rj).map(|(x, y)| x * y).sum::<f64>();
+            ri[j] = s / d;
         }
     }
     true
