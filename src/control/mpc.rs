@@ -280,6 +280,19 @@ impl IkMpc {
             a.max_iterations = params.max_iterations;
             boxed = Box::new(a);
         }
+        // Every row the build can write: limits and viability, dampers, self-collision pairs.
+        let max_rows = m
+            * (N_JOINTS * (4 + 2 * params.viability_pieces)
+                + N_JOINTS * MAX_OBSTACLE_POINTS
+                + SELF_COLLISION_PAIRS.len());
+        boxed.reserve(n, max_rows);
+        let mut qp = MpcQp {
+            horizon: m,
+            ts: params.ts,
+            n,
+            ..Default::default()
+        };
+        qp.reserve(m, max_rows);
         Ok(IkMpc {
             chain,
             qmin: JointVector::from_column_slice(&lo),
@@ -288,12 +301,7 @@ impl IkMpc {
             amax,
             solver: boxed,
             solver_kind: solver,
-            qp: MpcQp {
-                horizon: m,
-                ts: params.ts,
-                n,
-                ..Default::default()
-            },
+            qp,
             fk: vec![Fk::default(); m + 1],
             q_hat: vec![JointVector::zeros(); m + 1],
             v_hat: vec![JointVector::zeros(); m + 1],

@@ -484,6 +484,24 @@ impl QpSolver for ActiveSet {
     fn reset(&mut self) {
         self.prev_tags.clear();
     }
+
+    fn reserve(&mut self, n: usize, rows: usize) {
+        let total = rows + 2 * n;
+        self.rows.reserve(rows * n);
+        self.rhs.reserve(total);
+        self.norms.reserve(total);
+        self.is_active.reserve(total);
+        for v in [&mut self.j, &mut self.r, &mut self.l] {
+            v.reserve(n * n);
+        }
+        for v in [&mut self.d, &mut self.z, &mut self.rv, &mut self.np] {
+            v.reserve(n);
+        }
+        self.u.reserve(n + 1);
+        self.act.reserve(n + 1);
+        self.prev_tags.reserve(n + 1);
+        self.warm.reserve(n + 1);
+    }
 }
 
 /// In-place Cholesky H = L Lᵀ of a row-major n×n matrix (lower triangle written, upper left

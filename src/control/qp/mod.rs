@@ -140,6 +140,21 @@ pub struct MpcQp {
 }
 
 impl MpcQp {
+    /// Reserves every buffer for horizon `m` and up to `rows` inequality rows.
+    pub fn reserve(&mut self, m: usize, rows: usize) {
+        let n = 6 * m;
+        self.h.reserve(n * n);
+        self.c.reserve(n);
+        self.a.reserve(rows * n);
+        self.b.reserve(rows);
+        self.tags.reserve(rows);
+        self.stage_rows.reserve(rows);
+        self.lb.reserve(n);
+        self.ub.reserve(n);
+        self.stage_p.reserve(m);
+        self.stage_g.reserve(m);
+    }
+
     /// Number of inequality rows (besides the bounds on U).
     pub fn rows(&self) -> usize {
         self.b.len()
@@ -209,6 +224,8 @@ pub trait QpSolver {
     fn solve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats;
     /// Forgets any warm-start information (e.g. after a fallback).
     fn reset(&mut self) {}
+    /// Reserves buffers for up to `rows` rows over `n` variables, so that solves allocate nothing.
+    fn reserve(&mut self, _n: usize, _rows: usize) {}
 }
 
 /// Which backend to use.

@@ -1,0 +1,71 @@
+//! The active-set MPC step allocates nothing once its caches are warm (OpEn-style): a counting
+//! global allocator watches 200 steps of the arc with obstacle points.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::Vector3;
+use twin::control::ikbench::{arc_reference, thesis_weights};
+use twin::control::{IdealPlant, IkMpc, MpcInput, ObstaclePoints, Plant};
+use twin::robot::{Chain, JointVector};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn active_set_steps_do_not_allocate_once_warm() {
+    let chain = Chain::mycobot280();
+    let (q0, r) = arc_reference(&chain);
+    let mut mpc = IkMpc::new(chain.clone(), thesis_weights(5)).unwrap();
+    let mut plant = IdealPlant::at_rest(q0);
+    let mut obs = ObstaclePoints::new();
+    let mut counted = 0;
+    let mut rows = 0;
+    for k in 0..400 {
+        let (q, qd) = plant.measure();
+        // Obstacle points 4.5 cm from every link point, changing every step.
+        let fk = chain.fk(&q);
+        obs.clear();
+        for link in 1..=6 {
+            let d = Vector3::new((k as f64 * 0.1).cos(), (k as f64 * 0.1).sin(), 0.3).normalize();
+            obs.push(link, fk.frame_origin(link) + d * 0.045).unwrap();
+        }
+        let inp = MpcInput {
+            q,
+            qd,
+            qdd_prev: JointVector::zeros(),
+            x_d: &r.x[k + 1..k + 6],
+            xd_d: &r.xd[k + 1..k + 6],
+            obstacles: &obs,
+            d_i: 0.05,
+            d_s: 0.04,
+        };
+        let before = ALLOCS.load(Ordering::Relaxed);
+        let out = mpc.step(&inp).unwrap();
+        let after = ALLOCS.load(Ordering::Relaxed);
+        if k >= 200 {
+            counted += after - before;
+            rows += out.diag.obstacle_rows;
+        }
+        plant.apply(&out, 0.01);
+    }
+    assert!(rows > 0, "no obstacle rows were written");
+    assert_eq!(counted, 0, "{counted} allocations in 200 warm steps");
+}
