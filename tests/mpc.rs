@@ -806,3 +806,46 @@ fn link_segment_model_tracks_like_joint_origins_without_obstacles() {
     assert_eq!(a.mse, b.mse);
     assert_eq!(a.limit_violations + b.limit_violations, 0);
 }
+
+/// At the ZYZ singularity (end-effector z axis vertical, sin θ = 0) J_A does not exist: the
+/// step tracks position only there, and neither errs nor produces NaN.
+#[test]
+fn zyz_singularity_tracks_position_only() {
+    let chain = Chain::mycobot280();
+    let q = JointVector::from_column_slice(&[0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0]);
+    let fk = chain.fk(&q);
+    assert!(fk.analytical_jacobian().is_none());
+    let mut target = fk.ee_pose();
+    target[0] += 0.01;
+    let x = vec![target; 5];
+    let xd = vec![Vector6::zeros(); 5];
+    let none = ObstaclePoints::new();
+    let mut mpc = IkMpc::new(chain.clone(), tuned_weights(5)).unwrap();
+    let (mut q, mut qd, mut u) = (q, JointVector::zeros(), JointVector::zeros());
+    for _ in 0..100 {
+        let out = mpc
+            .step(&MpcInput {
+                q,
+                qd,
+                qdd_prev: u,
+                x_d: &x,
+                xd_d: &xd,
+                obstacles: &none,
+                d_i: 0.05,
+                d_s: 0.04,
+            })
+            .unwrap();
+        assert!(!out.diag.fallback);
+        assert!(out
+            .qdd
+            .iter()
+            .chain(out.q_next.iter())
+            .all(|v| v.is_finite()));
+        (q, qd, u) = (out.q_next, out.qd_next, out.qdd);
+    }
+    let p = chain.fk(&q).ee_position();
+    assert!(
+        (p - Vector3::new(target[0], target[1], target[2])).norm() < 2e-3,
+        "{p:?}"
+    );
+}
