@@ -104,7 +104,7 @@ fn mpc_step(c: &mut Criterion) {
         });
         c.bench_function(&format!("mpc step M=5 {} cold", solver.name()), |b| {
             b.iter(|| {
-                mpc.reset();
+                mpc.reset_warm_start();
                 black_box(mpc.step(black_box(&inp)).unwrap())
             })
         });

@@ -360,6 +360,10 @@ impl IkMpc {
     pub fn rate_limits(&self) -> (JointVector, JointVector) {
         (self.vmax, self.amax)
     }
+    /// Forgets only the solver's warm start (the linearisation still uses the previous solution).
+    pub fn reset_warm_start(&mut self) {
+        self.solver.reset();
+    }
     /// Forgets the previous solution and the solver's warm start.
     pub fn reset(&mut self) {
         self.have_prev = false;
