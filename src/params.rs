@@ -152,7 +152,7 @@ pub enum LinkModel {
 pub struct MpcParams {
     /// Prediction horizon M (Table 4.3: 5).
     pub horizon: usize,
-    /// Sample time T_s [s].
+    /// Sample time T_s \[s\].
     pub ts: f64,
     /// W: weight of the task-space velocity residual (x, y, z, φ, θ, ψ): diag(5000,…,0.5)·1e12.
     pub w: [f64; N_JOINTS],
@@ -164,21 +164,21 @@ pub struct MpcParams {
     pub r_jerk: [f64; N_JOINTS],
     /// K: error gain (K_p = 10, K_o = 1; eq. 4.1 needs K < 2/T_s).
     pub k: [f64; N_JOINTS],
-    /// ζ at the first predicted step (eq. 4.2) [m/s].
+    /// ζ at the first predicted step (eq. 4.2) \[m/s\].
     pub zeta_init: f64,
     /// ζ at the last predicted step.
     pub zeta_end: f64,
-    /// d̄_i: default influence distance of the obstacle dampers [m] (Table 4.3). The current
+    /// d̄_i: default influence distance of the obstacle dampers \[m\] (Table 4.3). The current
     /// value travels in every `MpcInput` (the planner relaxes it by −0.01 m near the target).
     pub d_i: f64,
-    /// d̄_s: default security distance [m] (Table 4.3), likewise.
+    /// d̄_s: default security distance \[m\] (Table 4.3), likewise.
     pub d_s: f64,
     /// ζ schedule of the self-collision dampers.
     pub self_zeta_init: f64,
     pub self_zeta_end: f64,
-    /// Influence distance of the self-collision dampers [m].
+    /// Influence distance of the self-collision dampers \[m\].
     pub self_d_i: f64,
-    /// Security distance of the self-collision dampers [m] (the thesis draws 0.04).
+    /// Security distance of the self-collision dampers \[m\] (the thesis draws 0.04).
     pub self_d_s: f64,
     /// Whether the self-collision dampers of NOTES.md item 8 are written.
     pub self_collision: bool,
@@ -186,7 +186,7 @@ pub struct MpcParams {
     pub link_model: LinkModel,
     /// Number of linear pieces of the viability (braking) bound; 0 disables it.
     pub viability_pieces: usize,
-    /// Margin kept from the position limits by the viability bound [rad].
+    /// Margin kept from the position limits by the viability bound \[rad\].
     pub viability_margin: f64,
     /// Iteration limit of the active-set solver (Table 4.1: 200).
     pub max_iterations: usize,

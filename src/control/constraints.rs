@@ -31,7 +31,7 @@ pub fn velocity_damper_rhs(zeta: f64, d: f64, d_i: f64, d_s: f64) -> f64 {
 /// configuration (eq. 3.16–3.18): the row β with βᵀq̇ ≤ rhs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VelocityDamper {
-    /// Distance d between the two points [m].
+    /// Distance d between the two points \[m\].
     pub distance: f64,
     /// Unit vector n from the obstacle point to the robot point (eq. 3.16).
     pub normal: Vector3<f64>,

@@ -22,9 +22,9 @@ pub const Q_INIT: [f64; 6] = [
     -2.4435,
     0.0,
 ];
-/// p_target of §4.2.2 [m].
+/// p_target of §4.2.2 \[m\].
 pub const P_TARGET: [f64; 3] = [-0.1522, -0.2238, 0.2000];
-/// Duration of each leg of the arc [s] (1000 steps of T_s in all).
+/// Duration of each leg of the arc \[s\] (1000 steps of T_s in all).
 pub const LEG_S: f64 = 5.0;
 
 /// Per-axis mean squared error of the end-effector pose.

@@ -104,20 +104,20 @@ pub struct MpcInput<'a> {
     pub xd_d: &'a [Vector6<f64>],
     /// Obstacle points per link.
     pub obstacles: &'a ObstaclePoints,
-    /// Influence distance d_i [m].
+    /// Influence distance d_i \[m\].
     pub d_i: f64,
-    /// Security distance d_s [m] (< d_i).
+    /// Security distance d_s \[m\] (< d_i).
     pub d_s: f64,
 }
 
 /// Diagnostics of one step.
 #[derive(Clone, Copy, Debug)]
 pub struct MpcDiagnostics {
-    /// QP build time [µs].
+    /// QP build time \[µs\].
     pub build_us: f64,
-    /// Solve time [µs].
+    /// Solve time \[µs\].
     pub solve_us: f64,
-    /// Build + solve + bookkeeping [µs].
+    /// Build + solve + bookkeeping \[µs\].
     pub step_us: f64,
     /// Solver iterations.
     pub iterations: usize,
@@ -136,7 +136,7 @@ pub struct MpcDiagnostics {
     /// Rows dropped because no input can change them while they are violated (e.g. a damper on
     /// link point 1, which does not move).
     pub unreachable_rows: usize,
-    /// Smallest distance link point ↔ obstacle point at the current configuration [m]
+    /// Smallest distance link point ↔ obstacle point at the current configuration \[m\]
     /// (∞ without points).
     pub min_obstacle_distance: f64,
 }

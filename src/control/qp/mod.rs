@@ -101,7 +101,7 @@ impl RowTag {
 pub struct MpcQp {
     /// Horizon M.
     pub horizon: usize,
-    /// Sample time T_s [s].
+    /// Sample time T_s \[s\].
     pub ts: f64,
     /// Number of decision variables 6M.
     pub n: usize,
