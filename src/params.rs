@@ -184,6 +184,10 @@ pub struct MpcParams {
     pub self_collision: bool,
     /// Link points or link segments for the obstacle dampers.
     pub link_model: LinkModel,
+    /// Inside d_s, a damper asks at most this share of the escape speed the acceleration
+    /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
+    /// as printed, which can leave the QP infeasible at rest.
+    pub escape_share: f64,
     /// Number of linear pieces of the viability (braking) bound; 0 disables it.
     pub viability_pieces: usize,
     /// Margin kept from the position limits by the viability bound \[rad\].
@@ -212,6 +216,7 @@ impl Default for MpcParams {
             self_d_s: 0.04,
             self_collision: true,
             link_model: LinkModel::JointOrigins,
+            escape_share: 0.5,
             viability_pieces: 3,
             viability_margin: 1e-3,
             max_iterations: 200,
@@ -255,6 +260,7 @@ impl MpcParams {
             ("self_zeta_end", self.self_zeta_end),
             ("self_d_s", self.self_d_s),
             ("d_s", self.d_s),
+            ("escape_share", self.escape_share),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} must be a finite number ≥ 0"));

@@ -849,3 +849,121 @@ fn zyz_singularity_tracks_position_only() {
         "{p:?}"
     );
 }
+
+/// Step targets anywhere in the joint space (the reference jumps to FK of a random
+/// configuration and stays): the arm moves as fast as the limits allow, folds, passes near its
+/// joint limits. On the ideal plant no applied or predicted q, q̇, q̈ may leave Table 1.1. The only
+/// QP failures allowed are the velocity dampers' own: a pair of link points entering the
+/// self-collision influence zone faster than ζ_init can be braked in one step (rare, and the
+/// controller must recover: no run may end in fallback).
+#[test]
+fn random_step_targets_keep_every_limit_and_recover_from_damper_failures() {
+    let chain = Chain::mycobot280();
+    let mut rng = common::rng(11);
+    let none = ObstaclePoints::new();
+    let (mut fallbacks, mut violations, mut steps, mut near_limit, mut non_damper, mut stuck) =
+        (0, 0, 0, 0, 0, 0);
+    let (lo, hi) = chain.position_limits();
+    for run in 0..24 {
+        let solver = if run % 3 == 2 {
+            SolverKind::Clarabel
+        } else {
+            SolverKind::ActiveSet
+        };
+        let m = [5, 1, 10][run % 3];
+        let mut mpc = IkMpc::with(
+            chain.clone(),
+            tuned_weights(m),
+            MotionLimits::default(),
+            solver,
+        )
+        .unwrap();
+        let mut q = common::random_q(&chain, &mut rng) * 0.9;
+        let (mut qd, mut u) = (JointVector::zeros(), JointVector::zeros());
+        let target = chain.fk(&(common::random_q(&chain, &mut rng))).ee_pose();
+        let x = vec![target; m];
+        let xd = vec![Vector6::zeros(); m];
+        let mut last_fallback = false;
+        for _ in 0..300 {
+            let out = mpc
+                .step(&MpcInput {
+                    q,
+                    qd,
+                    qdd_prev: u,
+                    x_d: &x,
+                    xd_d: &xd,
+                    obstacles: &none,
+                    d_i: 0.05,
+                    d_s: 0.04,
+                })
+                .unwrap();
+            violations += count_violations(&mpc, &out.q_next, &out.qd_next, Some(&out.qdd));
+            for (pq, pv) in mpc.predicted_q().iter().zip(mpc.predicted_qd()) {
+                violations += count_violations(&mpc, pq, pv, None);
+            }
+            if out.diag.fallback && out.diag.self_rows + out.diag.obstacle_rows == 0 {
+                non_damper += 1;
+            }
+            last_fallback = out.diag.fallback;
+            (q, qd, u) = (out.q_next, out.qd_next, out.qdd);
+            near_limit += (0..6).any(|k| q[k] > hi[k] - 0.05 || q[k] < lo[k] + 0.05) as usize;
+            steps += 1;
+        }
+        fallbacks += mpc.counters().fallbacks;
+        stuck += last_fallback as usize;
+    }
+    eprintln!(
+        "{steps} steps, {near_limit} within 0.05 rad of a joint limit, {fallbacks} fallbacks ({non_damper} without a damper row), {violations} violations"
+    );
+    assert!(near_limit > 0, "no run came near a joint limit");
+    assert_eq!(violations, 0);
+    assert_eq!(non_damper, 0, "a QP without damper rows failed");
+    assert!(
+        fallbacks * 100 <= steps,
+        "{fallbacks} fallbacks in {steps} steps"
+    );
+    assert_eq!(stuck, 0, "a run ended in fallback");
+}
+
+/// A link point inside d_s at rest: eq. 3.15 as printed asks for an escape speed one step of
+/// acceleration cannot give (the QP fails, step after step); the escape-limited damper backs out.
+#[test]
+fn damper_inside_the_security_distance_backs_out_from_rest() {
+    let chain = Chain::mycobot280();
+    let q0 = JointVector::from_column_slice(&ikbench::Q_INIT);
+    let fk = chain.fk(&q0);
+    let o = fk.frame_origin(6) + Vector3::new(0.0, 0.0, -0.03);
+    let mut obs = ObstaclePoints::new();
+    obs.push(6, o).unwrap();
+    let x = vec![fk.ee_pose(); 5];
+    let xd = vec![Vector6::zeros(); 5];
+    for (share, expect_fallback) in [(0.0, true), (0.5, false)] {
+        let params = MpcParams {
+            escape_share: share,
+            ..MpcParams::default()
+        };
+        let mut mpc = IkMpc::new(chain.clone(), params).unwrap();
+        let (mut q, mut qd, mut u) = (q0, JointVector::zeros(), JointVector::zeros());
+        let mut any_fallback = false;
+        for _ in 0..100 {
+            let inp = MpcInput {
+                q,
+                qd,
+                qdd_prev: u,
+                x_d: &x,
+                xd_d: &xd,
+                obstacles: &obs,
+                d_i: 0.05,
+                d_s: 0.04,
+            };
+            let out = mpc.step(&inp).unwrap();
+            any_fallback |= out.diag.fallback;
+            (q, qd, u) = (out.q_next, out.qd_next, out.qdd);
+        }
+        let d = (chain.fk(&q).frame_origin(6) - o).norm();
+        assert_eq!(any_fallback, expect_fallback, "share {share}");
+        if !expect_fallback {
+            assert!(d > 0.04 - 1e-3, "still at {d} m after 1 s");
+        }
+    }
+}

@@ -67,6 +67,24 @@ impl VelocityDamper {
             rhs: velocity_damper_rhs(zeta, d, d_i, d_s),
         })
     }
+
+    /// Inside d_s eq. 3.15 demands an escape speed ζ(d_s − d)/(d_i − d_s) at once, which the
+    /// acceleration limits may not allow: from rest, βᵀq̇_s ≥ −s·T_s·Σ|β_k|·q̈_max,k is the most
+    /// that s steps can give. The right-hand side is raised to at least −`share` of that, so the
+    /// damper stays satisfiable from rest and the arm backs out over the horizon instead of the
+    /// QP failing step after step (`share` ≤ 0 leaves eq. 3.15 as printed).
+    pub fn escape_limited(mut self, s: usize, ts: f64, qdd_max: &Vector6<f64>, share: f64) -> Self {
+        if share > 0.0 {
+            let reach: f64 = self
+                .beta
+                .iter()
+                .zip(qdd_max.iter())
+                .map(|(b, a)| b.abs() * a)
+                .sum();
+            self.rhs = self.rhs.max(-share * s as f64 * ts * reach);
+        }
+        self
+    }
 }
 
 /// The point of segment [a, b] closest to p.

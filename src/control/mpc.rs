@@ -700,6 +700,7 @@ impl IkMpc {
                 for (j, o) in inp.obstacles.get(link).iter().enumerate() {
                     let (pt, jac) = link_point(fk, link, o, segments);
                     if let Some(vd) = VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i, inp.d_s) {
+                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                         let before = qp.b.len();
                         push_row(
                             qp,
@@ -730,6 +731,7 @@ impl IkMpc {
                         p.self_d_i,
                         p.self_d_s,
                     ) {
+                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                         let before = qp.b.len();
                         push_row(
                             qp,
