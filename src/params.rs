@@ -194,6 +194,8 @@ pub struct MpcParams {
     pub viability_margin: f64,
     /// Iteration limit of the active-set solver (Table 4.1: 200).
     pub max_iterations: usize,
+    /// QP backend (`--solver`): the active set of Table 4.1 by default.
+    pub solver: crate::control::SolverKind,
 }
 
 impl Default for MpcParams {
@@ -220,6 +222,7 @@ impl Default for MpcParams {
             viability_pieces: 3,
             viability_margin: 1e-3,
             max_iterations: 200,
+            solver: crate::control::SolverKind::ActiveSet,
         }
     }
 }

@@ -967,3 +967,28 @@ fn damper_inside_the_security_distance_backs_out_from_rest() {
         }
     }
 }
+
+#[test]
+fn mpc_params_default_to_the_thesis_and_read_from_json() {
+    let p = MpcParams::default();
+    assert_eq!(p.horizon, 5);
+    assert_eq!(p.w, [5000e12, 5000e12, 5000e12, 0.5e12, 0.5e12, 0.5e12]);
+    assert_eq!((p.s[0], p.r[0], p.r_jerk[0]), (3e9, 9e8, 1e-4));
+    assert_eq!(p.k, [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]);
+    assert_eq!(
+        (p.zeta_init, p.zeta_end, p.d_i, p.d_s),
+        (0.5, 0.1, 0.05, 0.04)
+    );
+    let back: MpcParams = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+    assert_eq!(back, p);
+    let partial: MpcParams =
+        serde_json::from_str(r#"{"horizon": 10, "solver": "clarabel", "link_model": "segments"}"#)
+            .unwrap();
+    assert_eq!(partial.horizon, 10);
+    assert_eq!(partial.solver, SolverKind::Clarabel);
+    assert_eq!(partial.link_model, LinkModel::Segments);
+    assert_eq!(partial.w, p.w);
+    assert!(serde_json::from_str::<MpcParams>(r#"{"horizn": 10}"#).is_err());
+    let mpc = IkMpc::new(Chain::mycobot280(), partial).unwrap();
+    assert_eq!(mpc.solver_kind(), SolverKind::Clarabel);
+}

@@ -230,24 +230,22 @@ pub struct IkMpc {
 }
 
 impl IkMpc {
-    /// A controller for `chain` with `params`, the motion limits of Table 1.1 and the active-set
-    /// backend.
+    /// A controller for `chain` with `params` (backend `params.solver`) and the motion limits of
+    /// Table 1.1.
     pub fn new(chain: Chain, params: MpcParams) -> Result<Self> {
-        Self::with(
-            chain,
-            params,
-            MotionLimits::default(),
-            SolverKind::ActiveSet,
-        )
+        let solver = params.solver;
+        Self::with(chain, params, MotionLimits::default(), solver)
     }
 
-    /// A controller with explicit limits and backend.
+    /// A controller with explicit limits and backend (`solver` overrides `params.solver`).
     pub fn with(
         chain: Chain,
         params: MpcParams,
         limits: MotionLimits,
         solver: SolverKind,
     ) -> Result<Self> {
+        let mut params = params;
+        params.solver = solver;
         params.validate()?;
         for k in 0..N_JOINTS {
             if !(limits.qd_max[k].is_finite() && limits.qd_max[k] > 0.0) {
