@@ -26,8 +26,7 @@ pub struct ActiveSet {
     n: usize,
     /// Number of general rows (the bounds follow virtually).
     m_gen: usize,
-    /// Working rows: the QP's general rows (row-major); `rhs` continues with ub and −lb.
-    rows: Vec<f64>,
+    /// Right-hand sides: the QP's general rows, then ub, then −lb.
     rhs: Vec<f64>,
     norms: Vec<f64>,
     /// J, column-major n×n.
@@ -72,36 +71,35 @@ impl ActiveSet {
         x: &mut [f64],
     ) -> QpStats {
         self.load(c.len(), a, b, lb, ub);
+        let a = &a[..b.len() * c.len()];
         self.warm.clear();
-        self.run(h, c, x)
+        self.run(h, c, a, x)
     }
 
     fn load(&mut self, n: usize, a: &[f64], b: &[f64], lb: &[f64], ub: &[f64]) {
         self.n = n;
         let m = b.len();
         self.m_gen = m;
-        self.rows.clear();
         self.rhs.clear();
         self.norms.clear();
-        self.rows.extend_from_slice(&a[..m * n]);
         self.rhs.extend_from_slice(b);
         // Bounds are virtual rows m…m+n (x ≤ ub) and m+n…m+2n (−x ≤ −lb): slack and normal
         // are read directly, never as dense rows.
         self.rhs.extend_from_slice(ub);
         self.rhs.extend(lb.iter().map(|v| -v));
         for i in 0..m {
-            let r = &self.rows[i * n..(i + 1) * n];
+            let r = &a[i * n..(i + 1) * n];
             self.norms.push(r.iter().map(|v| v * v).sum::<f64>().sqrt());
         }
         self.norms.resize(m + 2 * n, 1.0);
     }
 
     #[inline]
-    fn slack(&self, i: usize, x: &[f64]) -> f64 {
+    fn slack(&self, a: &[f64], i: usize, x: &[f64]) -> f64 {
         let n = self.n;
         let m = self.m_gen;
         if i < m {
-            let r = &self.rows[i * n..(i + 1) * n];
+            let r = &a[i * n..(i + 1) * n];
             self.rhs[i] - r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
         } else if i < m + n {
             self.rhs[i] - x[i - m]
@@ -111,12 +109,12 @@ impl ActiveSet {
     }
 
     /// n⁺ = −a_i into `self.np`.
-    fn load_normal(&mut self, i: usize) {
+    fn load_normal(&mut self, a: &[f64], i: usize) {
         let n = self.n;
         let m = self.m_gen;
         if i < m {
             for k in 0..n {
-                self.np[k] = -self.rows[i * n + k];
+                self.np[k] = -a[i * n + k];
             }
         } else {
             self.np.iter_mut().for_each(|v| *v = 0.0);
@@ -128,7 +126,7 @@ impl ActiveSet {
         }
     }
 
-    fn run(&mut self, h: &[f64], c: &[f64], x: &mut [f64]) -> QpStats {
+    fn run(&mut self, h: &[f64], c: &[f64], a: &[f64], x: &mut [f64]) -> QpStats {
         let n = self.n;
         let mrow = self.rhs.len();
         let fail = |status| QpStats {
@@ -141,7 +139,7 @@ impl ActiveSet {
             || h.iter()
                 .chain(c)
                 .chain(&self.rhs)
-                .chain(&self.rows)
+                .chain(a)
                 .any(|v| !v.is_finite())
         {
             x.iter_mut().for_each(|v| *v = 0.0);
@@ -220,7 +218,7 @@ impl ActiveSet {
                 warm_pos += 1;
                 if !self.is_active[i]
                     && self.norms[i] > 0.0
-                    && self.slack(i, x) < -FEAS_TOL * self.norms[i]
+                    && self.slack(a, i, x) < -FEAS_TOL * self.norms[i]
                 {
                     p = i;
                     break;
@@ -232,7 +230,7 @@ impl ActiveSet {
                     if self.is_active[i] || self.norms[i] == 0.0 {
                         continue;
                     }
-                    let s = self.slack(i, x) / self.norms[i];
+                    let s = self.slack(a, i, x) / self.norms[i];
                     if s < -FEAS_TOL && s < worst {
                         worst = s;
                         p = i;
@@ -247,9 +245,9 @@ impl ActiveSet {
                 };
             }
             // n⁺ = −a_p (GI's rows are nᵀx ≥ b′).
-            self.load_normal(p);
+            self.load_normal(a, p);
             self.u[iq] = 0.0;
-            let mut sp = self.slack(p, x); // < 0
+            let mut sp = self.slack(a, p, x); // < 0
             loop {
                 iterations += 1;
                 if iterations > max_it {
@@ -338,7 +336,7 @@ impl ActiveSet {
                 }
                 // Partial step: row l leaves, p is retried.
                 self.delete(l, &mut iq);
-                sp = self.slack(p, x);
+                sp = self.slack(a, p, x);
             }
         }
     }
@@ -349,7 +347,7 @@ impl ActiveSet {
         for jj in (*iq + 1..n).rev() {
             let mut cc = self.d[jj - 1];
             let mut ss = self.d[jj];
-            let h = cc.hypot(ss);
+            let h = (cc * cc + ss * ss).sqrt();
             if h == 0.0 {
                 continue;
             }
@@ -413,7 +411,7 @@ impl ActiveSet {
         for jj in l..*iq {
             let mut cc = self.r[jj * n + jj];
             let mut ss = self.r[jj * n + jj + 1];
-            let h = cc.hypot(ss);
+            let h = (cc * cc + ss * ss).sqrt();
             if h == 0.0 {
                 continue;
             }
@@ -468,7 +466,7 @@ impl QpSolver for ActiveSet {
                 }
             }
         }
-        let stats = self.run(&qp.h, &qp.c, u);
+        let stats = self.run(&qp.h, &qp.c, &qp.a[..qp.rows() * qp.n], u);
         self.prev_tags.clear();
         if stats.status == QpStatus::Solved {
             let m = qp.rows();
@@ -487,7 +485,6 @@ impl QpSolver for ActiveSet {
 
     fn reserve(&mut self, n: usize, rows: usize) {
         let total = rows + 2 * n;
-        self.rows.reserve(rows * n);
         self.rhs.reserve(total);
         self.norms.reserve(total);
         self.is_active.reserve(total);
