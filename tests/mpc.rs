@@ -178,9 +178,8 @@ fn condensed_cost_equals_direct_evaluation() {
             let stage = |u: &[f64]| {
                 let sim = simulate(&qp.q0, &qp.v0, u, qp.ts);
                 let mut f = 0.0;
-                for s in 0..m {
-                    let v = sim[s].1;
-                    f += 0.5 * v.dot(&(qp.stage_p[s] * v)) + qp.stage_g[s].dot(&v);
+                for ((_, v), (p, g)) in sim.iter().zip(qp.stage_p.iter().zip(&qp.stage_g)) {
+                    f += 0.5 * v.dot(&(p * v)) + g.dot(v);
                 }
                 for j in 0..m {
                     for k in 0..6 {
@@ -360,11 +359,8 @@ fn viability_polygon_is_conservative_and_invariant_under_braking() {
     }
 }
 
-/// A real instance with obstacle points and a joint driven toward its limit.
-fn limit_instance(
-    rng: &mut ChaCha8Rng,
-    chain: &Chain,
-) -> (
+/// (horizon, q, q̇, q̈(k−1), x_d, ẋ_d, obstacle points) of one agreement instance.
+type Instance = (
     usize,
     JointVector,
     JointVector,
@@ -372,7 +368,10 @@ fn limit_instance(
     Vec<Vector6<f64>>,
     Vec<Vector6<f64>>,
     ObstaclePoints,
-) {
+);
+
+/// A real instance with obstacle points and a joint driven toward its limit.
+fn limit_instance(rng: &mut ChaCha8Rng, chain: &Chain) -> Instance {
     let m = [1, 5, 5, 5, 10][rng.random_range(0..5)];
     let (mut q, mut qd, x, xd) = random_scene(rng, chain, m);
     let j = rng.random_range(0..6);

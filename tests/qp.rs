@@ -39,11 +39,12 @@ fn equality_qp(
             return None;
         }
         m.swap(col, piv);
-        for r in 0..dim {
+        let pivot_row = m[col].clone();
+        for (r, row) in m.iter_mut().enumerate() {
             if r != col {
-                let f = m[r][col] / m[col][col];
-                for cc in col..=dim {
-                    m[r][cc] -= f * m[col][cc];
+                let f = row[col] / pivot_row[col];
+                for (v, p) in row.iter_mut().zip(&pivot_row).skip(col) {
+                    *v -= f * p;
                 }
             }
         }

@@ -166,8 +166,8 @@ impl ActiveSet {
                 let rhs = if k == col { 1.0 } else { 0.0 };
                 y[k] = (rhs - acc) / self.l[k * n + k];
             }
-            for k in col..n {
-                self.j[k * n + col] = y[k];
+            for (k, yk) in y.iter().enumerate().skip(col) {
+                self.j[k * n + col] = *yk;
             }
         }
         // 2. Unconstrained minimum x = −H⁻¹ c = −J Jᵀ c.
