@@ -186,3 +186,50 @@ fn cholesky_reproduces_the_matrix() {
         }
     }
 }
+
+/// Degenerate rows (duplicates, rows that are sums of others, several rows through the optimum)
+/// must not make the dual method fail.
+#[test]
+fn degenerate_rows_are_handled() {
+    let mut rng = common::rng(9);
+    let mut solver = ActiveSet::new();
+    for _ in 0..200 {
+        let n = 3;
+        let h = [2.0, 0.3, 0.0, 0.3, 1.0, 0.1, 0.0, 0.1, 1.5];
+        let c: Vec<f64> = (0..n).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let base: Vec<Vec<f64>> = (0..3)
+            .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .collect();
+        let bb: Vec<f64> = (0..3).map(|_| rng.random_range(-0.2..0.3)).collect();
+        // Rows: the base rows, each duplicated, plus the sum of the first two (b summed too:
+        // it passes through the intersection of their boundaries).
+        let mut a: Vec<Vec<f64>> = Vec::new();
+        let mut b = Vec::new();
+        for (r, v) in base.iter().zip(&bb) {
+            a.push(r.clone());
+            b.push(*v);
+            a.push(r.clone());
+            b.push(*v);
+        }
+        a.push((0..n).map(|k| base[0][k] + base[1][k]).collect());
+        b.push(bb[0] + bb[1]);
+        let flat: Vec<f64> = a.iter().flatten().copied().collect();
+        let big = vec![1e6; n];
+        let lb: Vec<f64> = big.iter().map(|v| -v).collect();
+        let mut x = vec![0.0; n];
+        let st = solver.solve_dense(&h, &c, &flat, &b, &lb, &big, &mut x);
+        if st.status == QpStatus::Infeasible {
+            // Only possible if the base rows are infeasible, which the enumeration would show.
+            assert!(brute_force(&h, &c, &base, &bb).is_none());
+            continue;
+        }
+        assert_eq!(st.status, QpStatus::Solved);
+        let reference = brute_force(&h, &c, &base, &bb).expect("feasible");
+        for (p, q) in x.iter().zip(&reference) {
+            assert!(
+                (p - q).abs() < 1e-8,
+                "GI {x:?} vs enumeration {reference:?}"
+            );
+        }
+    }
+}
