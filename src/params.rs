@@ -17,6 +17,8 @@ pub struct MotionLimits {
 }
 
 impl Default for MotionLimits {
+    // Table 1.1 prints 3.1416 rad/s, not π.
+    #[allow(clippy::approx_constant)]
     fn default() -> Self {
         MotionLimits {
             qd_max: [3.1416; N_JOINTS],
@@ -254,7 +256,7 @@ pub enum LinkModel {
 pub struct MpcParams {
     /// Prediction horizon M (Table 4.3: 5).
     pub horizon: usize,
-    /// Sample time T_s [s].
+    /// Sample time T_s \[s\].
     pub ts: f64,
     /// W: weight of the task-space velocity residual (x, y, z, φ, θ, ψ): diag(5000,…,0.5)·1e12.
     pub w: [f64; N_JOINTS],
@@ -266,27 +268,38 @@ pub struct MpcParams {
     pub r_jerk: [f64; N_JOINTS],
     /// K: error gain (K_p = 10, K_o = 1; eq. 4.1 needs K < 2/T_s).
     pub k: [f64; N_JOINTS],
-    /// ζ at the first predicted step (eq. 4.2) [m/s].
+    /// ζ at the first predicted step (eq. 4.2) \[m/s\].
     pub zeta_init: f64,
     /// ζ at the last predicted step.
     pub zeta_end: f64,
+    /// d̄_i: default influence distance of the obstacle dampers \[m\] (Table 4.3). The current
+    /// value travels in every `MpcInput` (the planner relaxes it by −0.01 m near the target).
+    pub d_i: f64,
+    /// d̄_s: default security distance \[m\] (Table 4.3), likewise.
+    pub d_s: f64,
     /// ζ schedule of the self-collision dampers.
     pub self_zeta_init: f64,
     pub self_zeta_end: f64,
-    /// Influence distance of the self-collision dampers [m].
+    /// Influence distance of the self-collision dampers \[m\].
     pub self_d_i: f64,
-    /// Security distance of the self-collision dampers [m] (the thesis draws 0.04).
+    /// Security distance of the self-collision dampers \[m\] (the thesis draws 0.04).
     pub self_d_s: f64,
     /// Whether the self-collision dampers of NOTES.md item 8 are written.
     pub self_collision: bool,
     /// Link points or link segments for the obstacle dampers.
     pub link_model: LinkModel,
+    /// Inside d_s, a damper asks at most this share of the escape speed the acceleration
+    /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
+    /// as printed, which can leave the QP infeasible at rest.
+    pub escape_share: f64,
     /// Number of linear pieces of the viability (braking) bound; 0 disables it.
     pub viability_pieces: usize,
-    /// Margin kept from the position limits by the viability bound [rad].
+    /// Margin kept from the position limits by the viability bound \[rad\].
     pub viability_margin: f64,
     /// Iteration limit of the active-set solver (Table 4.1: 200).
     pub max_iterations: usize,
+    /// QP backend (`--solver`): the active set of Table 4.1 by default.
+    pub solver: crate::control::SolverKind,
 }
 
 impl Default for MpcParams {
@@ -301,15 +314,19 @@ impl Default for MpcParams {
             k: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0],
             zeta_init: 0.5,
             zeta_end: 0.1,
+            d_i: 0.05,
+            d_s: 0.04,
             self_zeta_init: 0.5,
             self_zeta_end: 0.1,
             self_d_i: 0.05,
             self_d_s: 0.04,
             self_collision: true,
             link_model: LinkModel::JointOrigins,
+            escape_share: 0.5,
             viability_pieces: 3,
             viability_margin: 1e-3,
             max_iterations: 200,
+            solver: crate::control::SolverKind::ActiveSet,
         }
     }
 }
@@ -349,10 +366,15 @@ impl MpcParams {
             ("self_zeta_init", self.self_zeta_init),
             ("self_zeta_end", self.self_zeta_end),
             ("self_d_s", self.self_d_s),
+            ("d_s", self.d_s),
+            ("escape_share", self.escape_share),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} must be a finite number ≥ 0"));
             }
+        }
+        if !(self.d_i.is_finite() && self.d_i > self.d_s) {
+            return bad("d_i", format!("{} must exceed d_s", self.d_i));
         }
         if !(self.self_d_i.is_finite() && self.self_d_i > self.self_d_s) {
             return bad(

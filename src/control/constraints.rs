@@ -31,7 +31,7 @@ pub fn velocity_damper_rhs(zeta: f64, d: f64, d_i: f64, d_s: f64) -> f64 {
 /// configuration (eq. 3.16–3.18): the row β with βᵀq̇ ≤ rhs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VelocityDamper {
-    /// Distance d between the two points [m].
+    /// Distance d between the two points \[m\].
     pub distance: f64,
     /// Unit vector n from the obstacle point to the robot point (eq. 3.16).
     pub normal: Vector3<f64>,
@@ -55,7 +55,7 @@ impl VelocityDamper {
     ) -> Option<Self> {
         let diff = p - o;
         let d = diff.norm();
-        if !(d < d_i) || d < 1e-9 {
+        if d.is_nan() || d >= d_i || d < 1e-9 {
             return None;
         }
         let normal = diff / d;
@@ -66,6 +66,24 @@ impl VelocityDamper {
             beta,
             rhs: velocity_damper_rhs(zeta, d, d_i, d_s),
         })
+    }
+
+    /// Inside d_s eq. 3.15 demands an escape speed ζ(d_s − d)/(d_i − d_s) at once, which the
+    /// acceleration limits may not allow: from rest, βᵀq̇_s ≥ −s·T_s·Σ|β_k|·q̈_max,k is the most
+    /// that s steps can give. The right-hand side is raised to at least −`share` of that, so the
+    /// damper stays satisfiable from rest and the arm backs out over the horizon instead of the
+    /// QP failing step after step (`share` ≤ 0 leaves eq. 3.15 as printed).
+    pub fn escape_limited(mut self, s: usize, ts: f64, qdd_max: &Vector6<f64>, share: f64) -> Self {
+        if share > 0.0 {
+            let reach: f64 = self
+                .beta
+                .iter()
+                .zip(qdd_max.iter())
+                .map(|(b, a)| b.abs() * a)
+                .sum();
+            self.rhs = self.rhs.max(-share * s as f64 * ts * reach);
+        }
+        self
     }
 }
 

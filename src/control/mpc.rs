@@ -104,20 +104,20 @@ pub struct MpcInput<'a> {
     pub xd_d: &'a [Vector6<f64>],
     /// Obstacle points per link.
     pub obstacles: &'a ObstaclePoints,
-    /// Influence distance d_i [m].
+    /// Influence distance d_i \[m\].
     pub d_i: f64,
-    /// Security distance d_s [m] (< d_i).
+    /// Security distance d_s \[m\] (< d_i).
     pub d_s: f64,
 }
 
 /// Diagnostics of one step.
 #[derive(Clone, Copy, Debug)]
 pub struct MpcDiagnostics {
-    /// QP build time [µs].
+    /// QP build time \[µs\].
     pub build_us: f64,
-    /// Solve time [µs].
+    /// Solve time \[µs\].
     pub solve_us: f64,
-    /// Build + solve + bookkeeping [µs].
+    /// Build + solve + bookkeeping \[µs\].
     pub step_us: f64,
     /// Solver iterations.
     pub iterations: usize,
@@ -138,7 +138,7 @@ pub struct MpcDiagnostics {
     /// Rows dropped because no input can change them while they are violated (e.g. a damper on
     /// link point 1, which does not move).
     pub unreachable_rows: usize,
-    /// Smallest distance link point ↔ obstacle point at the current configuration [m]
+    /// Smallest distance link point ↔ obstacle point at the current configuration \[m\]
     /// (∞ without points).
     pub min_obstacle_distance: f64,
 }
@@ -234,24 +234,22 @@ pub struct IkMpc {
 }
 
 impl IkMpc {
-    /// A controller for `chain` with `params`, the motion limits of Table 1.1 and the active-set
-    /// backend.
+    /// A controller for `chain` with `params` (backend `params.solver`) and the motion limits of
+    /// Table 1.1.
     pub fn new(chain: Chain, params: MpcParams) -> Result<Self> {
-        Self::with(
-            chain,
-            params,
-            MotionLimits::default(),
-            SolverKind::ActiveSet,
-        )
+        let solver = params.solver;
+        Self::with(chain, params, MotionLimits::default(), solver)
     }
 
-    /// A controller with explicit limits and backend.
+    /// A controller with explicit limits and backend (`solver` overrides `params.solver`).
     pub fn with(
         chain: Chain,
         params: MpcParams,
         limits: MotionLimits,
         solver: SolverKind,
     ) -> Result<Self> {
+        let mut params = params;
+        params.solver = solver;
         params.validate()?;
         for k in 0..N_JOINTS {
             if !(limits.qd_max[k].is_finite() && limits.qd_max[k] > 0.0) {
@@ -284,6 +282,19 @@ impl IkMpc {
             a.max_iterations = params.max_iterations;
             boxed = Box::new(a);
         }
+        // Every row the build can write: limits and viability, dampers, self-collision pairs.
+        let max_rows = m
+            * (N_JOINTS * (4 + 2 * params.viability_pieces)
+                + N_JOINTS * MAX_OBSTACLE_POINTS
+                + SELF_COLLISION_PAIRS.len());
+        boxed.reserve(n, max_rows);
+        let mut qp = MpcQp {
+            horizon: m,
+            ts: params.ts,
+            n,
+            ..Default::default()
+        };
+        qp.reserve(m, max_rows);
         Ok(IkMpc {
             chain,
             qmin: JointVector::from_column_slice(&lo),
@@ -292,12 +303,7 @@ impl IkMpc {
             amax,
             solver: boxed,
             solver_kind: solver,
-            qp: MpcQp {
-                horizon: m,
-                ts: params.ts,
-                n,
-                ..Default::default()
-            },
+            qp,
             fk: vec![Fk::default(); m + 1],
             q_hat: vec![JointVector::zeros(); m + 1],
             v_hat: vec![JointVector::zeros(); m + 1],
@@ -355,6 +361,10 @@ impl IkMpc {
     /// Velocity and acceleration limits.
     pub fn rate_limits(&self) -> (JointVector, JointVector) {
         (self.vmax, self.amax)
+    }
+    /// Forgets only the solver's warm start (the linearisation still uses the previous solution).
+    pub fn reset_warm_start(&mut self) {
+        self.solver.reset();
     }
     /// Forgets the previous solution and the solver's warm start.
     pub fn reset(&mut self) {
@@ -575,7 +585,14 @@ impl IkMpc {
         let z6 = Vector6::zeros();
         let margin = p.viability_margin;
         for s in 1..=m {
+            let sf = s as f64;
             for k in 0..6 {
+                // Ranges the acceleration bounds allow at step s: q_s ∈ qc ± rq, q̇_s ∈ vc ± rv.
+                // A limit row whose worst case stays inside is redundant and skipped here
+                // (the same test push_row applies, without building the row).
+                let a = self.amax[k];
+                let (qc, rq) = (inp.q[k] + sf * ts * inp.qd[k], 0.5 * a * t2 * sf * sf);
+                let (vc, rv) = (inp.qd[k], a * ts * sf);
                 let ek = e(k);
                 let mut push = |kind,
                                 a,
@@ -598,62 +615,77 @@ impl IkMpc {
                         d,
                     );
                 };
-                push(
-                    RowKind::PositionUpper,
-                    k,
-                    0,
-                    ek,
-                    z6,
-                    self.qmax[k],
-                    &mut diag,
-                );
-                push(
-                    RowKind::PositionLower,
-                    k,
-                    0,
-                    -ek,
-                    z6,
-                    -self.qmin[k],
-                    &mut diag,
-                );
-                push(
-                    RowKind::VelocityUpper,
-                    k,
-                    0,
-                    z6,
-                    ek,
-                    self.vmax[k],
-                    &mut diag,
-                );
-                push(
-                    RowKind::VelocityLower,
-                    k,
-                    0,
-                    z6,
-                    -ek,
-                    self.vmax[k],
-                    &mut diag,
-                );
+                if qc + rq > self.qmax[k] - 1e-9 {
+                    push(
+                        RowKind::PositionUpper,
+                        k,
+                        0,
+                        ek,
+                        z6,
+                        self.qmax[k],
+                        &mut diag,
+                    );
+                }
+                if -qc + rq > -self.qmin[k] - 1e-9 {
+                    push(
+                        RowKind::PositionLower,
+                        k,
+                        0,
+                        -ek,
+                        z6,
+                        -self.qmin[k],
+                        &mut diag,
+                    );
+                }
+                if vc + rv > self.vmax[k] - 1e-9 {
+                    push(
+                        RowKind::VelocityUpper,
+                        k,
+                        0,
+                        z6,
+                        ek,
+                        self.vmax[k],
+                        &mut diag,
+                    );
+                }
+                if -vc + rv > self.vmax[k] - 1e-9 {
+                    push(
+                        RowKind::VelocityLower,
+                        k,
+                        0,
+                        z6,
+                        -ek,
+                        self.vmax[k],
+                        &mut diag,
+                    );
+                }
                 for (pi, pc) in self.pieces[k].iter().enumerate() {
                     // q + c v ≤ q_max − margin − offset;  −q − c v ≤ −q_min − margin − offset
-                    push(
-                        RowKind::ViabilityUpper,
-                        k,
-                        pi,
-                        ek,
-                        ek * pc.slope,
-                        self.qmax[k] - margin - pc.offset,
-                        &mut diag,
-                    );
-                    push(
-                        RowKind::ViabilityLower,
-                        k,
-                        pi,
-                        -ek,
-                        -ek * pc.slope,
-                        -self.qmin[k] - margin - pc.offset,
-                        &mut diag,
-                    );
+                    let reach = rq + pc.slope * rv;
+                    let up = self.qmax[k] - margin - pc.offset;
+                    if qc + pc.slope * vc + reach > up - 1e-9 {
+                        push(
+                            RowKind::ViabilityUpper,
+                            k,
+                            pi,
+                            ek,
+                            ek * pc.slope,
+                            up,
+                            &mut diag,
+                        );
+                    }
+                    let lo = -self.qmin[k] - margin - pc.offset;
+                    if -qc - pc.slope * vc + reach > lo - 1e-9 {
+                        push(
+                            RowKind::ViabilityLower,
+                            k,
+                            pi,
+                            -ek,
+                            -ek * pc.slope,
+                            lo,
+                            &mut diag,
+                        );
+                    }
                 }
             }
         }
@@ -671,6 +703,7 @@ impl IkMpc {
                 for (j, o) in inp.obstacles.get(link).iter().enumerate() {
                     let (pt, jac) = link_point(fk, link, o, segments);
                     if let Some(vd) = VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i, inp.d_s) {
+                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                         let before = qp.b.len();
                         push_row(
                             qp,
@@ -701,6 +734,7 @@ impl IkMpc {
                         p.self_d_i,
                         p.self_d_s,
                     ) {
+                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                         let before = qp.b.len();
                         push_row(
                             qp,

@@ -14,8 +14,8 @@ use clarabel::solver::{
 
 use super::{MpcQp, QpSolver, QpStats, QpStatus, RowKind, RowTag};
 
-/// Clarabel's tolerances (tight, so that both backends agree to 1e-6).
-const TOL: f64 = 1e-11;
+/// Clarabel's gap and feasibility tolerance; polishing (see [`polish`]) makes the solution exact.
+const TOL: f64 = 1e-9;
 
 /// The clarabel backend and its buffers.
 pub struct Clarabel {
@@ -32,6 +32,11 @@ pub struct Clarabel {
     a_csc: Csc,
     q: Vec<f64>,
     b: Vec<f64>,
+    active: Vec<usize>,
+    /// Whether to polish the interior-point solution (see [`polish`]); on by default.
+    pub polish: bool,
+    /// Whether the last solution was polished.
+    pub polished: bool,
 }
 
 #[derive(Default)]
@@ -47,7 +52,7 @@ struct Csc {
 impl Csc {
     /// Builds the CSC arrays from triplets (entries of one column keep their insertion order,
     /// columns are filled in order; duplicates are not merged: the builders never emit any).
-    fn from_triplets(&mut self, m: usize, n: usize, ti: &[usize], tj: &[usize], tv: &[f64]) {
+    fn fill_from_triplets(&mut self, m: usize, n: usize, ti: &[usize], tj: &[usize], tv: &[f64]) {
         self.m = m;
         self.n = n;
         self.count.clear();
@@ -117,18 +122,35 @@ impl Default for Clarabel {
 impl Clarabel {
     /// A fresh backend.
     pub fn new() -> Self {
-        let settings = DefaultSettingsBuilder::default()
+        Self::with_tolerance(TOL)
+    }
+
+    /// A backend with its own gap and feasibility tolerances.
+    pub fn with_tolerance(tol: f64) -> Self {
+        Self::with_settings(Self::settings(tol))
+    }
+
+    /// The settings this backend uses at tolerance `tol` (a starting point for
+    /// [`Clarabel::with_settings`]).
+    pub fn settings(tol: f64) -> DefaultSettings<f64> {
+        DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
             .input_sparse_dropzeros(false)
-            .tol_gap_abs(TOL)
-            .tol_gap_rel(TOL)
-            .tol_feas(TOL)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
             .tol_ktratio(1e-9)
             .max_iter(100)
+            // Polishing replaces what iterative refinement would buy, at a third of its cost.
+            .iterative_refinement_enable(false)
             .max_threads(1)
             .build()
-            .expect("static clarabel settings are valid");
+            .expect("static clarabel settings are valid")
+    }
+
+    /// A backend with explicit Clarabel settings.
+    pub fn with_settings(settings: DefaultSettings<f64>) -> Self {
         Clarabel {
             settings,
             solver: None,
@@ -141,6 +163,9 @@ impl Clarabel {
             a_csc: Csc::default(),
             q: Vec::new(),
             b: Vec::new(),
+            active: Vec::new(),
+            polish: true,
+            polished: false,
         }
     }
 
@@ -188,7 +213,7 @@ impl Clarabel {
             }
         }
         self.p_csc
-            .from_triplets(nx, nx, &self.ti, &self.tj, &self.tv);
+            .fill_from_triplets(nx, nx, &self.ti, &self.tj, &self.tv);
 
         // A and b: dynamics (zero cone), stage rows, bounds on u (nonnegative cone).
         self.ti.clear();
@@ -278,7 +303,7 @@ impl Clarabel {
             row += 1;
         }
         self.a_csc
-            .from_triplets(row, nx, &self.ti, &self.tj, &self.tv);
+            .fill_from_triplets(row, nx, &self.ti, &self.tj, &self.tv);
     }
 }
 
@@ -366,11 +391,26 @@ impl QpSolver for Clarabel {
             };
         }
         u.copy_from_slice(&sol.x[..qp.n]);
-        let active = sol.s[n_eq..]
-            .iter()
-            .zip(&sol.z[n_eq..])
-            .filter(|(s, z)| **s < **z)
-            .count();
+        // Rows the interior point leaves active (slack below its multiplier); in the order
+        // stage rows, x ≤ ub, −x ≤ −lb — the same order as the active-set backend's rows.
+        // Weakly active rows sit near s ≈ z, so polishing tries a few thresholds s < t·z.
+        let (s_in, z_in) = (&sol.s[n_eq..], &sol.z[n_eq..]);
+        let pick = |t: f64, out: &mut Vec<usize>| {
+            out.clear();
+            out.extend((0..s_in.len()).filter(|&i| s_in[i] < t * z_in[i]));
+        };
+        pick(1.0, &mut self.active);
+        let active = self.active.len();
+        self.polished = false;
+        if self.polish {
+            for t in [1.0, 1e2, 1e-2, 1e4, 1e-4] {
+                pick(t, &mut self.active);
+                if polish(qp, &self.active, u) {
+                    self.polished = true;
+                    break;
+                }
+            }
+        }
         QpStats {
             status,
             iterations,
@@ -381,4 +421,107 @@ impl QpSolver for Clarabel {
     fn reset(&mut self) {
         self.solver = None;
     }
+}
+
+/// Solution polishing (as OSQP does, with a short crossover): an interior point stops at a gap
+/// of ~1e-11 of the normalised cost, which pins the solution only to ~√(gap/λ_min(H)) in its
+/// weakly curved directions (1e-4 here, where R is 1e-5 of W·T_s²). Starting from the rows the
+/// interior point left active, the equality-constrained QP min ½UᵀHU + cᵀU s.t. A_act U = b_act
+/// is solved exactly (KKT by Cholesky); a row with a negative multiplier leaves, the most
+/// violated row joins, up to a few times. The result replaces `u` only if it satisfies every row
+/// within 1e-9 with all multipliers ≥ 0, i.e. only if it is provably the optimum. Returns whether
+/// it did.
+pub fn polish(qp: &MpcQp, start: &[usize], u: &mut [f64]) -> bool {
+    use nalgebra::{DMatrix, DVector};
+    let n = qp.n;
+    let m = qp.rows();
+    if qp.h.len() != n * n {
+        return false;
+    }
+    let Some(chol) = DMatrix::from_row_slice(n, n, &qp.h).cholesky() else {
+        return false;
+    };
+    let c = DVector::from_column_slice(&qp.c);
+    let hinv_c = chol.solve(&c);
+    let row = |i: usize| -> (DVector<f64>, f64) {
+        let mut r = DVector::zeros(n);
+        if i < m {
+            r.copy_from_slice(qp.row(i));
+            (r, qp.b[i])
+        } else if i < m + n {
+            r[i - m] = 1.0;
+            (r, qp.ub[i - m])
+        } else {
+            r[i - m - n] = -1.0;
+            (r, -qp.lb[i - m - n])
+        }
+    };
+    let total = m + 2 * n;
+    let mut act: Vec<usize> = start.iter().copied().filter(|&i| i < total).collect();
+    for _ in 0..8 {
+        let k = act.len();
+        if k > n {
+            return false;
+        }
+        let (x, lambda) = if k == 0 {
+            (-&hinv_c, DVector::zeros(0))
+        } else {
+            let mut a = DMatrix::zeros(k, n);
+            let mut b = DVector::zeros(k);
+            for (t, &i) in act.iter().enumerate() {
+                let (r, bi) = row(i);
+                a.row_mut(t).copy_from(&r.transpose());
+                b[t] = bi;
+            }
+            let hinv_at = chol.solve(&a.transpose());
+            let s = &a * &hinv_at;
+            let rhs = -(&b + &a * &hinv_c);
+            let Some(sc) = s.cholesky() else {
+                return false;
+            };
+            let lambda = sc.solve(&rhs);
+            (-(&hinv_c + hinv_at * &lambda), lambda)
+        };
+        if x.iter().chain(lambda.iter()).any(|v| !v.is_finite()) {
+            return false;
+        }
+        let lmax = lambda.amax();
+        let (mut worst_l, mut li) = (-1e-9 * (1.0 + lmax), usize::MAX);
+        for (t, l) in lambda.iter().enumerate() {
+            if *l < worst_l {
+                worst_l = *l;
+                li = t;
+            }
+        }
+        if li != usize::MAX {
+            act.remove(li);
+            continue;
+        }
+        let (mut worst_v, mut vi) = (1e-9, usize::MAX);
+        for i in 0..total {
+            let v = if i < m {
+                qp.row(i)
+                    .iter()
+                    .zip(x.iter())
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    - qp.b[i]
+            } else if i < m + n {
+                x[i - m] - qp.ub[i - m]
+            } else {
+                qp.lb[i - m - n] - x[i - m - n]
+            };
+            if v > worst_v && !act.contains(&i) {
+                worst_v = v;
+                vi = i;
+            }
+        }
+        if vi != usize::MAX {
+            act.push(vi);
+            continue;
+        }
+        u.copy_from_slice(x.as_slice());
+        return true;
+    }
+    false
 }

@@ -101,7 +101,7 @@ impl RowTag {
 pub struct MpcQp {
     /// Horizon M.
     pub horizon: usize,
-    /// Sample time T_s [s].
+    /// Sample time T_s \[s\].
     pub ts: f64,
     /// Number of decision variables 6M.
     pub n: usize,
@@ -140,6 +140,21 @@ pub struct MpcQp {
 }
 
 impl MpcQp {
+    /// Reserves every buffer for horizon `m` and up to `rows` inequality rows.
+    pub fn reserve(&mut self, m: usize, rows: usize) {
+        let n = 6 * m;
+        self.h.reserve(n * n);
+        self.c.reserve(n);
+        self.a.reserve(rows * n);
+        self.b.reserve(rows);
+        self.tags.reserve(rows);
+        self.stage_rows.reserve(rows);
+        self.lb.reserve(n);
+        self.ub.reserve(n);
+        self.stage_p.reserve(m);
+        self.stage_g.reserve(m);
+    }
+
     /// Number of inequality rows (besides the bounds on U).
     pub fn rows(&self) -> usize {
         self.b.len()
@@ -168,8 +183,8 @@ impl MpcQp {
             let ax: f64 = self.row(i).iter().zip(u).map(|(a, x)| a * x).sum();
             worst = worst.max(ax - self.b[i]);
         }
-        for j in 0..self.n {
-            worst = worst.max(u[j] - self.ub[j]).max(self.lb[j] - u[j]);
+        for ((x, lo), hi) in u.iter().zip(&self.lb).zip(&self.ub) {
+            worst = worst.max(x - hi).max(lo - x);
         }
         worst
     }
@@ -209,6 +224,8 @@ pub trait QpSolver {
     fn solve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats;
     /// Forgets any warm-start information (e.g. after a fallback).
     fn reset(&mut self) {}
+    /// Reserves buffers for up to `rows` rows over `n` variables, so that solves allocate nothing.
+    fn reserve(&mut self, _n: usize, _rows: usize) {}
 }
 
 /// Which backend to use.
