@@ -68,6 +68,16 @@ pub struct RunConfig {
     pub time_limit: Option<f64>,
     /// Keep one [`StepRow`] per control step (for trajectory.csv and reports).
     pub keep_rows: bool,
+    /// Added to the planner's d_i and d_s before they reach the MPC [m]. The thesis' distances
+    /// are between points; our links are bodies about 2.2–2.4 cm in radius, and every reading
+    /// may lie up to d_res behind the surface, so with link segments the dampers must keep the
+    /// segment that much farther away for the true clearance to stay positive.
+    pub body_margin: f64,
+    /// Fractions of Table 1.1's velocity and acceleration limits the controller and the planner
+    /// may use; the truth checks the full limits. The servos overshoot a commanded acceleration
+    /// by a few per cent while they catch up, so the controller keeps that headroom.
+    pub controller_velocity_fraction: f64,
+    pub controller_acceleration_fraction: f64,
     pub limits: MotionLimits,
     pub lidar: LidarParams,
     pub planner: PlannerParams,
@@ -88,6 +98,12 @@ impl Default for RunConfig {
             stuck_progress: 0.002,
             time_limit: None,
             keep_rows: true,
+            body_margin: std::env::var("BODY_MARGIN")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(0.0),
+            controller_velocity_fraction: 0.97,
+            controller_acceleration_fraction: 0.9,
             limits: MotionLimits::default(),
             lidar: LidarParams::default(),
             planner: PlannerParams::default(),
@@ -113,6 +129,26 @@ impl RunConfig {
             }
         };
         pos("goal tolerance", self.goal_tolerance)?;
+        for (what, f) in [
+            (
+                "controller velocity fraction",
+                self.controller_velocity_fraction,
+            ),
+            (
+                "controller acceleration fraction",
+                self.controller_acceleration_fraction,
+            ),
+        ] {
+            if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+                return Err(Error::invalid(what, format!("{f} must be in (0, 1]")));
+            }
+        }
+        if !(self.body_margin.is_finite() && self.body_margin >= 0.0) {
+            return Err(Error::invalid(
+                "body margin",
+                format!("{} must be ≥ 0", self.body_margin),
+            ));
+        }
         pos("stuck time", self.stuck_time)?;
         pos("stuck progress", self.stuck_progress)?;
         if let Some(t) = self.time_limit {
@@ -176,20 +212,25 @@ pub fn run(
         PlantKind::Ideal => AnyPlant::Ideal(IdealPlant::at_rest(q0)),
     };
     let mut lidar = Lidar::new(&config.lidar)?;
+    let ctl_limits = MotionLimits {
+        qd_max: config
+            .limits
+            .qd_max
+            .map(|v| v * config.controller_velocity_fraction),
+        qdd_max: config
+            .limits
+            .qdd_max
+            .map(|v| v * config.controller_acceleration_fraction),
+    };
     let mut planner = Planner::new(
         chain.clone(),
         ws,
         config.planner.clone(),
         config.lidar.clone(),
-        config.limits.clone(),
+        ctl_limits.clone(),
     )?;
     let mut finder = ObstacleFinder::new(config.perception.clone())?;
-    let mut mpc = IkMpc::with(
-        chain.clone(),
-        config.mpc.clone(),
-        config.limits.clone(),
-        config.solver,
-    )?;
+    let mut mpc = IkMpc::with(chain.clone(), config.mpc.clone(), ctl_limits, config.solver)?;
     let mut truth = Truth::new(&chain, &config.limits, &config.truth)?;
 
     let goals: Vec<Vector3<f64>> = match scenario.task {
@@ -344,8 +385,8 @@ pub fn run(
             x_d: &x_d,
             xd_d: &xd_d,
             obstacles: &mpc_obs,
-            d_i: cur.d_influence,
-            d_s: cur.d_security,
+            d_i: cur.d_influence + config.body_margin,
+            d_s: cur.d_security + config.body_margin,
         };
         let out = mpc.step(&input)?;
         stats.mpc_us.push(out.diag.step_us);
