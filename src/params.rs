@@ -168,11 +168,11 @@ pub struct PlannerParams {
     /// Vertex growth step d_step [m] (Algorithm 3.2).
     pub d_step: f64,
     /// Number of polytope vertices n_v (directions spread evenly over the sphere), chosen by
-    /// measurement (`cargo run --release --example polytope_vertices` and the between-rays test):
-    /// over seeded scenes of 16 random spheres and boxes (plates down to 6 mm) the mean volume
-    /// peaks at 20–42 vertices (16–20 l) but those coarse faces bridge the gaps between rays and
-    /// reached into a true obstacle in 4/400 (32 vertices), 3/400 (42) and 1/400 (62) scenes;
-    /// from 92 vertices on none did (6.5 l at 92, 5.6 l at 162), so 92 is the default.
+    /// measurement (`cargo run --release --example polytope_vertices` and the between-rays test of
+    /// `tests/planner.rs`, 400 seeded scenes of 16 random spheres and boxes, plates down to 6 mm):
+    /// mean volume 7.4 l at 32 vertices, 8.9 l at 42, 10.1 l at 62; polytopes reached into an
+    /// obstacle seen by ≥ 3 rays in 1/400 scenes at 32 and 62 and in none at 42; time per polytope
+    /// rises from ~1.8 ms (32) to ~2.7 ms (42) and ~3.4 ms (62). 42 is the default.
     pub n_vertices: usize,
     /// Influence distance d̄_i [m].
     pub d_influence: f64,
@@ -204,7 +204,7 @@ impl Default for PlannerParams {
             t_min: 0.2,
             limit_fraction: 0.8,
             d_step: 0.005,
-            n_vertices: 62,
+            n_vertices: 42,
             d_influence: 0.05,
             d_security: 0.04,
             relax_inside: 0.01,

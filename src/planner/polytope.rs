@@ -7,26 +7,26 @@
 //! Finally the polytope is intersected with the workspace W.
 //!
 //! How the "hull holds no return" test is made cheap (the thesis recomputed the hull after every
-//! step: 106 ms in MATLAB). The polytope is kept as the star-shaped triangulated surface over the
-//! fixed direction mesh, and a push is accepted only if every edge it touches stays convex. A
-//! closed, locally convex surface is convex, so the surface *is* the convex hull of the vertices,
-//! and a return lies inside it exactly when it lies below the face of the triangle whose cone
-//! contains its direction. A push changes only the faces around one vertex, so only the returns
-//! in those cones are tested: each step costs a handful of dot products instead of a hull. The
-//! price: a vertex cannot overtake its neighbours so far that they would become interior points
-//! (the printed method allows that); the rounds let neighbours catch up, so the polytope grows
-//! like a balloon until returns or the range stop it.
+//! step: 106 ms in MATLAB). Growth uses a local test: a vertex may move out as long as the
+//! faces around it on the fixed direction mesh (its star) keep every return of their cones below
+//! them; the test is monotone in the push, so each vertex's farthest d_step increment is found by
+//! bisection, in rounds (neighbours that moved can free a vertex again), and no vertex may spike
+//! past 1.25 times its farthest neighbour per round. The local test does not see everything the
+//! true hull covers, so a repair follows: the convex hull of the vertices is computed, every
+//! return is checked against it, and for each return inside (or within its inflation δ), the
+//! movable vertices of the hull face nearest to it are scaled about p_EE until the face passes δ
+//! below it; repeat until none is inside (a safety net falls back to the start sphere). The result
+//! is the true hull, so the polytope holds no return exactly as the printed method requires.
 //!
-//! Inflation (the fix for obstacles that fall between rays). A return stands for a surface seen
-//! through a 5° gap on either side, and its distance is rounded *up* to d_res, so the true surface
-//! may be up to d_res nearer. With `inflate_returns` the polytope must keep every return at least
-//! δ = d_res + ρ·2·sin(Δ/2) away (ρ its distance from the sensor, Δ the larger angular step); the
-//! test is sound because the distance from a point to a convex set is at least its distance to the
-//! plane of any face. That keeps the polytope off the parts of obstacles that returned, but a face
-//! whose cone holds no return of an obstacle can still reach past the obstacle's silhouette, up to
-//! about one ray gap, into an edge or corner seen by no ray. So the grown polytope is finally
-//! scaled about p_EE by 1 − 2 sin(Δ/2) (one ray gap at every distance; uniform scaling keeps it
-//! convex). The measured effect is in the README and in `PlannerParams::n_vertices`.
+//! Inflation (the fix for obstacles that fall between rays). Every reading may lie up to d_res
+//! behind the surface (distances are rounded up), and at a silhouette — where a neighbouring ray
+//! missed or returned from much farther — an edge can hide in the gap to the next ray. The planner
+//! gives each return an inflation δ (`planner::return_inflation`: d_res, plus one ray gap ρ·2·sin(Δ/2)
+//! at silhouettes), and the polytope must keep every return δ away from each of its face planes
+//! (which over-approximates "within δ of the hull"). A face whose cone holds no return of an
+//! obstacle can still reach past its silhouette into a corner no ray saw, so the grown polytope is
+//! finally scaled about p_EE by 1 − 2 sin(Δ/2) (uniform scaling keeps it convex). The measured
+//! effect is in the README and in `PlannerParams::n_vertices`.
 
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::math::Vector as PVec;
@@ -114,15 +114,15 @@ pub struct PolytopeBuilder {
     returns: Vec<(Vector3<f64>, f64)>,
     /// Planes of the current hull (outward normal, offset).
     planes: Vec<(Vector3<f64>, f64)>,
-    /// Keep the grown surface locally convex while growing.
-    pub enforce_convexity: bool,
 }
+
+/// Most growth rounds (each vertex pushed as far as its neighbours allow).
+const GROWTH_ROUNDS: usize = 40;
+/// A vertex grows to at most this multiple of its farthest neighbour's radius per round.
+const SPIKE: f64 = 1.25;
 
 /// Most repair rounds (hull + check) before the safety net.
 const REPAIR_ROUNDS: usize = 200;
-
-/// Tolerance of the edge-convexity test, relative to the squared vertex scale.
-const CONVEX_TOL: f64 = 1e-12;
 
 impl PolytopeBuilder {
     pub fn new(n_vertices: usize) -> crate::Result<PolytopeBuilder> {
@@ -136,7 +136,6 @@ impl PolytopeBuilder {
             buckets: vec![Vec::new(); nt],
             returns: Vec::new(),
             planes: Vec::new(),
-            enforce_convexity: false,
         })
     }
 
@@ -199,29 +198,41 @@ impl PolytopeBuilder {
         self.radius.iter_mut().for_each(|r| *r = r0);
         self.blocked.iter_mut().for_each(|b| *b = false);
         let n = self.radius.len();
-        loop {
+        // Rounds over the vertices; in each, a vertex is pushed out in d_step increments as far
+        // as its faces (with the neighbours where they are now) hold no return and it stays in
+        // range. The test is monotone in the push, so the farthest increment is found by
+        // bisection. Rounds repeat until no vertex moves (neighbours that moved can free it).
+        for _ in 0..GROWTH_ROUNDS {
             let mut moved = false;
             for i in 0..n {
                 if self.blocked[i] {
                     continue;
                 }
-                let old = self.radius[i];
-                let new = old + d_step;
-                if new > range {
-                    self.blocked[i] = true;
-                    continue;
+                let base = self.radius[i];
+                // No spikes: a vertex may reach at most SPIKE times its farthest neighbour (the
+                // hull of a spike sweeps over other cones and would only be cut back later).
+                let nb = self.mesh.neighbours[i]
+                    .iter()
+                    .map(|&j| self.radius[j as usize])
+                    .fold(0.0, f64::max);
+                let cap = range.min(SPIKE * nb.max(base));
+                let kmax = ((cap - base) / d_step + 1e-9).floor().max(0.0) as i64;
+                let at_range = cap >= range;
+                let (mut lo, mut hi) = (0i64, kmax);
+                while lo < hi {
+                    let mid = (lo + hi + 1) / 2;
+                    self.radius[i] = base + mid as f64 * d_step;
+                    if self.star_holds_return(i, p) {
+                        hi = mid - 1;
+                    } else {
+                        lo = mid;
+                    }
                 }
-                self.radius[i] = new;
-                if self.enforce_convexity && !self.star_is_convex(i, p) {
-                    self.radius[i] = old; // neighbours must catch up first
-                    continue;
+                self.radius[i] = base + lo as f64 * d_step;
+                if lo == kmax && at_range {
+                    self.blocked[i] = true; // at the range
                 }
-                if self.star_holds_return(i, p) {
-                    self.radius[i] = old;
-                    self.blocked[i] = true;
-                    continue;
-                }
-                moved = true;
+                moved |= lo > 0;
             }
             if !moved {
                 break;
@@ -236,6 +247,20 @@ impl PolytopeBuilder {
             self.radius.iter_mut().for_each(|r| *r *= k);
         }
         Ok(self.assemble(p, ws, d_min))
+    }
+
+    /// Vertices and triangles of the convex hull of the current vertices.
+    fn hull_mesh(&self, p: &Vector3<f64>) -> (Vec<Vector3<f64>>, Vec<[u32; 3]>) {
+        let pts: Vec<PVec> = (0..self.radius.len())
+            .map(|i| {
+                let v = self.vertex(i as u32, p);
+                PVec::new(v.x, v.y, v.z)
+            })
+            .collect();
+        match parry3d_f64::transformation::try_convex_hull(&pts) {
+            Ok((hv, ht)) => (hv.iter().map(|v| Vector3::new(v.x, v.y, v.z)).collect(), ht),
+            Err(_) => (Vec::new(), Vec::new()),
+        }
     }
 
     /// Planes of the convex hull of the current vertices, outward from `p`.
@@ -284,10 +309,10 @@ impl PolytopeBuilder {
     /// within δ of the hull, pull in by d_step the vertices nearest to the ray from p through
     /// it (the printed method's "remove the last expansion"), recompute the hull and check again.
     /// Ends, at worst, with every vertex back at the start radius, where no return can be.
-    fn repair(&mut self, p: &Vector3<f64>, d_step: f64, r0: f64) {
-        for _ in 0..REPAIR_ROUNDS {
+    fn repair(&mut self, p: &Vector3<f64>, d_step: f64, r0: f64) -> usize {
+        for round in 0..REPAIR_ROUNDS {
             if !self.hull_planes(p) {
-                return;
+                return round;
             }
             // The hull only shrinks here, so a return found outside stays outside: keep checking
             // only the ones found inside.
@@ -296,7 +321,7 @@ impl PolytopeBuilder {
                 .retain(|(r, dl)| planes.iter().all(|(n, b)| n.dot(r) - b <= *dl));
             let bad = self.returns.clone();
             if bad.is_empty() {
-                return;
+                return round;
             }
             let mut moved = false;
             for (r, dl) in bad {
@@ -309,8 +334,12 @@ impl PolytopeBuilder {
                     .enumerate()
                     .map(|(f, (n, b))| (n.dot(&r) - b, f))
                     .collect();
-                order.sort_by(|x, y| y.0.total_cmp(&x.0));
-                for &(_, f) in order.iter().take(8) {
+                let top = order.len().min(8);
+                if order.len() > top {
+                    order.select_nth_unstable_by(top - 1, |x, y| y.0.total_cmp(&x.0));
+                }
+                order[..top].sort_by(|x, y| y.0.total_cmp(&x.0));
+                for &(_, f) in order[..top].iter() {
                     let (n, b) = self.planes[f];
                     let h = b - n.dot(p);
                     if h <= 0.0 {
@@ -351,32 +380,11 @@ impl PolytopeBuilder {
                 self.radius.iter_mut().for_each(|r| *r = r0);
             }
         }
+        REPAIR_ROUNDS
     }
 
     fn vertex(&self, i: u32, p: &Vector3<f64>) -> Vector3<f64> {
         p + self.mesh.directions[i as usize] * self.radius[i as usize]
-    }
-
-    fn star_is_convex(&self, i: usize, p: &Vector3<f64>) -> bool {
-        self.mesh.vertex_edges[i].iter().all(|&e| {
-            let e = self.mesh.edges[e as usize];
-            // A blocked vertex may sink below the surface (the printed method lets the hull pass
-            // over it); the final hull check keeps the result sound.
-            if [e.a, e.b, e.c, e.d]
-                .iter()
-                .any(|&v| v as usize != i && self.blocked[v as usize])
-            {
-                return true;
-            }
-            let (a, b, c, d) = (
-                self.vertex(e.a, p),
-                self.vertex(e.b, p),
-                self.vertex(e.c, p),
-                self.vertex(e.d, p),
-            );
-            let n = (b - a).cross(&(c - a));
-            n.dot(&(d - a)) <= CONVEX_TOL * n.norm()
-        })
     }
 
     fn star_holds_return(&self, i: usize, p: &Vector3<f64>) -> bool {
@@ -408,16 +416,27 @@ impl PolytopeBuilder {
             normals.push(*n);
             offsets.push(*b);
         }
+        let own = normals.len();
+        let mut cut = false;
         for (n, &b) in ws.normals.iter().zip(&ws.offsets) {
             let n = Vector3::from(*n);
             let slack = b - n.dot(p);
-            if slack < reach {
+            // The face cuts the polytope only if some vertex lies beyond it.
+            let beyond = (0..self.radius.len()).any(|i| n.dot(&self.vertex(i as u32, p)) > b);
+            if slack < reach && beyond {
+                cut = true;
                 // This face can cut the grown surface; keep p inside (1 mm) when W misses it.
                 normals.push(n);
                 offsets.push(if slack < 1e-3 { n.dot(p) + 1e-3 } else { b });
             }
         }
-        let (vertices, triangles) = vertices_of(&normals, &offsets, p);
+        let _ = own;
+        let (vertices, triangles) = if cut {
+            vertices_of(&normals, &offsets, p)
+        } else {
+            // W does not cut it: the vertices are the hull's own.
+            self.hull_mesh(p)
+        };
         Polytope {
             normals,
             offsets,
