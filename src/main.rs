@@ -258,8 +258,16 @@ fn run(cli: Cli) -> twin::Result<u8> {
                 Some(m) => vec![m],
                 None => vec![1, 5, 10],
             };
-            let report =
-                twin::control::ikbench::run_rows(&Chain::mycobot280(), &solvers, &horizons)?;
+            let chain = Chain::mycobot280();
+            let mut report = twin::control::ikbench::run_rows(&chain, &solvers, &horizons)?;
+            // The physics plant at M = 5 (the twin under the same experiment).
+            if horizons.contains(&5) {
+                for &s in &solvers {
+                    report
+                        .rows
+                        .extend(twin::sim::ikbench_physics::physics_rows(&chain, 5, s)?);
+                }
+            }
             if json {
                 let text = serde_json::to_string(&report)
                     .map_err(|e| twin::Error::Geometry(e.to_string()))?;

@@ -220,13 +220,29 @@ pub fn track(
     reference: &Reference,
     obstacles: &ObstaclePoints,
 ) -> Result<TrackingRun> {
-    let mut mpc = IkMpc::with(
-        chain.clone(),
-        params.clone(),
+    let mut plant = IdealPlant::at_rest(q0);
+    track_on(
+        chain,
+        params,
         MotionLimits::default(),
         solver,
-    )?;
-    let mut plant = IdealPlant::at_rest(q0);
+        reference,
+        obstacles,
+        &mut plant,
+    )
+}
+
+/// [`track`] on any plant (starting from wherever the plant is), with the controller's limits.
+pub fn track_on(
+    chain: &Chain,
+    params: MpcParams,
+    limits: MotionLimits,
+    solver: SolverKind,
+    reference: &Reference,
+    obstacles: &ObstaclePoints,
+    plant: &mut dyn Plant,
+) -> Result<TrackingRun> {
+    let mut mpc = IkMpc::with(chain.clone(), params.clone(), limits, solver)?;
     let m = params.horizon;
     let n = reference.len();
     let mut sums = Vector6::zeros();
@@ -283,6 +299,32 @@ pub fn track(
         q: qs,
         poses,
     })
+}
+
+/// The ik-bench row of one tracking run.
+pub fn row(
+    plant: &'static str,
+    weights: &'static str,
+    solver: SolverKind,
+    horizon: usize,
+    run: &TrackingRun,
+) -> IkBenchRow {
+    let total: f64 = run.step_us.iter().sum::<f64>() * 1e-6;
+    let steps = run.step_us.len();
+    IkBenchRow {
+        plant,
+        weights,
+        solver: solver.name(),
+        horizon,
+        mse: run.mse,
+        time_per_iter_us: total * 1e6 / steps.max(1) as f64,
+        total_time_s: total,
+        iterations: steps,
+        fallbacks: run.fallbacks,
+        limit_violations: run.limit_violations,
+        mean_solver_iterations: run.solver_iterations as f64 / steps.max(1) as f64,
+        thesis: thesis_row(horizon, solver),
+    }
 }
 
 /// The `arc` reference of §4.2.2 from q(0) (FK(q(0)) to p_target and back, 2 × 5 s).
@@ -358,17 +400,17 @@ impl IkBenchReport {
     /// The human-readable table: our MSE (×1e-9) and time beside the thesis'.
     pub fn table(&self) -> String {
         let mut s = String::new();
-        s.push_str("ik-bench: Table 4.2 on the ideal plant, `arc` reference (MSE ×1e-9; thesis in brackets)\n");
+        s.push_str("ik-bench: Table 4.2, `arc` reference (MSE ×1e-9; thesis in brackets)\n");
         s.push_str(&format!(
-            "{:<7} {:<10} {:>2} | {:>18} {:>18} {:>18} {:>18} {:>18} {:>18} | {:>16} | fb viol\n",
-            "weights", "solver", "M", "x", "y", "z", "phi", "theta", "psi", "µs/iter"
+            "{:<7} {:<7} {:<10} {:>2} | {:>18} {:>18} {:>18} {:>18} {:>18} {:>18} | {:>16} | fb viol\n",
+            "plant", "weights", "solver", "M", "x", "y", "z", "phi", "theta", "psi", "µs/iter"
         ));
         for r in &self.rows {
             let ours = r.mse.as_array();
             let th = r.thesis.map(|t| t.mse.as_array());
             s.push_str(&format!(
-                "{:<7} {:<10} {:>2} |",
-                r.weights, r.solver, r.horizon
+                "{:<7} {:<7} {:<10} {:>2} |",
+                r.plant, r.weights, r.solver, r.horizon
             ));
             for (i, v) in ours.iter().enumerate() {
                 let t = th.map(|t| format!("{:.4}", t[i] * 1e9)).unwrap_or_default();

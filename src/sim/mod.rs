@@ -2,6 +2,7 @@
 //! tracks, the plant moves, and the evaluator compares everything with the truth. Only this
 //! module holds both sides; [`record`] writes what a run did, [`validate`] runs seeded batches.
 
+pub mod ikbench_physics;
 pub mod record;
 pub mod runner;
 pub mod validate;

@@ -20,6 +20,8 @@ pub struct Stats {
     pub lidar_us: Vec<f64>,
     pub sim_time: f64,
     pub final_error: f64,
+    /// What touched first (body index 0–6 and the obstacle, ground or other body).
+    pub first_contact: Option<String>,
 }
 
 /// One control step of `trajectory.csv`.
@@ -110,6 +112,8 @@ pub struct RunSummary {
     pub min_clearance_m: f64,
     pub min_self_clearance_m: f64,
     pub first_contact_time_s: Option<f64>,
+    /// What touched first: body index (0 base … 6 flange) and what it touched.
+    pub first_contact: Option<String>,
     pub limit_violations: usize,
     pub qp_failures: usize,
     pub mpc_step_us: Spread,
@@ -145,13 +149,18 @@ impl RunSummary {
         let mut reason = failure;
         if truth.collisions > 0 {
             reason = Some(format!(
-                "collision: {} steps in contact, first at t = {:.2} s (min clearance {:.4} m)",
+                "collision: {} steps in contact, first at t = {:.2} s ({}; min clearance {:.4} m)",
                 truth.collisions,
                 truth.first_contact_time_s.unwrap_or(f64::NAN),
+                stats.first_contact.as_deref().unwrap_or("?"),
                 truth.min_clearance_m
             ));
         } else if truth.self_collisions > 0 {
-            reason = Some(format!("self-collision in {} steps", truth.self_collisions));
+            reason = Some(format!(
+                "self-collision in {} steps ({})",
+                truth.self_collisions,
+                stats.first_contact.as_deref().unwrap_or("?")
+            ));
         } else if done {
             reason = None;
         } else if reason.is_none() {
@@ -186,6 +195,7 @@ impl RunSummary {
             min_clearance_m: truth.min_clearance_m,
             min_self_clearance_m: truth.min_self_clearance_m,
             first_contact_time_s: truth.first_contact_time_s,
+            first_contact: stats.first_contact.clone(),
             limit_violations: truth.limit_violations,
             qp_failures,
             mpc_step_us: Spread::of(&stats.mpc_us),

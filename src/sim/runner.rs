@@ -108,7 +108,11 @@ impl Default for RunConfig {
             lidar: LidarParams::default(),
             planner: PlannerParams::default(),
             perception: PerceptionParams::default(),
-            mpc: MpcParams::default(),
+            // Link bodies, not joint origins: measured in the closed loop (README).
+            mpc: MpcParams {
+                link_model: LinkModel::Segments,
+                ..MpcParams::default()
+            },
             physics: PhysicsParams::default(),
             truth: TruthParams::default(),
         }
@@ -412,6 +416,13 @@ pub fn run(
         };
         world.set_time(t + ts);
         let step = truth.record(t + ts, &q1, &qd1, &bodies, &world.geometry, &contacts);
+        if stats.first_contact.is_none() && (step.collision || step.self_collision) {
+            stats.first_contact = Some(if step.collision {
+                format!("body {} with {:?}", step.closest.0, step.closest.1)
+            } else {
+                format!("bodies {} and {}", step.self_pair.0, step.self_pair.1)
+            });
+        }
         stats.sim_time = t + ts;
         if config.keep_rows {
             let ee = chain.fk(&q1).ee_pose();
