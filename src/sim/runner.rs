@@ -98,10 +98,7 @@ impl Default for RunConfig {
             stuck_progress: 0.002,
             time_limit: None,
             keep_rows: true,
-            body_margin: std::env::var("BODY_MARGIN")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(0.0),
+            body_margin: 0.03,
             controller_velocity_fraction: 0.97,
             controller_acceleration_fraction: 0.9,
             limits: MotionLimits::default(),

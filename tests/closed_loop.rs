@@ -1,0 +1,220 @@
+//! The closed loop end to end (Fig. 3.14): scenarios run in the physics plant and are judged by
+//! the collision truth; runs repeat exactly; the CLI writes what INTERFACE.md promises.
+
+use std::process::Command;
+use twin::sim::validate::{parse_seeds, parse_shard, shard};
+use twin::sim::{run, PlantKind, RunConfig};
+use twin::world::Scenario;
+
+fn run_ok(name: &str, seed: Option<u64>, plant: PlantKind) -> twin::sim::RunResult {
+    let sc = Scenario::resolve(name).expect("built-in");
+    let cfg = RunConfig {
+        plant,
+        ..RunConfig::default()
+    };
+    run(&sc, seed, &cfg, &mut |_| true).expect("runs")
+}
+
+/// Scenarios that the default configuration completes in the physics plant: target reached,
+/// home reached, and the truth saw no contact with obstacles, ground or itself.
+#[test]
+fn scenarios_reach_and_return_without_true_collisions() {
+    for (name, seed) in [
+        ("circle", None),
+        ("test2", None),
+        ("cluttered", Some(1)),
+        ("test1", None),
+        ("sphere", None),
+    ] {
+        let r = run_ok(name, seed, PlantKind::Physics);
+        let s = &r.summary;
+        assert!(
+            s.reached_target && s.returned_home,
+            "{name}: {:?}",
+            s.failure
+        );
+        assert_eq!(s.collisions, 0, "{name}: {:?}", s.failure);
+        assert_eq!(s.self_collisions, 0, "{name}");
+        assert!(
+            s.min_clearance_m > 0.0,
+            "{name}: min clearance {}",
+            s.min_clearance_m
+        );
+        assert!(s.success, "{name}: {:?}", s.failure);
+        assert!(s.segments >= 1 && !r.rows.is_empty());
+    }
+}
+
+/// Same scenario, seed and flags give the same summary (timings aside) and trajectory.
+#[test]
+fn runs_repeat_exactly() {
+    for plant in [PlantKind::Ideal, PlantKind::Physics] {
+        let a = run_ok("test2", None, plant);
+        let b = run_ok("test2", None, plant);
+        assert_eq!(
+            a.summary.deterministic_json(),
+            b.summary.deterministic_json()
+        );
+        assert_eq!(a.rows.len(), b.rows.len());
+        for (x, y) in a.rows.iter().zip(&b.rows) {
+            assert_eq!(x.q, y.q);
+            assert_eq!(x.ee, y.ee);
+        }
+    }
+}
+
+#[test]
+fn seed_ranges_and_shards() {
+    assert_eq!(parse_seeds("0..100").unwrap(), 0..100);
+    assert!(
+        parse_seeds("5..5").is_err() && parse_seeds("a..b").is_err() && parse_seeds("7").is_err()
+    );
+    assert_eq!(parse_shard("2/4").unwrap(), (2, 4));
+    assert!(
+        parse_shard("0/4").is_err() && parse_shard("5/4").is_err() && parse_shard("x").is_err()
+    );
+    // The shards of a range cover it exactly once.
+    let mut all = Vec::new();
+    for i in 1..=7 {
+        all.extend(shard(0..100, (i, 7)));
+    }
+    assert_eq!(all, (0..100).collect::<Vec<u64>>());
+}
+
+fn twin(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(args)
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn cli_run_writes_summary_and_trajectory() {
+    let dir = std::env::temp_dir().join(format!("twin-cli-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = twin(&[
+        "--scenario",
+        "circle",
+        "--plant",
+        "ideal",
+        "--out",
+        d,
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
+    for k in [
+        "scenario",
+        "seed",
+        "plant",
+        "solver",
+        "horizon",
+        "reached_target",
+        "returned_home",
+        "goal_tolerance_m",
+        "final_error_m",
+        "sim_time_s",
+        "wall_time_s",
+        "segments",
+        "collisions",
+        "self_collisions",
+        "min_clearance_m",
+        "min_self_clearance_m",
+        "limit_violations",
+        "qp_failures",
+        "mpc_step_us",
+        "planner_ms",
+        "lidar_scan_us",
+    ] {
+        assert!(v.get(k).is_some(), "summary field {k}");
+    }
+    assert_eq!(v["plant"], "ideal");
+    for k in ["median", "p99", "max"] {
+        assert!(v["mpc_step_us"][k].is_number());
+    }
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(file["scenario"], v["scenario"]);
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "t_s",
+        "q1",
+        "qd6",
+        "qdd3",
+        "ee_x",
+        "ref_psi",
+        "perceived_min_m",
+        "true_clearance_m",
+        "mpc_us",
+    ] {
+        assert!(header.split(',').any(|c| c == col), "column {col}");
+    }
+    assert!(csv.lines().count() > 100);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn cli_bad_input_exits_2() {
+    for args in [
+        vec!["--scenario", "no-such-scene"],
+        vec!["--scenario", "circle", "--plant", "quantum"],
+        vec!["--scenario", "circle", "--solver", "magic"],
+        vec!["--scenario", "circle", "--horizon", "0"],
+        vec!["--scenario", "circle", "--lidar-period", "-1"],
+        vec!["validate", "--scenario", "circle", "--seeds", "3..1"],
+        vec![
+            "validate",
+            "--scenario",
+            "circle",
+            "--seeds",
+            "0..4",
+            "--shard",
+            "5/4",
+        ],
+        vec![],
+    ] {
+        let (code, out, err) = twin(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(out.is_empty(), "{args:?}");
+        assert!(err.contains("error"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn cli_validate_reports_json() {
+    let (code, out, err) = twin(&[
+        "validate",
+        "--scenario",
+        "circle",
+        "--seeds",
+        "0..2",
+        "--plant",
+        "ideal",
+        "--jobs",
+        "2",
+        "--json",
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON");
+    for k in [
+        "runs",
+        "reached",
+        "returned",
+        "collisions",
+        "self_collisions",
+        "limit_violations",
+        "qp_failures",
+        "min_clearance_m",
+        "mpc_step_us",
+        "failures",
+    ] {
+        assert!(v.get(k).is_some(), "field {k}");
+    }
+    assert_eq!(v["runs"], 2);
+}
