@@ -292,6 +292,9 @@ pub struct MpcParams {
     /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
     /// as printed, which can leave the QP infeasible at rest.
     pub escape_share: f64,
+    /// When the QP is infeasible, relax each obstacle/self damper the braking sequence violates
+    /// to the braking sequence's value and solve once more before falling back to braking.
+    pub relax_dampers: bool,
     /// Number of linear pieces of the viability (braking) bound; 0 disables it.
     pub viability_pieces: usize,
     /// Margin kept from the position limits by the viability bound \[rad\].
@@ -323,6 +326,7 @@ impl Default for MpcParams {
             self_collision: true,
             link_model: LinkModel::JointOrigins,
             escape_share: 0.5,
+            relax_dampers: false,
             viability_pieces: 3,
             viability_margin: 1e-3,
             max_iterations: 200,

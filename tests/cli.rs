@@ -106,9 +106,11 @@ fn ik_bench_json_follows_the_interface() {
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
     let rows = v["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 4);
+    // Ideal plant: 2 weight sets × 2 backends; plus the physics plant at M = 5, the same four.
+    assert_eq!(rows.len(), 8);
+    assert_eq!(rows.iter().filter(|r| r["plant"] == "physics").count(), 4);
     for r in rows {
-        assert_eq!(r["plant"], "ideal");
+        assert!(r["plant"] == "ideal" || r["plant"] == "physics");
         assert!(["thesis", "tuned"].contains(&r["weights"].as_str().unwrap()));
         assert!(["active-set", "clarabel"].contains(&r["solver"].as_str().unwrap()));
         assert_eq!(r["horizon"], 5);

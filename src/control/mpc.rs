@@ -810,7 +810,7 @@ impl IkMpc {
         let mut diag = self.build(inp)?;
         let t1 = Instant::now();
         let mut stats = self.solver.solve(&self.qp, &mut self.u_sol);
-        if !self.accepts(&stats) && self.relax_dampers(inp) {
+        if self.params.relax_dampers && !self.accepts(&stats) && self.relax_dampers(inp) {
             // The obstacle and self-collision dampers could not all be met (a scan revealed an
             // obstacle nearer than expected, or the distance quantisation jumped): relax each
             // violated damper to what braking achieves, so the QP is feasible by construction,

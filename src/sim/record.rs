@@ -116,6 +116,8 @@ pub struct RunSummary {
     pub first_contact: Option<String>,
     pub limit_violations: usize,
     pub qp_failures: usize,
+    /// MPC steps solved only after relaxing violated dampers to braking (not failures).
+    pub qp_relaxed: usize,
     pub mpc_step_us: Spread,
     pub planner_ms: MedMax,
     pub lidar_scan_us: MedMax,
@@ -137,6 +139,7 @@ impl RunSummary {
         segments: usize,
         truth: &TruthSummary,
         qp_failures: usize,
+        qp_relaxed: usize,
         failure: Option<String>,
         wall: f64,
     ) -> RunSummary {
@@ -198,6 +201,7 @@ impl RunSummary {
             first_contact: stats.first_contact.clone(),
             limit_violations: truth.limit_violations,
             qp_failures,
+            qp_relaxed,
             mpc_step_us: Spread::of(&stats.mpc_us),
             planner_ms: MedMax::of(&stats.planner_ms),
             lidar_scan_us: MedMax::of(&stats.lidar_us),
@@ -213,7 +217,7 @@ impl RunSummary {
             "{} (seed {}, {} plant, {}, M = {}): {}\n  target reached {}, returned home {}, final error {:.4} m\n  \
              {} segments, sim {:.2} s in {:.2} s wall ({:.0}× real time)\n  \
              collisions {}, self-collisions {}, min clearance {:.4} m, min self clearance {:.4} m\n  \
-             limit violations {}, QP fallbacks {}\n  MPC step median {:.0} µs (p99 {:.0}, max {:.0}); planner median {:.2} ms (max {:.2}); scan median {:.0} µs\n",
+             limit violations {}, QP fallbacks {} (relaxed dampers in {} steps)\n  MPC step median {:.0} µs (p99 {:.0}, max {:.0}); planner median {:.2} ms (max {:.2}); scan median {:.0} µs\n",
             self.scenario,
             self.seed,
             self.plant,
@@ -236,6 +240,7 @@ impl RunSummary {
             self.min_self_clearance_m,
             self.limit_violations,
             self.qp_failures,
+            self.qp_relaxed,
             self.mpc_step_us.median,
             self.mpc_step_us.p99,
             self.mpc_step_us.max,

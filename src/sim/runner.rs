@@ -106,8 +106,11 @@ impl Default for RunConfig {
             planner: PlannerParams::default(),
             perception: PerceptionParams::default(),
             // Link bodies, not joint origins: measured in the closed loop (README).
+            // Relaxing violated dampers to braking before falling back: without it the cluttered
+            // scene (seed 1) fell back in 3063 steps and got stuck; with it, 0 and success.
             mpc: MpcParams {
                 link_model: LinkModel::Segments,
+                relax_dampers: true,
                 ..MpcParams::default()
             },
             physics: PhysicsParams::default(),
@@ -479,6 +482,7 @@ pub fn run(
         plans.len(),
         truth.summary(),
         counters.fallbacks,
+        counters.relaxed,
         failure,
         wall.elapsed().as_secs_f64(),
     );
