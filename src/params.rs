@@ -168,11 +168,11 @@ pub struct PlannerParams {
     /// Vertex growth step d_step [m] (Algorithm 3.2).
     pub d_step: f64,
     /// Number of polytope vertices n_v (directions spread evenly over the sphere), chosen by
-    /// measurement (`cargo run --release --example polytope_vertices` and the between-rays test of
-    /// `tests/planner.rs`, 400 seeded scenes of 16 random spheres and boxes, plates down to 6 mm):
-    /// mean volume 7.4 l at 32 vertices, 8.9 l at 42, 10.1 l at 62; polytopes reached into an
-    /// obstacle seen by ≥ 3 rays in 1/400 scenes at 32 and 62 and in none at 42; time per polytope
-    /// rises from ~1.8 ms (32) to ~2.7 ms (42) and ~3.4 ms (62). 42 is the default.
+    /// measurement (`cargo run --release --example polytope_vertices`, 60 scenes of 16 spheres,
+    /// and the between-rays test of `tests/planner.rs`, 400 scenes of spheres and boxes with plates
+    /// down to 6 mm): mean volume 10.6 / 11.1 / 13.0 l and time 1.3 / 1.6 / 2.2 ms for 32 / 42 / 62
+    /// vertices; polytopes reached into an obstacle that returned ≥ 3 rays in 0 / 0 / 1 of 400
+    /// scenes. 42 is the default: the largest count that stayed clear, within the 2 ms budget.
     pub n_vertices: usize,
     /// Influence distance d̄_i [m].
     pub d_influence: f64,

@@ -91,8 +91,8 @@ impl DirectionMesh {
             }
         }
         // Edges: key (min, max) → (triangle, opposite vertex) for both sides.
-        let mut half: std::collections::HashMap<(u32, u32), (u32, u32, u32)> =
-            std::collections::HashMap::new();
+        let mut half: std::collections::BTreeMap<(u32, u32), (u32, u32, u32)> =
+            std::collections::BTreeMap::new();
         let mut edges = Vec::with_capacity(3 * n);
         for tri in &triangles {
             for k in 0..3 {
