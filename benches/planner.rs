@@ -12,43 +12,30 @@ use twin::planner::Planner;
 use twin::robot::{Chain, JointVector, Workspace};
 
 /// Exact ray–sphere and ray–ground casts, rounded up to d_res (a bench-local LiDAR).
+/// Scans spheres (and the ground 0.05 m below the base) with the twin's own LiDAR.
 fn scan_spheres(
     origin: &Vector3<f64>,
     spheres: &[(Vector3<f64>, f64)],
     lidar: &LidarParams,
 ) -> Scan {
-    let dirs = lidar.directions();
-    let mut scan = Scan {
-        origin: *origin,
-        range: lidar.range,
-        directions: dirs.clone(),
-        ..Scan::default()
-    };
-    for d in &dirs {
-        let mut t = if d.z < 0.0 {
-            (-0.05 - origin.z) / d.z
-        } else {
-            f64::INFINITY
-        };
-        for (c, r) in spheres {
-            let oc = origin - c;
-            let b = oc.dot(d);
-            let disc = b * b - (oc.norm_squared() - r * r);
-            if disc >= 0.0 {
-                let t0 = -b - disc.sqrt();
-                if t0 > 0.0 {
-                    t = t.min(t0);
-                }
-            }
-        }
-        let q = (t / lidar.d_res).ceil() * lidar.d_res;
-        let hit = q <= lidar.range;
-        let dist = if hit { q } else { lidar.range };
-        scan.distances.push(dist);
-        scan.hit.push(hit);
-        scan.points.push(origin + d * dist);
-    }
-    scan
+    use twin::world::{Motion, Obstacle, Part, Primitive, SceneGeometry};
+    let obstacles: Vec<Obstacle> = spheres
+        .iter()
+        .enumerate()
+        .map(|(i, (c, r))| Obstacle {
+            name: format!("sphere{i}"),
+            pose: twin::robot::Iso::translation(c.x, c.y, c.z),
+            parts: vec![Part {
+                pose: twin::robot::Iso::identity(),
+                primitive: Primitive::Sphere { radius: *r },
+            }],
+            motion: Motion::Static,
+        })
+        .collect();
+    let scene = SceneGeometry::new(&obstacles, -0.05);
+    twin::world::Lidar::new(lidar)
+        .expect("valid LiDAR parameters")
+        .scan(&scene, origin, 0.0)
 }
 
 fn bench(c: &mut Criterion) {
