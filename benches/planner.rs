@@ -18,24 +18,17 @@ fn scan_spheres(
     spheres: &[(Vector3<f64>, f64)],
     lidar: &LidarParams,
 ) -> Scan {
-    use twin::world::{Motion, Obstacle, Part, Primitive, SceneGeometry};
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
     let obstacles: Vec<Obstacle> = spheres
         .iter()
         .enumerate()
-        .map(|(i, (c, r))| Obstacle {
-            name: format!("sphere{i}"),
-            pose: twin::robot::Iso::translation(c.x, c.y, c.z),
-            parts: vec![Part {
-                pose: twin::robot::Iso::identity(),
-                primitive: Primitive::Sphere { radius: *r },
-            }],
-            motion: Motion::Static,
-        })
+        .map(|(i, (c, r))| Obstacle::sphere(format!("s{i}"), *c, *r))
         .collect();
-    let scene = SceneGeometry::new(&obstacles, -0.05);
-    twin::world::Lidar::new(lidar)
-        .expect("valid LiDAR parameters")
-        .scan(&scene, origin, 0.0)
+    Lidar::new(lidar).expect("valid LiDAR parameters").scan(
+        &SceneGeometry::new(&obstacles, -0.05),
+        origin,
+        0.0,
+    )
 }
 
 fn bench(c: &mut Criterion) {

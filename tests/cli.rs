@@ -1,20 +1,7 @@
 //! The `twin` command as scripts use it: JSON on stdout, one-line errors, exit codes.
 
 mod common;
-
-use std::process::Command;
-
-fn twin(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_twin"))
-        .args(args)
-        .output()
-        .expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::twin;
 
 #[test]
 fn fk_json_gives_position_and_zyz() {

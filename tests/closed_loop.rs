@@ -1,7 +1,9 @@
 //! The closed loop end to end (Fig. 3.14): scenarios run in the physics plant and are judged by
 //! the collision truth; runs repeat exactly; the CLI writes what INTERFACE.md promises.
 
-use std::process::Command;
+mod common;
+use common::twin;
+
 use twin::sim::validate::{parse_seeds, parse_shard, shard};
 use twin::sim::{run, PlantKind, RunConfig};
 use twin::world::Scenario;
@@ -80,18 +82,6 @@ fn seed_ranges_and_shards() {
         all.extend(shard(0..100, (i, 7)));
     }
     assert_eq!(all, (0..100).collect::<Vec<u64>>());
-}
-
-fn twin(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_twin"))
-        .args(args)
-        .output()
-        .expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]

@@ -1,7 +1,9 @@
 //! Scenarios: the built-ins and their files, the TOML format's checks (errors that name the
 //! field, never a panic), seeded random obstacles (repeatable, valid, quick) and `twin scenarios`.
 
-use std::process::Command;
+mod common;
+use common::twin;
+
 use std::time::Instant;
 
 use twin::robot::{Chain, Workspace};
@@ -367,18 +369,6 @@ fn back_and_forth_is_a_triangle_wave() {
     assert!((mid - (start + to) / 2.0).norm() < 1e-9);
     assert!((o.velocity_at(0.1).norm() - speed).abs() < 1e-12);
     assert!(o.velocity_at(0.1).dot(&o.velocity_at(t_there + 0.1)) < 0.0);
-}
-
-fn twin(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_twin"))
-        .args(args)
-        .output()
-        .expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]

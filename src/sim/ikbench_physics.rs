@@ -6,7 +6,6 @@ use crate::control::ikbench::{
     arc_reference, row, thesis_weights, track_on, tuned_weights, IkBenchRow,
 };
 use crate::control::{MpcOutput, ObstaclePoints, Plant, SolverKind};
-use crate::params::MotionLimits;
 use crate::robot::{Chain, JointVector};
 use crate::world::{self, PhysicsParams};
 use crate::Result;
@@ -29,17 +28,7 @@ impl Plant for PhysicsPlant {
 /// The controller keeps the same headroom on the limits as in the closed loop.
 pub fn physics_rows(chain: &Chain, m: usize, solver: SolverKind) -> Result<Vec<IkBenchRow>> {
     let (q0, reference) = arc_reference(chain);
-    let cfg = super::RunConfig::default();
-    let limits = MotionLimits {
-        qd_max: cfg
-            .limits
-            .qd_max
-            .map(|v| v * cfg.controller_velocity_fraction),
-        qdd_max: cfg
-            .limits
-            .qdd_max
-            .map(|v| v * cfg.controller_acceleration_fraction),
-    };
+    let limits = super::RunConfig::default().controller_limits();
     let mut rows = Vec::new();
     for (name, weights) in [("thesis", thesis_weights(m)), ("tuned", tuned_weights(m))] {
         let plant = world::Plant::new(chain, &[], -0.05, &PhysicsParams::default(), &q0)?;

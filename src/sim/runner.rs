@@ -120,6 +120,21 @@ impl Default for RunConfig {
 }
 
 impl RunConfig {
+    /// The velocity and acceleration limits the controller and the planner work with (Table
+    /// 1.1 scaled by the headroom fractions).
+    pub fn controller_limits(&self) -> MotionLimits {
+        MotionLimits {
+            qd_max: self
+                .limits
+                .qd_max
+                .map(|v| v * self.controller_velocity_fraction),
+            qdd_max: self
+                .limits
+                .qdd_max
+                .map(|v| v * self.controller_acceleration_fraction),
+        }
+    }
+
     /// Checks the loop's own settings (the layers check theirs when they are built).
     pub fn validate(&self) -> Result<()> {
         let pos = |what: &str, v: f64| {
@@ -216,16 +231,7 @@ pub fn run(
         PlantKind::Ideal => AnyPlant::Ideal(IdealPlant::at_rest(q0)),
     };
     let mut lidar = Lidar::new(&config.lidar)?;
-    let ctl_limits = MotionLimits {
-        qd_max: config
-            .limits
-            .qd_max
-            .map(|v| v * config.controller_velocity_fraction),
-        qdd_max: config
-            .limits
-            .qdd_max
-            .map(|v| v * config.controller_acceleration_fraction),
-    };
+    let ctl_limits = config.controller_limits();
     let mut planner = Planner::new(
         chain.clone(),
         ws,

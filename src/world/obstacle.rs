@@ -67,6 +67,19 @@ pub struct Obstacle {
 }
 
 impl Obstacle {
+    /// A static sphere of `radius` centred at `center`.
+    pub fn sphere(name: impl Into<String>, center: Vector3<f64>, radius: f64) -> Obstacle {
+        Obstacle {
+            name: name.into(),
+            pose: Iso::translation(center.x, center.y, center.z),
+            parts: vec![Part {
+                pose: Iso::identity(),
+                primitive: Primitive::Sphere { radius },
+            }],
+            motion: Motion::Static,
+        }
+    }
+
     /// Displacement of the obstacle frame at time `t` [s] relative to its initial position.
     pub fn displacement_at(&self, t: f64) -> Vector3<f64> {
         match &self.motion {
