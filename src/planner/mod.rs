@@ -263,6 +263,7 @@ impl Planner {
                 pp.tol_sc,
                 max_cos,
                 self.flag1 == 1,
+                pp.d_security,
             );
             let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
             (

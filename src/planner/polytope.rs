@@ -68,12 +68,17 @@ impl Polytope {
 
     /// Largest t ∈ [0, 1] with p0 + t (p1 − p0) inside (p0 assumed inside).
     pub fn clip_segment(&self, p0: &Vector3<f64>, p1: &Vector3<f64>) -> f64 {
+        self.clip_segment_inset(p0, p1, 0.0)
+    }
+
+    /// [`Polytope::clip_segment`] against the polytope eroded by `inset` (every face moved in).
+    pub fn clip_segment_inset(&self, p0: &Vector3<f64>, p1: &Vector3<f64>, inset: f64) -> f64 {
         let d = p1 - p0;
         let mut t = 1.0f64;
         for (n, b) in self.normals.iter().zip(&self.offsets) {
             let nd = n.dot(&d);
             if nd > 1e-15 {
-                t = t.min(((b - n.dot(p0)) / nd).max(0.0));
+                t = t.min(((b - inset - n.dot(p0)) / nd).max(0.0));
             }
         }
         t

@@ -26,7 +26,9 @@ const INSIDE_FRACTION: f64 = 0.999;
 /// are free directions); visibility needs a candidate with cosine > TOL_sc and `allow_visible`
 /// (Alg. 3.5's flag₁: not stuck). Otherwise the candidate with the largest cosine below
 /// `max_cos` is the aim. The temporary target is the farthest point of the segment p_EE → aim
-/// inside the polytope, computed exactly instead of on 1000 samples. With no candidate at all
+/// inside the polytope, computed exactly instead of on 1000 samples, and kept `inset` inside its
+/// faces (the planner passes d̄_s: the end effector is a body, and aiming it at the very boundary
+/// of the free space puts that body inside the security distance). With no candidate at all
 /// the aim is the target itself (the segment is clipped to the polytope all the same).
 pub fn temp_target(
     scan: &Scan,
@@ -37,11 +39,14 @@ pub fn temp_target(
     tol_sc: f64,
     max_cos: f64,
     allow_visible: bool,
+    inset: f64,
 ) -> TempTarget {
     let to_target = p_target - p_ee;
     let dist = to_target.norm();
+    // Stop short of the free-space boundary by `inset` (but never behind the start).
+    let inset = inset.clamp(0.0, poly.margin(p_ee).max(0.0));
     let clip = |aim: &Vector3<f64>| {
-        let t = poly.clip_segment(p_ee, aim);
+        let t = poly.clip_segment_inset(p_ee, aim, inset);
         p_ee + (aim - p_ee) * (t * INSIDE_FRACTION)
     };
     if dist < 1e-12 {
