@@ -60,7 +60,11 @@ fn bench(c: &mut Criterion) {
     )
     .unwrap();
     eprintln!("scan: {} returns of {} rays", scan.n_returns(), scan.len());
-    c.bench_function("polytope (Alg 3.2, 92 vertices)", |b| {
+    let name = format!(
+        "polytope (Alg 3.2, {} vertices)",
+        PlannerParams::default().n_vertices
+    );
+    c.bench_function(&name, |b| {
         b.iter(|| black_box(planner.polytope(black_box(&scan), &p).unwrap()))
     });
     c.bench_function("planner call (Alg 3.5)", |b| {
