@@ -111,6 +111,11 @@ impl Default for RunConfig {
             mpc: MpcParams {
                 link_model: LinkModel::Segments,
                 relax_dampers: true,
+                // Self-collision dampers between link points kept 6 cm apart (influence 7 cm):
+                // the thesis' 4 cm is between points, our links are 2.2–2.4 cm bodies with
+                // housings. cluttered 0..20: self-collision steps 599 → 1, successes 8 → 8.
+                self_d_i: 0.07,
+                self_d_s: 0.06,
                 ..MpcParams::default()
             },
             physics: PhysicsParams::default(),
