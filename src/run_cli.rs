@@ -177,7 +177,11 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         );
     } else {
         print!("{}", result.summary.text());
-        println!("  wrote {}/summary.json and trajectory.csv", out.display());
+        println!(
+            "  wrote {} and {}",
+            out.join("summary.json").display(),
+            out.join("trajectory.csv").display()
+        );
     }
     Ok(if result.summary.success { 0 } else { 1 })
 }
