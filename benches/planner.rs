@@ -7,29 +7,13 @@ use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use std::hint::black_box;
 use twin::params::{LidarParams, MotionLimits, PerceptionParams, PlannerParams};
-use twin::perception::{ObstacleFinder, ObstaclePoints, Scan};
+use twin::perception::{ObstacleFinder, ObstaclePoints};
 use twin::planner::Planner;
 use twin::robot::{Chain, JointVector, Workspace};
 
-/// Exact ray–sphere and ray–ground casts, rounded up to d_res (a bench-local LiDAR).
-/// Scans spheres (and the ground 0.05 m below the base) with the twin's own LiDAR.
-fn scan_spheres(
-    origin: &Vector3<f64>,
-    spheres: &[(Vector3<f64>, f64)],
-    lidar: &LidarParams,
-) -> Scan {
-    use twin::world::{Lidar, Obstacle, SceneGeometry};
-    let obstacles: Vec<Obstacle> = spheres
-        .iter()
-        .enumerate()
-        .map(|(i, (c, r))| Obstacle::sphere(format!("s{i}"), *c, *r))
-        .collect();
-    Lidar::new(lidar).expect("valid LiDAR parameters").scan(
-        &SceneGeometry::new(&obstacles, -0.05),
-        origin,
-        0.0,
-    )
-}
+#[path = "shared/spheres.rs"]
+mod spheres;
+use spheres::scan_spheres;
 
 fn bench(c: &mut Criterion) {
     let chain = Chain::mycobot280();

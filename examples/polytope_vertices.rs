@@ -6,28 +6,12 @@ use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use std::time::Instant;
 use twin::params::{LidarParams, MotionLimits, PlannerParams};
-use twin::perception::Scan;
 use twin::planner::Planner;
 use twin::robot::{Chain, JointVector, Workspace};
 
-/// Scans spheres (and the ground 0.05 m below the base) with the twin's own LiDAR.
-fn scan_spheres(
-    origin: &Vector3<f64>,
-    spheres: &[(Vector3<f64>, f64)],
-    lidar: &LidarParams,
-) -> Scan {
-    use twin::world::{Lidar, Obstacle, SceneGeometry};
-    let obstacles: Vec<Obstacle> = spheres
-        .iter()
-        .enumerate()
-        .map(|(i, (c, r))| Obstacle::sphere(format!("s{i}"), *c, *r))
-        .collect();
-    Lidar::new(lidar).expect("valid LiDAR parameters").scan(
-        &SceneGeometry::new(&obstacles, -0.05),
-        origin,
-        0.0,
-    )
-}
+#[path = "../benches/shared/spheres.rs"]
+mod spheres;
+use spheres::scan_spheres;
 
 fn main() {
     let chain = Chain::mycobot280();

@@ -704,21 +704,9 @@ impl IkMpc {
                     let (pt, jac) = link_point(fk, link, o, segments);
                     if let Some(vd) = VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i, inp.d_s) {
                         let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
-                        let before = qp.b.len();
-                        push_row(
-                            qp,
-                            &mut rb,
-                            &self.amax,
-                            StageRow {
-                                step: s,
-                                alpha: z6,
-                                beta: vd.beta,
-                                rhs: vd.rhs,
-                            },
-                            RowTag::new(RowKind::Obstacle, link, j, s),
-                            &mut diag,
-                        );
-                        diag.obstacle_rows += qp.b.len() - before;
+                        let tag = RowTag::new(RowKind::Obstacle, link, j, s);
+                        diag.obstacle_rows +=
+                            push_damper(qp, &mut rb, &self.amax, s, &vd, tag, &mut diag);
                     }
                 }
             }
@@ -735,21 +723,9 @@ impl IkMpc {
                         p.self_d_s,
                     ) {
                         let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
-                        let before = qp.b.len();
-                        push_row(
-                            qp,
-                            &mut rb,
-                            &self.amax,
-                            StageRow {
-                                step: s,
-                                alpha: z6,
-                                beta: vd.beta,
-                                rhs: vd.rhs,
-                            },
-                            RowTag::new(RowKind::SelfCollision, pi, 0, s),
-                            &mut diag,
-                        );
-                        diag.self_rows += qp.b.len() - before;
+                        let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
+                        diag.self_rows +=
+                            push_damper(qp, &mut rb, &self.amax, s, &vd, tag, &mut diag);
                     }
                 }
             }
@@ -876,6 +852,28 @@ impl IkMpc {
 
 /// A solution is accepted when no row or bound is violated by more than this (row units).
 pub const ACCEPT_TOL: f64 = 1e-7;
+
+/// Appends the row of a velocity damper at predicted step `s` (eq. 3.34: it bounds q̇_s only)
+/// and returns how many rows were written (0 when redundant or unreachable).
+fn push_damper(
+    qp: &mut MpcQp,
+    rb: &mut [f64],
+    amax: &JointVector,
+    s: usize,
+    vd: &VelocityDamper,
+    tag: RowTag,
+    diag: &mut MpcDiagnostics,
+) -> usize {
+    let before = qp.b.len();
+    let row = StageRow {
+        step: s,
+        alpha: Vector6::zeros(),
+        beta: vd.beta,
+        rhs: vd.rhs,
+    };
+    push_row(qp, rb, amax, row, tag, diag);
+    qp.b.len() - before
+}
 
 /// Condenses a stage row (eq. 3.30/3.34 with eq. 3.20–3.21) and appends it unless the
 /// acceleration bounds make it redundant, or no input can change it.

@@ -272,7 +272,10 @@ pub fn run(
     let mut best_dist = f64::INFINITY;
     let mut best_t = 0.0;
     let mut failure: Option<String> = None;
+    // FK of the measured state; after each step it is computed once for the new state and
+    // carried over (the plant does not move between the end of a step and the next measurement).
     let mut fk = chain.fk(&q0);
+    let mut fk_next = fk.clone();
 
     for k in 0..n_max {
         let t = k as f64 * ts;
@@ -287,7 +290,9 @@ pub fn run(
             ));
             break;
         }
-        chain.fk_into(&q, &mut fk);
+        if k > 0 {
+            std::mem::swap(&mut fk, &mut fk_next);
+        }
         let p_ee = fk.ee_position();
 
         // Sensor.
@@ -408,22 +413,25 @@ pub fn run(
         qdd_prev = out.qdd;
 
         // Plant.
-        let bodies = match &mut plant {
+        match &mut plant {
             AnyPlant::Physics(p) => {
                 p.set_setpoint(&out.q_next, &out.qd_next);
                 p.step();
                 p.contacts(config.truth.contact_distance, &mut contacts);
-                p.link_poses()
             }
             AnyPlant::Ideal(p) => {
                 p.apply(&out, ts);
                 contacts.clear();
-                chain.fk(&p.q).bodies
             }
-        };
+        }
         let (q1, qd1) = match &plant {
             AnyPlant::Physics(p) => p.joint_state(),
             AnyPlant::Ideal(p) => p.measure(),
+        };
+        chain.fk_into(&q1, &mut fk_next);
+        let bodies = match &plant {
+            AnyPlant::Physics(p) => p.link_poses(),
+            AnyPlant::Ideal(_) => fk_next.bodies,
         };
         world.set_time(t + ts);
         let step = truth.record(t + ts, &q1, &qd1, &bodies, &world.geometry, &contacts);
@@ -436,7 +444,7 @@ pub fn run(
         }
         stats.sim_time = t + ts;
         if config.keep_rows {
-            let ee = chain.fk(&q1).ee_pose();
+            let ee = fk_next.ee_pose();
             let r = cur.segment.sample(t + ts).x;
             rows.push(StepRow {
                 t: t + ts,
