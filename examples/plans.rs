@@ -1,4 +1,4 @@
-//! Prints every plan of a run (debugging aid): `cargo run --release --example plans -- test1 [ideal|physics]`
+//! Prints every plan of a run (debugging aid): `cargo run --release --example plans -- test1 [ideal|physics] [SEED]`
 use twin::sim::{run, PlantKind, RunConfig};
 use twin::world::Scenario;
 
@@ -10,7 +10,8 @@ fn main() {
         cfg.plant = PlantKind::Ideal;
     }
     let sc = Scenario::resolve(name).expect("scenario");
-    let r = run(&sc, None, &cfg, &mut |_| true).expect("runs");
+    let seed = args.get(3).and_then(|s| s.parse().ok());
+    let r = run(&sc, seed, &cfg, &mut |_| true).expect("runs");
     for p in &r.plans {
         let s = &p.segment;
         println!(

@@ -55,6 +55,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Print every run setting with its default as TOML (the keys `--set KEY=VALUE` takes).
+    Config,
     /// Compute the feasible workspace W (Algorithm 2.2) and write it as JSON.
     Workspace {
         /// URDF file to use instead of the built-in MyCobot280.
@@ -116,6 +118,12 @@ fn run(cli: Cli) -> twin::Result<u8> {
     };
     match command {
         Command::Validate(args) => return run_cli::run_validate(&args),
+        Command::Config => {
+            let c = twin::sim::RunConfig::default();
+            let text = toml::to_string_pretty(&c)
+                .map_err(|e| twin::Error::invalid("config", e.to_string()))?;
+            print!("{text}");
+        }
         Command::Fk { urdf, json, q } => {
             let chain = load_chain(&urdf)?;
             chain.check_configuration(&q)?;

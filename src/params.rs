@@ -184,6 +184,14 @@ pub struct PlannerParams {
     /// end effector is "stuck near an obstacle" and max_cos decays (not given in the thesis;
     /// our choice: the influence distance) [m].
     pub d_obs_bar: f64,
+    /// Stall detection (beyond the thesis, which keys flag₁ to proximity alone): when the end
+    /// effector has come no closer than `stall_progress` to the goal for `stall_time`, the next
+    /// plans count as stuck too (flag₁ grows, max_cos decays, the target is shifted further).
+    /// A link body blocked by an obstacle the end effector keeps its distance from (the
+    /// dampers hold it) is the case this catches [s].
+    pub stall_time: f64,
+    /// Progress towards the goal that resets the stall clock [m].
+    pub stall_progress: f64,
     /// Where the end effector points at the end of a segment.
     pub orient_toward: OrientToward,
     /// Inflate every return by the LiDAR's ray spacing at its distance plus d_res when testing
@@ -209,6 +217,8 @@ impl Default for PlannerParams {
             d_security: 0.04,
             relax_inside: 0.01,
             d_obs_bar: 0.05,
+            stall_time: 1.5,
+            stall_progress: 0.005,
             orient_toward: OrientToward::TemporaryTarget,
             inflate_returns: true,
         }

@@ -38,6 +38,10 @@ pub struct RunFlags {
     /// Time limit [s] (default: the scenario's).
     #[arg(long)]
     pub time_limit: Option<f64>,
+    /// Set any run setting, KEY=VALUE with a dotted key and a TOML value (repeatable), e.g.
+    /// `--set planner.d_security=0.03 --set body_margin=0.02` (the keys: `twin config`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 impl RunFlags {
@@ -99,6 +103,12 @@ impl RunFlags {
         }
         c.goal_tolerance = self.goal_tolerance;
         c.time_limit = self.time_limit;
+        for kv in &self.set {
+            let (k, v) = kv.split_once('=').ok_or_else(|| {
+                Error::invalid("--set", format!("'{kv}' is not KEY=VALUE"))
+            })?;
+            c.set(k.trim(), v.trim())?;
+        }
         c.validate()?;
         Ok(c)
     }

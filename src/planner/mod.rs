@@ -128,6 +128,9 @@ pub struct Planner {
     /// flag₁ of Algorithm 3.5 (1 = not stuck).
     pub flag1: u32,
     pub map: FreeSpaceMap,
+    /// Stall clock: the goal it runs for, the closest distance to it so far and when it was
+    /// reached (see `PlannerParams::stall_time`).
+    stall: Option<(Vector3<f64>, f64, f64)>,
 }
 
 impl Planner {
@@ -153,6 +156,8 @@ impl Planner {
         pos("t_f_bar", params.t_f_bar)?;
         pos("t_inside", params.t_inside)?;
         pos("t_min", params.t_min)?;
+        pos("stall_time", params.stall_time)?;
+        pos("stall_progress", params.stall_progress)?;
         pos("limit_fraction", params.limit_fraction)?;
         for (what, v) in [("max_cos", params.max_cos), ("tol_sc", params.tol_sc)] {
             if !(-1.0..=1.0).contains(&v) {
@@ -174,6 +179,7 @@ impl Planner {
             inflation: Vec::new(),
             flag1: 1,
             map: FreeSpaceMap::default(),
+            stall: None,
         })
     }
 
@@ -210,6 +216,27 @@ impl Planner {
         )
     }
 
+    /// Whether the end effector has made no progress towards `goal` for `stall_time` (the
+    /// clock restarts when the goal changes or the distance drops by `stall_progress`).
+    fn stalled(&mut self, p_ee: &Vector3<f64>, goal: &Vector3<f64>, t: f64) -> bool {
+        let d = (p_ee - goal).norm();
+        match &mut self.stall {
+            Some((g, best, since)) if (*g - goal).norm() < 1e-9 => {
+                if d < *best - self.params.stall_progress {
+                    *best = d;
+                    *since = t;
+                    false
+                } else {
+                    t - *since >= self.params.stall_time
+                }
+            }
+            _ => {
+                self.stall = Some((*goal, d, t));
+                false
+            }
+        }
+    }
+
     /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards
     /// `p_target`, from `scan` alone.
     pub fn plan(&mut self, scan: &Scan, q: &JointVector, p_target: &Vector3<f64>, t: f64) -> Plan {
@@ -241,6 +268,7 @@ impl Planner {
             }
         };
         let inside = poly.contains(p_target, 0.0);
+        let stalled = self.stalled(&p_ee, p_target, t);
         let (temp, visible, max_cos, d_i, d_s, tau) = if !inside {
             // Lines 9–13: the end effector keeps ending up near an obstacle → shift further.
             let p_obs6 = scan
@@ -248,7 +276,7 @@ impl Planner {
                 .map(|r| (r - p_ee).norm())
                 .fold(f64::INFINITY, f64::min);
             let mut max_cos = pp.max_cos;
-            if p_obs6 < pp.d_obs_bar {
+            if p_obs6 < pp.d_obs_bar || stalled {
                 max_cos = 0.5f64.powf(0.8 * self.flag1 as f64);
                 self.flag1 += 1;
             } else {

@@ -61,9 +61,13 @@ impl Polytope {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Whether `p` lies inside, allowing `tol` outside each face.
+    /// Whether `p` lies inside, allowing `tol` outside each face. Stops at the first face that
+    /// excludes `p` (the loop asks this of every return of every scan).
     pub fn contains(&self, p: &Vector3<f64>, tol: f64) -> bool {
-        self.margin(p) >= -tol
+        self.normals
+            .iter()
+            .zip(&self.offsets)
+            .all(|(n, b)| b - n.dot(p) >= -tol)
     }
 
     /// Largest t ∈ [0, 1] with p0 + t (p1 − p0) inside (p0 assumed inside).

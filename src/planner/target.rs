@@ -22,8 +22,11 @@ pub struct TempTarget {
 /// strictly inside (the printed 1000-sample search lands within 1/1000 of the boundary too).
 const INSIDE_FRACTION: f64 = 0.999;
 
-/// Algorithm 3.3. Candidates are readings with distance > ε̄ (max-range readings included: they
-/// are free directions); visibility needs a candidate with cosine > TOL_sc and `allow_visible`
+/// Algorithm 3.3. Candidates are readings with distance > min(ε̄, ‖p_target − p_EE‖)
+/// (max-range readings included: they are free directions). The printed rule is distance > ε̄;
+/// a ray that runs past a target nearer than ε̄ before it hits anything sees that target all the
+/// same, so such rays count as free as well (`table`: the floor 0.33 m below the end effector
+/// made every downward ray a non-candidate, and the target 0.18 m away never visible). Visibility needs a candidate with cosine > TOL_sc and `allow_visible`
 /// (Alg. 3.5's flag₁: not stuck). Otherwise the candidate with the largest cosine below
 /// `max_cos` is the aim. The temporary target is the farthest point of the segment p_EE → aim
 /// inside the polytope, computed exactly instead of on 1000 samples, and kept `inset` inside its
@@ -60,8 +63,9 @@ pub fn temp_target(
     let pt = to_target / dist;
     let mut visible = false;
     let mut best: Option<(f64, Vector3<f64>)> = None;
+    let free_beyond = eps_bar.min(dist);
     for (p, &d) in scan.points.iter().zip(&scan.distances) {
-        if d <= eps_bar {
+        if d <= free_beyond {
             continue;
         }
         let v = p - p_ee;

@@ -52,8 +52,11 @@ pub enum LidarSchedule {
     EveryStep,
 }
 
-/// Everything a run depends on besides the scenario and the seed.
-#[derive(Clone, Debug)]
+/// Everything a run depends on besides the scenario and the seed. Serialisable, so that any
+/// field can be set from the command line (`--set planner.d_security=0.03`, see
+/// [`RunConfig::set`]).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
     pub plant: PlantKind,
     pub solver: SolverKind,
@@ -190,6 +193,38 @@ impl RunConfig {
                 ),
             ));
         }
+        Ok(())
+    }
+}
+
+impl RunConfig {
+    /// Sets the field at dotted `path` (e.g. `planner.d_security`, `body_margin`,
+    /// `mpc.w`) to `value`, a TOML literal (`0.03`, `true`, `[1, 2, 3, 4, 5, 6]`,
+    /// `"clarabel"`). Unknown paths and values of the wrong type are errors naming the path.
+    pub fn set(&mut self, path: &str, value: &str) -> Result<()> {
+        let bad = |why: String| Error::invalid(format!("--set {path}"), why);
+        let mut root = toml::Value::try_from(&*self).map_err(|e| bad(e.to_string()))?;
+        let parsed: toml::Table = toml::from_str(&format!("v = {value}"))
+            .map_err(|_| bad(format!("'{value}' is not a TOML value")))?;
+        let new = parsed.get("v").cloned().ok_or_else(|| bad("no value".into()))?;
+        let mut node = &mut root;
+        let keys: Vec<&str> = path.split('.').collect();
+        for (i, key) in keys.iter().enumerate() {
+            let table = node
+                .as_table_mut()
+                .ok_or_else(|| bad(format!("'{}' is not a group of settings", keys[..i].join("."))))?;
+            if i + 1 == keys.len() {
+                table.insert((*key).to_string(), new.clone());
+                break;
+            }
+            node = table
+                .get_mut(*key)
+                .ok_or_else(|| bad(format!("no setting '{}'", keys[..=i].join("."))))?;
+        }
+        let c: RunConfig = root.try_into().map_err(|e: toml::de::Error| {
+            bad(e.message().trim().to_string())
+        })?;
+        *self = c;
         Ok(())
     }
 }

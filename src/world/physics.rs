@@ -40,6 +40,13 @@ pub struct PhysicsParams {
     pub max_torque: Option<[f64; N_JOINTS]>,
     /// Where in each substep the interpolated set-point is read (0 = start, 1 = end).
     pub setpoint_phase: f64,
+    /// Start each step's set-point interpolation at the measured joint state (the state the
+    /// MPC planned from) rather than at the previous set-point. From the previous set-point,
+    /// any tracking offset re-enters the interpolation as an extra acceleration of
+    /// offset / T_s² (1e-4 rad → 2 rad/s²), which the MPC then compounds: `cluttered` showed
+    /// measured |q̈| of 20 rad/s² under a commanded 13.5. From the measured state the
+    /// interpolated set-point moves with exactly the commanded acceleration.
+    pub setpoint_from_state: bool,
     /// Gravity along −z [m/s²].
     pub gravity: f64,
     /// Apply the URDF `<dynamics>` damping and friction to the joints.
@@ -61,6 +68,7 @@ impl Default for PhysicsParams {
             motor_damping: 300.0,
             max_torque: None,
             setpoint_phase: 0.5,
+            setpoint_from_state: true,
             gravity: 9.81,
             joint_dynamics: true,
             contact_friction: 0.5,
@@ -500,7 +508,11 @@ impl Plant {
         let n = self.params.substeps;
         let t_s = self.params.control_period;
         let h = t_s / n as f64;
-        let (p0, v0) = self.sp_prev;
+        let (p0, v0) = if self.params.setpoint_from_state {
+            self.joint_state()
+        } else {
+            self.sp_prev
+        };
         let (p1, v1) = self.sp_next;
         for i in 0..n {
             let s = (i as f64 + self.params.setpoint_phase) / n as f64;
