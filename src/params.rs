@@ -235,6 +235,13 @@ pub struct PerceptionParams {
     pub kmeans_seed: u64,
     /// Maximum Lloyd iterations.
     pub kmeans_max_iter: usize,
+    /// Keep returns of past scans this long for the closest-point search (0 = the thesis:
+    /// the current scan only); see `perception::memory` [s].
+    pub memory_time: f64,
+    /// Voxel edge of the return memory [m].
+    pub memory_voxel: f64,
+    /// The memory takes in a scan (and carves what it shows free) at most this often [s].
+    pub memory_period: f64,
 }
 
 impl Default for PerceptionParams {
@@ -243,6 +250,9 @@ impl Default for PerceptionParams {
             n_obs: 4,
             kmeans_seed: 0x5eed,
             kmeans_max_iter: 50,
+            memory_time: 0.0,
+            memory_voxel: 0.015,
+            memory_period: 0.1,
         }
     }
 }

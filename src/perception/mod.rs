@@ -4,15 +4,17 @@
 
 pub mod closest;
 pub mod cluster;
+pub mod memory;
 pub mod scan;
 
 pub use closest::{closest_on_segment, closest_to_points, closest_to_segments, ObstaclePoints};
 pub use cluster::{Clusters, KMeans};
+pub use memory::ReturnMemory;
 pub use scan::Scan;
 
 use nalgebra::Vector3;
 
-use crate::params::PerceptionParams;
+use crate::params::{LidarParams, PerceptionParams};
 use crate::robot::N_JOINTS;
 
 /// Algorithm 3.6 as one object with its buffers: cluster a scan's returns, then find each link's
@@ -23,6 +25,9 @@ pub struct ObstacleFinder {
     kmeans: KMeans,
     cloud: Vec<Vector3<f64>>,
     pub clusters: Clusters,
+    /// Returns of past scans (when `params.memory_time` > 0 and a LiDAR grid was given).
+    pub memory: Option<ReturnMemory>,
+    last_memory_update: f64,
 }
 
 impl ObstacleFinder {
@@ -34,16 +39,50 @@ impl ObstacleFinder {
                 format!("{} must be in 1..={}", params.n_obs, closest::MAX_CLUSTERS),
             ));
         }
+        let bad = |what: &str, v: f64| {
+            crate::Error::invalid(
+                format!("perception.{what}"),
+                format!("{v} must be a number ≥ 0 (> 0 for the voxel)"),
+            )
+        };
+        if !(params.memory_time.is_finite() && params.memory_time >= 0.0) {
+            return Err(bad("memory_time", params.memory_time));
+        }
+        if !(params.memory_voxel.is_finite() && params.memory_voxel > 0.0) {
+            return Err(bad("memory_voxel", params.memory_voxel));
+        }
+        if !(params.memory_period.is_finite() && params.memory_period >= 0.0) {
+            return Err(bad("memory_period", params.memory_period));
+        }
         Ok(ObstacleFinder {
             params,
+            last_memory_update: f64::NEG_INFINITY,
             ..ObstacleFinder::default()
         })
     }
 
-    /// Clusters the real returns of `scan` (k-means, N_obs clusters).
+    /// [`ObstacleFinder::new`] with the return memory for scans of `lidar` (active when
+    /// `params.memory_time` > 0).
+    pub fn with_memory(params: PerceptionParams, lidar: &LidarParams) -> crate::Result<Self> {
+        let mut f = ObstacleFinder::new(params)?;
+        if f.params.memory_time > 0.0 {
+            f.memory = Some(ReturnMemory::new(&f.params, lidar));
+        }
+        Ok(f)
+    }
+
+    /// Clusters the real returns of `scan`, and the remembered returns it did not see
+    /// (k-means, N_obs clusters).
     pub fn cluster(&mut self, scan: &Scan) {
         self.cloud.clear();
         self.cloud.extend(scan.returns().copied());
+        if let Some(m) = &mut self.memory {
+            if scan.time - self.last_memory_update >= self.params.memory_period - 1e-9 {
+                m.update(scan);
+                self.last_memory_update = scan.time;
+            }
+            m.extend_unseen(scan, &mut self.cloud);
+        }
         let p = &self.params;
         self.kmeans.run(
             &self.cloud,

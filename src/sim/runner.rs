@@ -279,7 +279,7 @@ pub fn run(
         config.lidar.clone(),
         ctl_limits.clone(),
     )?;
-    let mut finder = ObstacleFinder::new(config.perception.clone())?;
+    let mut finder = ObstacleFinder::with_memory(config.perception.clone(), &config.lidar)?;
     let mut mpc = IkMpc::with(chain.clone(), config.mpc.clone(), ctl_limits, config.solver)?;
     let mut truth = Truth::new(&chain, &config.limits, &config.truth)?;
 
