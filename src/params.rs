@@ -308,6 +308,14 @@ pub struct MpcParams {
     pub self_collision: bool,
     /// Link points or link segments for the obstacle dampers.
     pub link_model: LinkModel,
+    /// Self-collision dampers between the closest points of every pair of non-adjacent link
+    /// bodies (their URDF collision primitives) instead of the thesis' six pairs of joint-frame
+    /// origins; `self_body_d_i` / `self_body_d_s` are then surface-to-surface distances.
+    pub self_bodies: bool,
+    /// Influence distance of the body self-collision dampers [m].
+    pub self_body_d_i: f64,
+    /// Security distance of the body self-collision dampers [m].
+    pub self_body_d_s: f64,
     /// Inside d_s, a damper asks at most this share of the escape speed the acceleration
     /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
     /// as printed, which can leave the QP infeasible at rest.
@@ -345,6 +353,9 @@ impl Default for MpcParams {
             self_d_s: 0.04,
             self_collision: true,
             link_model: LinkModel::JointOrigins,
+            self_bodies: false,
+            self_body_d_i: 0.035,
+            self_body_d_s: 0.015,
             escape_share: 0.5,
             relax_dampers: false,
             viability_pieces: 3,

@@ -110,6 +110,16 @@ pub struct MpcInput<'a> {
     pub d_s: f64,
 }
 
+/// Closest points of two non-adjacent bodies, each in its own body frame (bodies 0 = base …
+/// 6), for the body self-collision dampers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelfWitness {
+    pub body_a: usize,
+    pub local_a: Vector3<f64>,
+    pub body_b: usize,
+    pub local_b: Vector3<f64>,
+}
+
 /// Diagnostics of one step.
 #[derive(Clone, Copy, Debug)]
 pub struct MpcDiagnostics {
@@ -209,6 +219,9 @@ pub fn braking_input(qd: &JointVector, qdd_max: &JointVector, ts: f64) -> JointV
 /// The IK-MPC controller with its caches.
 pub struct IkMpc {
     chain: Chain,
+    /// Body-fixed witness points of nearby non-adjacent body pairs, set before each step when
+    /// `params.self_bodies` is on (see [`IkMpc::set_self_witnesses`]).
+    self_witnesses: Vec<SelfWitness>,
     params: MpcParams,
     qmin: JointVector,
     qmax: JointVector,
@@ -297,6 +310,7 @@ impl IkMpc {
         qp.reserve(m, max_rows);
         Ok(IkMpc {
             chain,
+            self_witnesses: Vec::with_capacity(16),
             qmin: JointVector::from_column_slice(&lo),
             qmax: JointVector::from_column_slice(&hi),
             vmax,
@@ -320,6 +334,13 @@ impl IkMpc {
             g_suffix: vec![Vector6::zeros(); m + 2],
             params,
         })
+    }
+
+    /// The closest points of nearby non-adjacent bodies at the measured configuration, for the
+    /// self-collision dampers of the next [`IkMpc::step`] when `params.self_bodies` is on.
+    pub fn set_self_witnesses(&mut self, w: &[SelfWitness]) {
+        self.self_witnesses.clear();
+        self.self_witnesses.extend_from_slice(w);
     }
 
     /// The parameters.
@@ -710,7 +731,28 @@ impl IkMpc {
                     }
                 }
             }
-            if p.self_collision {
+            if p.self_collision && p.self_bodies {
+                let zs = zeta_schedule(p.self_zeta_init, p.self_zeta_end, s, m);
+                for (pi, w) in self.self_witnesses.iter().enumerate() {
+                    let pa = fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a);
+                    let pb = fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b);
+                    let jac = fk.point_jacobian(w.body_a, &pa.coords)
+                        - fk.point_jacobian(w.body_b, &pb.coords);
+                    if let Some(vd) = VelocityDamper::new(
+                        &pa.coords,
+                        &pb.coords,
+                        &jac,
+                        zs,
+                        p.self_body_d_i,
+                        p.self_body_d_s,
+                    ) {
+                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
+                        let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
+                        diag.self_rows +=
+                            push_damper(qp, &mut rb, &self.amax, s, &vd, tag, &mut diag);
+                    }
+                }
+            } else if p.self_collision {
                 let zs = zeta_schedule(p.self_zeta_init, p.self_zeta_end, s, m);
                 for (pi, &(a, b)) in SELF_COLLISION_PAIRS.iter().enumerate() {
                     let jac = fk.frame_jacobian(a) - fk.frame_jacobian(b);

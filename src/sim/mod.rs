@@ -5,6 +5,7 @@
 pub mod ikbench_physics;
 pub mod record;
 pub mod runner;
+pub mod self_model;
 pub mod validate;
 
 pub use record::{RunSummary, Stats, StepRow};

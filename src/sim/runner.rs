@@ -17,6 +17,8 @@ use crate::params::{
     LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
 };
 use crate::perception::{ObstacleFinder, ObstaclePoints, Scan};
+use super::self_model::SelfModel;
+use crate::control::mpc::SelfWitness;
 use crate::planner::{Plan, Planner};
 use crate::robot::{Chain, JointVector, Workspace, N_JOINTS};
 use crate::world::{self, Lidar, PhysicsParams, Scenario, Task, Truth, TruthParams, World};
@@ -282,6 +284,12 @@ pub fn run(
     let mut finder = ObstacleFinder::with_memory(config.perception.clone(), &config.lidar)?;
     let mut mpc = IkMpc::with(chain.clone(), config.mpc.clone(), ctl_limits, config.solver)?;
     let mut truth = Truth::new(&chain, &config.limits, &config.truth)?;
+    let mut self_model = if config.mpc.self_bodies && config.mpc.self_collision {
+        Some(SelfModel::new(&chain)?)
+    } else {
+        None
+    };
+    let mut witnesses: Vec<SelfWitness> = Vec::with_capacity(16);
 
     let goals: Vec<Vector3<f64>> = match scenario.task {
         Task::ReachAndReturn => vec![scenario.target, scenario.p_init],
@@ -443,6 +451,10 @@ pub fn run(
             d_i: cur.d_influence + config.body_margin,
             d_s: cur.d_security + config.body_margin,
         };
+        if let Some(sm) = &mut self_model {
+            sm.witnesses(&fk.bodies, config.mpc.self_body_d_i, &mut witnesses);
+            mpc.set_self_witnesses(&witnesses);
+        }
         let out = mpc.step(&input)?;
         stats.mpc_us.push(out.diag.step_us);
         qdd_prev = out.qdd;
