@@ -1,12 +1,13 @@
-//! FK of all frames plus the 6×6 geometric Jacobian (goal: < 1 µs median on one core).
+//! FK of all frames plus the 6×6 geometric Jacobian (goal: < 1 µs median on one core), on the
+//! configuration of `twin bench`'s `fk` figure (`twin::bench::fixtures::fk_scene`).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
-use twin::robot::{Chain, Fk, JointVector};
+use twin::robot::Fk;
 
 fn kinematics(c: &mut Criterion) {
-    let chain = Chain::mycobot280();
-    let q = JointVector::from_row_slice(&[0.3, -0.4, 0.5, 0.2, -2.4, 0.1]);
+    let s = twin::bench::fixtures::fk_scene();
+    let (chain, q) = (&s.chain, s.q);
     let mut fk = Fk::default();
     c.bench_function("fk all frames + jacobian", |b| {
         b.iter(|| {

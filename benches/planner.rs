@@ -1,59 +1,40 @@
 //! One polytope (Algorithm 3.2), one full planner call (Algorithm 3.5), one clustering +
-//! closest-points pass (Algorithm 3.6), from a 2232-ray scan of 16 spheres and the ground.
-//! Goals (one core): polytope ≤ 2 ms, planner call ≤ 5 ms median.
+//! closest-points pass (Algorithm 3.6), from a 2232-ray scan of 16 spheres and the ground
+//! (`twin::bench::fixtures::sphere_scene`, the scene of `twin bench`), and the polytope by
+//! Algorithm 3.2 as printed (`twin::planner::printed`, the baseline).
+//! Goals (one core): polytope ≤ 1 ms, planner call ≤ 3 ms median.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
-use rand::{Rng, SeedableRng};
 use std::hint::black_box;
-use twin::params::{LidarParams, MotionLimits, PerceptionParams, PlannerParams};
+use twin::params::{PerceptionParams, PlannerParams};
 use twin::perception::{ObstacleFinder, ObstaclePoints};
-use twin::planner::Planner;
-use twin::robot::{Chain, JointVector, Workspace};
-
-#[path = "shared/spheres.rs"]
-mod spheres;
-use spheres::scan_spheres;
+use twin::planner::printed::polytope_as_printed;
 
 fn bench(c: &mut Criterion) {
-    let chain = Chain::mycobot280();
-    let lidar = LidarParams::default();
-    let q = JointVector::from_row_slice(&[0.3927, 0.0, 0.3927, 0.0, -2.4435, 0.0]);
-    let p = chain.fk(&q).ee_position();
-    let target = Vector3::new(-0.1522, -0.2238, 0.2);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-    let mut spheres = Vec::new();
-    while spheres.len() < 16 {
-        let c = p + Vector3::new(
-            rng.random_range(-0.35..0.35),
-            rng.random_range(-0.35..0.35),
-            rng.random_range(-0.35..0.2),
-        );
-        let r = rng.random_range(0.02..0.06);
-        if (c - p).norm() > r + 0.08 && (c - target).norm() > r + 0.03 {
-            spheres.push((c, r));
-        }
-    }
-    let scan = scan_spheres(&p, &spheres, &lidar);
-    let mut planner = Planner::new(
-        chain.clone(),
-        Workspace::mycobot280(),
-        PlannerParams::default(),
-        lidar.clone(),
-        MotionLimits::default(),
-    )
-    .unwrap();
+    let s = twin::bench::fixtures::sphere_scene().expect("the scene builds");
+    let (chain, q, p, target, scan) = (&s.chain, s.q, s.p, s.target, &s.scan);
+    let mut planner = s.planner.clone();
     eprintln!("scan: {} returns of {} rays", scan.n_returns(), scan.len());
-    let name = format!(
-        "polytope (Alg 3.2, {} vertices)",
-        PlannerParams::default().n_vertices
-    );
+    let pp = PlannerParams::default();
+    let name = format!("polytope (Alg 3.2, {} vertices)", pp.n_vertices);
     c.bench_function(&name, |b| {
-        b.iter(|| black_box(planner.polytope(black_box(&scan), &p).unwrap()))
+        b.iter(|| black_box(planner.polytope(black_box(scan), &p).unwrap()))
     });
+    let ws = planner.workspace().clone();
+    let mut g = c.benchmark_group("baseline");
+    g.sample_size(10);
+    g.bench_function("polytope as printed (hull after every step)", |b| {
+        b.iter(|| {
+            black_box(
+                polytope_as_printed(scan, &p, &ws, pp.n_vertices, pp.d_step, s.range).unwrap(),
+            )
+        })
+    });
+    g.finish();
     c.bench_function("planner call (Alg 3.5)", |b| {
         b.iter(|| {
-            let plan = planner.plan(black_box(&scan), &q, &target, 0.0);
+            let plan = planner.plan(black_box(scan), &q, &target, 0.0);
             planner.map.polytopes.clear();
             planner.map.times.clear();
             black_box(plan)
@@ -66,7 +47,7 @@ fn bench(c: &mut Criterion) {
     let mut out = ObstaclePoints::default();
     c.bench_function("clustering + closest points (Alg 3.6)", |b| {
         b.iter(|| {
-            finder.cluster(black_box(&scan));
+            finder.cluster(black_box(scan));
             finder.closest_to_segments(&links, &mut out);
             black_box(&out);
         })

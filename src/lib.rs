@@ -19,11 +19,13 @@
 //! Jacobians, ZYZ angles, the feasible workspace), the `twin fk` command, and the [`world`]:
 //! scenarios, the Rapier physics plant, the LiDAR and the collision truth.
 
+pub mod bench;
 pub mod control;
 pub mod error;
 pub mod params;
 pub mod perception;
 pub mod planner;
+pub mod report;
 pub mod robot;
 pub mod sim;
 pub mod world;

@@ -83,6 +83,25 @@ enum Command {
         #[arg(long)]
         horizon: Option<usize>,
     },
+    /// The performance figures: median, unit, goal and a baseline per kernel (INTERFACE.md).
+    Bench {
+        /// Print JSON only: {"figures": [{"name", "median", "unit", "goal", "baseline"}]}.
+        #[arg(long)]
+        json: bool,
+        /// A few repetitions and a 1 s run only: every figure, rough numbers (for tests).
+        #[arg(long)]
+        quick: bool,
+    },
+    /// PNG figures of a finished run in DIR (its summary.json, trajectory.csv and
+    /// distances.csv): tracking, joints with limits, distances, self-collision, MPC timings.
+    Report {
+        /// The run's output folder (what `twin --scenario … --out DIR` wrote); figures go there.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Print JSON only: {"figures": [{"path", "width", "height"}]}.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn load_chain(path: &Option<PathBuf>) -> twin::Result<Chain> {
@@ -116,6 +135,36 @@ fn run(cli: Cli) -> twin::Result<u8> {
     };
     match command {
         Command::Validate(args) => return run_cli::run_validate(&args),
+        Command::Bench { json, quick } => {
+            let report = twin::bench::run_all(&twin::bench::BenchOptions { quick })?;
+            if json {
+                let text = serde_json::to_string(&report)
+                    .map_err(|e| twin::Error::invalid("bench", e.to_string()))?;
+                println!("{text}");
+            } else {
+                print!("{}", report.table());
+            }
+        }
+        Command::Report { out, json } => {
+            let written = twin::report::report(&out)?;
+            if json {
+                let figs: Vec<_> = written
+                    .iter()
+                    .map(|w| {
+                        serde_json::json!({
+                            "path": w.path.display().to_string(),
+                            "width": w.size.0,
+                            "height": w.size.1,
+                        })
+                    })
+                    .collect();
+                println!("{}", serde_json::json!({ "figures": figs }));
+            } else {
+                for w in &written {
+                    println!("wrote {} ({}×{})", w.path.display(), w.size.0, w.size.1);
+                }
+            }
+        }
         Command::Fk { urdf, json, q } => {
             let chain = load_chain(&urdf)?;
             chain.check_configuration(&q)?;

@@ -7,7 +7,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use twin::control::SolverKind;
 use twin::params::LinkModel;
-use twin::sim::record::{write_summary, write_trajectory};
+use twin::sim::qp_export::QpExporter;
+use twin::sim::record::{write_distances, write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
 use twin::sim::{run, LidarSchedule, PlantKind, RunConfig};
 use twin::world::Scenario;
@@ -122,6 +123,16 @@ pub struct RunArgs {
     /// Print the summary as JSON only.
     #[arg(long)]
     pub json: bool,
+    /// Write the QP of every MPC step as DIR/qp_KKKKK.json (H, c, A, b, bounds, the applied
+    /// solution and the solver's time; README "QP export").
+    #[arg(long, value_name = "DIR")]
+    pub export_qp: Option<PathBuf>,
+    /// With --export-qp: only every K-th control step.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub export_qp_every: usize,
+    /// With --export-qp: at most N files (about 50 kB each at M = 5).
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub export_qp_max: usize,
     #[command(flatten)]
     pub flags: RunFlags,
 }
@@ -160,15 +171,41 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
         &scenario.name,
     );
+    let mut exporter = match &args.export_qp {
+        Some(dir) => Some(QpExporter::new(
+            dir,
+            args.export_qp_every,
+            args.export_qp_max,
+        )?),
+        None => None,
+    };
+    let mut export_err: Option<Error> = None;
     let result = run(&scenario, args.seed, &config, &mut |v| {
         if v.k % 25 == 0 {
             pb.set_position(v.k as u64);
         }
+        if let (Some(ex), Some(m)) = (exporter.as_mut(), v.mpc.as_ref()) {
+            // The QP was posed at the measurement of step k (time t − T_s).
+            if let Err(e) = ex.record(v.k, v.t - config.mpc.ts, m) {
+                export_err = Some(e);
+                return false;
+            }
+        }
         true
     })?;
     pb.finish_and_clear();
+    if let Some(e) = export_err {
+        return Err(e);
+    }
     write_summary(&out, &result.summary)?;
     write_trajectory(&out, &result.rows)?;
+    let names: Vec<String> = result
+        .world
+        .obstacles
+        .iter()
+        .map(|o| o.name.clone())
+        .collect();
+    write_distances(&out, &names, &result.truth_steps)?;
     if args.json {
         println!(
             "{}",
@@ -178,10 +215,14 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     } else {
         print!("{}", result.summary.text());
         println!(
-            "  wrote {} and {}",
+            "  wrote {}, {} and {}",
             out.join("summary.json").display(),
-            out.join("trajectory.csv").display()
+            out.join("trajectory.csv").display(),
+            out.join("distances.csv").display()
         );
+        if let (Some(ex), Some(dir)) = (&exporter, &args.export_qp) {
+            println!("  wrote {} QPs into {}", ex.written(), dir.display());
+        }
     }
     Ok(if result.summary.success { 0 } else { 1 })
 }

@@ -1,5 +1,6 @@
 //! A scene of spheres scanned with the twin's own LiDAR, shared by the planner bench and the
-//! vertex-count example (included with `#[path]`).
+//! vertex-count example (included with `#[path]`). The scene itself lives in the library
+//! (`twin::bench::fixtures`), which `twin bench` measures on too.
 
 use nalgebra::Vector3;
 use twin::params::LidarParams;
@@ -11,15 +12,5 @@ pub fn scan_spheres(
     spheres: &[(Vector3<f64>, f64)],
     lidar: &LidarParams,
 ) -> Scan {
-    use twin::world::{Lidar, Obstacle, SceneGeometry};
-    let obstacles: Vec<Obstacle> = spheres
-        .iter()
-        .enumerate()
-        .map(|(i, (c, r))| Obstacle::sphere(format!("s{i}"), *c, *r))
-        .collect();
-    Lidar::new(lidar).expect("valid LiDAR parameters").scan(
-        &SceneGeometry::new(&obstacles, -0.05),
-        origin,
-        0.0,
-    )
+    twin::bench::fixtures::scan_spheres(origin, spheres, lidar).expect("valid LiDAR parameters")
 }

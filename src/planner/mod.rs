@@ -5,6 +5,7 @@
 
 pub mod map;
 pub mod polytope;
+pub mod printed;
 pub mod sphere;
 pub mod target;
 pub mod trajectory;

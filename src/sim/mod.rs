@@ -3,9 +3,10 @@
 //! module holds both sides; [`record`] writes what a run did, [`validate`] runs seeded batches.
 
 pub mod ikbench_physics;
+pub mod qp_export;
 pub mod record;
 pub mod runner;
 pub mod validate;
 
 pub use record::{RunSummary, Stats, StepRow};
-pub use runner::{run, LidarSchedule, PlantKind, RunConfig, RunResult};
+pub use runner::{run, LidarSchedule, MpcStepView, PlantKind, RunConfig, RunResult, StepView};

@@ -8,8 +8,9 @@ use nalgebra::Vector6;
 use serde::Serialize;
 
 use super::runner::RunConfig;
-use crate::robot::JointVector;
-use crate::world::{Scenario, Task, TruthSummary};
+use crate::robot::{Chain, JointVector, N_JOINTS};
+use crate::world::truth::N_BODIES;
+use crate::world::{Scenario, Task, TruthStep, TruthSummary};
 use crate::{Error, Result};
 
 /// Timings collected during a run (each entry one call).
@@ -41,6 +42,9 @@ pub struct StepRow {
     pub self_clearance_m: f64,
     pub mpc_us: f64,
     pub fallback: bool,
+    /// The planner's security distance d_s for the current segment [m] (before the loop adds
+    /// its body margin for the MPC).
+    pub d_security_m: f64,
 }
 
 /// Median, 99th percentile and maximum.
@@ -126,6 +130,41 @@ pub struct RunSummary {
     /// Why not, when it did not (the first reason).
     pub failure: Option<String>,
     pub truth: TruthSummary,
+    /// The limits and distances the run was held to (what `twin report` draws as limit lines).
+    pub constraints: ConstraintSummary,
+}
+
+/// The limits and security distances of a run, as `summary.json` records them for reports.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ConstraintSummary {
+    /// Joint position limits of the chain [rad].
+    pub q_min: [f64; N_JOINTS],
+    pub q_max: [f64; N_JOINTS],
+    /// Velocity and acceleration limits the truth checks (Table 1.1) [rad/s, rad/s²].
+    pub qd_max: [f64; N_JOINTS],
+    pub qdd_max: [f64; N_JOINTS],
+    /// The planner's security distance d̄_s (reduced by `relax_inside` near the target) [m].
+    pub d_security_m: f64,
+    /// What the loop adds to the planner's distances before they reach the MPC [m].
+    pub body_margin_m: f64,
+    /// Security distance of the self-collision dampers [m].
+    pub self_d_security_m: f64,
+}
+
+impl ConstraintSummary {
+    /// The constraints of `config` on the MyCobot280 chain.
+    pub fn of(config: &RunConfig) -> ConstraintSummary {
+        let (q_min, q_max) = Chain::mycobot280().position_limits();
+        ConstraintSummary {
+            q_min,
+            q_max,
+            qd_max: config.limits.qd_max,
+            qdd_max: config.limits.qdd_max,
+            d_security_m: config.planner.d_security,
+            body_margin_m: config.body_margin,
+            self_d_security_m: config.mpc.self_d_s,
+        }
+    }
 }
 
 impl RunSummary {
@@ -208,6 +247,7 @@ impl RunSummary {
             success: reason.is_none(),
             failure: reason,
             truth: truth.clone(),
+            constraints: ConstraintSummary::of(config),
         }
     }
 
@@ -309,6 +349,7 @@ pub fn write_trajectory(dir: &Path, rows: &[StepRow]) -> Result<()> {
             "true_self_clearance_m",
             "mpc_us",
             "fallback",
+            "d_security_m",
         ]
         .map(String::from),
     );
@@ -333,13 +374,87 @@ pub fn write_trajectory(dir: &Path, rows: &[StepRow]) -> Result<()> {
             }
         };
         line.push_str(&format!(
-            ",{},{},{},{:.1},{}",
+            ",{},{},{},{:.1},{},{}",
             fin(r.perceived_m),
             fin(r.clearance_m),
             fin(r.self_clearance_m),
             r.mpc_us,
-            r.fallback as u8
+            r.fallback as u8,
+            fin(r.d_security_m)
         ));
+        e(writeln!(w, "{line}"))?;
+    }
+    e(w.flush())
+}
+
+/// Name of arm body `b` in `distances.csv` (0 = `base`, 1…6 = `link1` … `link6`).
+pub fn body_name(b: usize) -> String {
+    if b == 0 {
+        "base".into()
+    } else {
+        format!("link{b}")
+    }
+}
+
+/// The header of `distances.csv` for obstacles named `names`: `t_s`, then
+/// `obstacle:NAME@BODY` for every obstacle and body, `ground@BODY` for the moving bodies, and
+/// `self:A@B` for every pair of non-adjacent bodies.
+pub fn distances_header(names: &[String]) -> Vec<String> {
+    let mut h = vec!["t_s".to_string()];
+    for n in names {
+        let clean: String = n
+            .chars()
+            .map(|c| if c == ',' || c == '@' { '_' } else { c })
+            .collect();
+        for b in 0..N_BODIES {
+            h.push(format!("obstacle:{clean}@{}", body_name(b)));
+        }
+    }
+    for b in 1..N_BODIES {
+        h.push(format!("ground@{}", body_name(b)));
+    }
+    for a in 0..N_BODIES {
+        for b in a + 2..N_BODIES {
+            h.push(format!("self:{}@{}", body_name(a), body_name(b)));
+        }
+    }
+    h
+}
+
+/// Writes `distances.csv` into `dir`: per step, the true distance of every arm body to every
+/// obstacle (`names`, in the scenario's order) and to the ground, and between every pair of
+/// non-adjacent bodies [m]; negative is penetration. Pairs farther apart than the truth's
+/// `exact_within` (0.1 m) carry a lower bound, never below `exact_within`.
+pub fn write_distances(dir: &Path, names: &[String], steps: &[TruthStep]) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let path = dir.join("distances.csv");
+    let f = std::fs::File::create(&path).map_err(|e| io_err(&path, e))?;
+    let mut w = std::io::BufWriter::new(f);
+    let e = |r: std::io::Result<()>| r.map_err(|x| io_err(&path, x));
+    e(writeln!(w, "{}", distances_header(names).join(",")))?;
+    let fin = |v: f64| {
+        if v.is_finite() {
+            format!(",{v:.5}")
+        } else {
+            ",".to_string()
+        }
+    };
+    for st in steps {
+        let mut line = format!("{:.4}", st.time);
+        for i in 0..names.len() {
+            for b in 0..N_BODIES {
+                let d = st.obstacle.get(i).map_or(f64::INFINITY, |row| row[b]);
+                line.push_str(&fin(d));
+            }
+        }
+        for b in 1..N_BODIES {
+            line.push_str(&fin(st.ground[b]));
+        }
+        for a in 0..N_BODIES {
+            for b in a + 2..N_BODIES {
+                line.push_str(&fin(st.self_bodies[a][b]));
+            }
+        }
         e(writeln!(w, "{line}"))?;
     }
     e(w.flush())

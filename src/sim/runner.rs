@@ -19,6 +19,7 @@ use crate::params::{
 use crate::perception::{ObstacleFinder, ObstaclePoints, Scan};
 use crate::planner::{Plan, Planner};
 use crate::robot::{Chain, JointVector, Workspace, N_JOINTS};
+use crate::world::truth::TruthStep;
 use crate::world::{self, Lidar, PhysicsParams, Scenario, Task, Truth, TruthParams, World};
 use crate::{Error, Result};
 
@@ -202,6 +203,9 @@ pub struct RunResult {
     pub plans: Vec<Plan>,
     /// The world as instantiated (obstacles at t = 0), for drawing.
     pub world: World,
+    /// The collision truth of every step (per body × obstacle, ground and body-pair distances),
+    /// for `distances.csv`.
+    pub truth_steps: Vec<TruthStep>,
 }
 
 enum AnyPlant {
@@ -332,6 +336,7 @@ pub fn run(
                     plan: plans.last(),
                     world: &world,
                     done: true,
+                    mpc: None,
                 });
                 break;
             }
@@ -458,6 +463,7 @@ pub fn run(
                 self_clearance_m: step.self_clearance,
                 mpc_us: out.diag.step_us,
                 fallback: out.diag.fallback,
+                d_security_m: cur.d_security,
             });
         }
         if !on_step(&StepView {
@@ -469,6 +475,10 @@ pub fn run(
             plan: Some(cur),
             world: &world,
             done: false,
+            mpc: Some(MpcStepView {
+                controller: &mpc,
+                output: &out,
+            }),
         }) {
             failure = Some("stopped by the caller".into());
             break;
@@ -510,6 +520,7 @@ pub fn run(
         rows,
         plans,
         world: world0,
+        truth_steps: truth.into_steps(),
     })
 }
 
@@ -524,4 +535,15 @@ pub struct StepView<'a> {
     pub world: &'a World,
     /// The run ends with this step.
     pub done: bool,
+    /// The MPC step just taken (its QP, the applied solution, the diagnostics); `None` on the
+    /// final step, where the goal was reached before the controller ran.
+    pub mpc: Option<MpcStepView<'a>>,
+}
+
+/// The controller as it stands after one step: [`IkMpc::qp`] is the QP it solved (after any
+/// damper relaxation) and [`IkMpc::solution`] the input sequence it applied.
+#[derive(Clone, Copy)]
+pub struct MpcStepView<'a> {
+    pub controller: &'a IkMpc,
+    pub output: &'a crate::control::MpcOutput,
 }

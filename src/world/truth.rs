@@ -78,6 +78,9 @@ pub struct TruthStep {
     /// Smallest distance between non-adjacent bodies and the pair.
     pub self_clearance: f64,
     pub self_pair: (usize, usize),
+    /// `self_bodies[a][b]` (a < b − 1): distance between bodies a and b [m] (a lower bound
+    /// ≥ `exact_within` when far; `+inf` for adjacent or repeated pairs and for a ≥ b).
+    pub self_bodies: [[f64; N_BODIES]; N_BODIES],
     /// Narrow-phase contacts of arm bodies with obstacles or the ground, and between arm bodies.
     pub contacts: usize,
     pub self_contacts: usize,
@@ -98,6 +101,8 @@ pub struct Distances {
     pub closest: (usize, Owner),
     pub self_clearance: f64,
     pub self_pair: (usize, usize),
+    /// Per pair of non-adjacent bodies, as in [`TruthStep::self_bodies`].
+    pub self_bodies: [[f64; N_BODIES]; N_BODIES],
 }
 
 /// Run summary (fields of `summary.json`).
@@ -251,13 +256,21 @@ impl Truth {
         }
         let mut self_best = f64::INFINITY;
         let mut self_pair = (0, 0);
+        let mut self_bodies = [[f64::INFINITY; N_BODIES]; N_BODIES];
         for &(i, j) in &self.self_pairs {
             let (a, b) = (&self.arm.shapes[i], &self.arm.shapes[j]);
             let lb = (poses[i].translation - poses[j].translation).length() - a.radius - b.radius;
-            if lb >= self_best {
+            let slot = &mut self_bodies[a.body][b.body];
+            if lb >= self_best && lb >= self.params.exact_within {
+                if lb < *slot {
+                    *slot = lb;
+                }
                 continue;
             }
             let d = signed_distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref());
+            if d < *slot {
+                *slot = d;
+            }
             if d < self_best {
                 self_best = d;
                 self_pair = (a.body, b.body);
@@ -271,6 +284,7 @@ impl Truth {
             closest,
             self_clearance: self_best,
             self_pair,
+            self_bodies,
         }
     }
 
@@ -293,6 +307,7 @@ impl Truth {
             closest,
             self_clearance,
             self_pair,
+            self_bodies,
         } = self.distances(bodies, scene);
         let mut n_env = 0;
         let mut n_self = 0;
@@ -346,6 +361,7 @@ impl Truth {
             closest,
             self_clearance,
             self_pair,
+            self_bodies,
             contacts: n_env,
             self_contacts: n_self,
             collision,
@@ -359,6 +375,11 @@ impl Truth {
     /// Every recorded step.
     pub fn steps(&self) -> &[TruthStep] {
         &self.steps
+    }
+
+    /// Every recorded step, handing them over (for `distances.csv`).
+    pub fn into_steps(self) -> Vec<TruthStep> {
+        self.steps
     }
 
     /// The run summary so far.

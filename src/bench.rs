@@ -1,0 +1,335 @@
+//! The performance figures of `twin bench` (INTERFACE.md): for each kernel the median time of
+//! one call on one thread, its unit, the goal, and a baseline measured in the same run.
+//!
+//! The scenes are the [`fixtures`] the criterion suite (`benches/*.rs`) uses too, so `cargo
+//! bench` and `twin bench` time the same kernels on the same data. Timing is by
+//! [`std::time::Instant`]: fast kernels are timed in batches long enough for the clock (the
+//! median of the per-call batch means), slow ones call by call.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::control::SolverKind;
+use crate::perception::Scan;
+use crate::planner::printed::polytope_as_printed;
+use crate::sim::{run, RunConfig};
+use crate::world::lidar::march;
+use crate::world::Scenario;
+use crate::{Error, Result};
+
+pub mod fixtures;
+
+/// A baseline: the same job done another way (the thesis' method, another solver).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Baseline {
+    pub name: String,
+    pub median: f64,
+    pub unit: String,
+}
+
+/// One figure of `twin bench --json`.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Figure {
+    pub name: String,
+    pub median: f64,
+    pub unit: String,
+    /// The goal in `unit` (a time: at most; a real-time factor: at least); `None` when there is
+    /// none.
+    pub goal: Option<f64>,
+    pub baseline: Option<Baseline>,
+}
+
+/// What `twin bench --json` prints.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct BenchReport {
+    pub figures: Vec<Figure>,
+}
+
+/// How long to measure.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BenchOptions {
+    /// Few repetitions and a 1 s `cluttered` run: every figure appears, medians are rough (for
+    /// tests of the output, never for numbers to report).
+    pub quick: bool,
+}
+
+/// Budget of one figure: at least `min_samples` timings, more while within `time`.
+#[derive(Clone, Copy, Debug)]
+struct Budget {
+    min_samples: usize,
+    max_samples: usize,
+    time: Duration,
+}
+
+impl BenchOptions {
+    fn budget(&self, fast: bool) -> Budget {
+        match (self.quick, fast) {
+            (true, _) => Budget {
+                min_samples: 3,
+                max_samples: 5,
+                time: Duration::from_millis(20),
+            },
+            (false, true) => Budget {
+                min_samples: 50,
+                max_samples: 2000,
+                time: Duration::from_millis(1500),
+            },
+            (false, false) => Budget {
+                min_samples: 5,
+                max_samples: 30,
+                time: Duration::from_secs(4),
+            },
+        }
+    }
+}
+
+/// The median of `v` (sorted in place); 0 for an empty slice.
+pub fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Median seconds of one call of `f`. Calls are grouped into batches of at least 20 µs (one call
+/// per batch for slower kernels); after one warm-up call, batches are timed until the budget's
+/// time is spent (and at least its minimum count).
+fn time_it(b: Budget, mut f: impl FnMut()) -> f64 {
+    let t0 = Instant::now();
+    f(); // warm-up (caches, first allocation)
+    let once = t0.elapsed().as_secs_f64();
+    let batch = if once >= 20e-6 {
+        1
+    } else {
+        (20e-6 / once.max(1e-9)).ceil().min(10_000.0) as usize
+    };
+    let start = Instant::now();
+    let mut samples = Vec::with_capacity(b.max_samples);
+    while samples.len() < b.min_samples
+        || (samples.len() < b.max_samples && start.elapsed() < b.time)
+    {
+        let t = Instant::now();
+        for _ in 0..batch {
+            f();
+        }
+        samples.push(t.elapsed().as_secs_f64() / batch as f64);
+    }
+    median(&mut samples)
+}
+
+fn figure(name: &str, median: f64, unit: &str, goal: Option<f64>) -> Figure {
+    Figure {
+        name: name.into(),
+        median,
+        unit: unit.into(),
+        goal,
+        baseline: None,
+    }
+}
+
+fn with_baseline(mut f: Figure, name: &str, median: f64) -> Figure {
+    f.baseline = Some(Baseline {
+        name: name.into(),
+        median,
+        unit: f.unit.clone(),
+    });
+    f
+}
+
+const US: f64 = 1e6;
+const MS: f64 = 1e3;
+
+/// `fk`: FK of all frames plus the 6×6 Jacobian.
+fn fk_figure(o: &BenchOptions) -> Figure {
+    let s = fixtures::fk_scene();
+    let mut fk = crate::robot::Fk::default();
+    let t = time_it(o.budget(true), || {
+        s.chain.fk_into(black_box(&s.q), &mut fk);
+        black_box(fk.jacobian());
+    });
+    figure("fk", t * US, "us", Some(1.0))
+}
+
+/// `lidar scan`: Parry ray casts, beside Algorithm 3.1's march on the same scene.
+fn lidar_figure(o: &BenchOptions) -> Result<Figure> {
+    let s = fixtures::lidar_scene()?;
+    let mut lidar = crate::world::Lidar::new(&s.params)?;
+    let mut scan = Scan::default();
+    let t = time_it(o.budget(true), || {
+        lidar.scan_into(black_box(&s.world.geometry), &s.origin, 0.0, &mut scan)
+    });
+    let dirs = lidar.directions().to_vec();
+    let tb = time_it(o.budget(false), || {
+        black_box(march(&s.params, &dirs, &s.world.geometry, &s.origin, 0.0));
+    });
+    Ok(with_baseline(
+        figure("lidar scan", t * US, "us", Some(300.0)),
+        "lidar scan march (Algorithm 3.1)",
+        tb * US,
+    ))
+}
+
+/// `polytope` and `planner call` on the sphere scene; the polytope's baseline is Algorithm 3.2
+/// as printed (the hull recomputed after every vertex step).
+fn planner_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
+    let mut s = fixtures::sphere_scene()?;
+    let t_poly = time_it(o.budget(true), || {
+        black_box(s.planner.polytope(&s.scan, &s.p).ok());
+    });
+    let pp = crate::params::PlannerParams::default();
+    let ws = s.planner.workspace().clone();
+    let mut printed_err = None;
+    let t_printed = time_it(o.budget(false), || {
+        if let Err(e) = polytope_as_printed(&s.scan, &s.p, &ws, pp.n_vertices, pp.d_step, s.range) {
+            printed_err = Some(e);
+        }
+    });
+    if let Some(e) = printed_err {
+        return Err(e);
+    }
+    let t_plan = time_it(o.budget(true), || {
+        black_box(s.planner.plan(&s.scan, &s.q, &s.target, 0.0));
+        s.planner.map.polytopes.clear();
+        s.planner.map.times.clear();
+    });
+    Ok(vec![
+        with_baseline(
+            figure("polytope", t_poly * MS, "ms", Some(1.0)),
+            "polytope as printed (hull after every vertex step)",
+            t_printed * MS,
+        ),
+        figure("planner call", t_plan * MS, "ms", Some(3.0)),
+    ])
+}
+
+/// Median of one warm MPC step (build + solve) with `solver` at horizon `m`.
+fn mpc_time(o: &BenchOptions, m: usize, solver: SolverKind) -> Result<f64> {
+    let s = fixtures::mpc_scene(m)?;
+    let mut mpc = s.controller(solver)?;
+    let inp = s.input();
+    let mut err = None;
+    let t = time_it(o.budget(true), || {
+        if let Err(e) = mpc.step(black_box(&inp)) {
+            err = Some(e);
+        }
+    });
+    match err {
+        Some(e) => Err(e),
+        None => Ok(t),
+    }
+}
+
+/// `mpc step M=5 active-set` (baseline clarabel), `mpc step M=5 clarabel`, `mpc step M=10
+/// active-set`.
+fn mpc_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
+    let as5 = mpc_time(o, 5, SolverKind::ActiveSet)? * US;
+    let cl5 = mpc_time(o, 5, SolverKind::Clarabel)? * US;
+    let as10 = mpc_time(o, 10, SolverKind::ActiveSet)? * US;
+    Ok(vec![
+        with_baseline(
+            figure("mpc step M=5 active-set", as5, "us", Some(50.0)),
+            "mpc step M=5 clarabel",
+            cl5,
+        ),
+        figure("mpc step M=5 clarabel", cl5, "us", Some(1000.0)),
+        figure("mpc step M=10 active-set", as10, "us", None),
+    ])
+}
+
+/// `physics step`: one control period of the Rapier plant among the obstacles of `cluttered`.
+fn physics_figure(o: &BenchOptions) -> Result<Figure> {
+    let mut s = fixtures::physics_scene()?;
+    let t = time_it(o.budget(true), || s.step());
+    Ok(figure("physics step", t * US, "us", None))
+}
+
+/// `real-time factor cluttered`: the whole loop on `cluttered` (physics plant, defaults, no
+/// rendering), simulated time over wall time.
+fn rtf_figure(o: &BenchOptions) -> Result<Figure> {
+    let scenario = Scenario::builtin("cluttered")
+        .ok_or_else(|| Error::invalid("scenario", "the built-in 'cluttered' is missing"))?;
+    let config = RunConfig {
+        keep_rows: false,
+        time_limit: o.quick.then_some(1.0),
+        ..RunConfig::default()
+    };
+    let t0 = Instant::now();
+    let r = run(&scenario, None, &config, &mut |_| true)?;
+    let wall = t0.elapsed().as_secs_f64();
+    let rtf = if wall > 0.0 {
+        r.summary.sim_time_s / wall
+    } else {
+        0.0
+    };
+    Ok(figure("real-time factor cluttered", rtf, "x", Some(50.0)))
+}
+
+/// `frame 1280x720`: the renderer's figure. No renderer exists on this branch, so there is none;
+/// when `src/render/` lands, time one off-screen 1280×720 frame (render + readback) of the
+/// `cluttered` scene here and return it (goal and baseline as the renderer's issue sets them).
+fn frame_figure(_o: &BenchOptions) -> Option<Figure> {
+    None
+}
+
+/// Every figure, in the order of INTERFACE.md.
+pub fn run_all(o: &BenchOptions) -> Result<BenchReport> {
+    let mut figures = vec![fk_figure(o), lidar_figure(o)?];
+    figures.extend(planner_figures(o)?);
+    figures.extend(mpc_figures(o)?);
+    figures.push(physics_figure(o)?);
+    figures.push(rtf_figure(o)?);
+    figures.extend(frame_figure(o));
+    Ok(BenchReport { figures })
+}
+
+/// Numbers with three significant digits.
+fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+    format!("{v:.digits$}")
+}
+
+impl BenchReport {
+    /// A Markdown table: figure, median, goal, baseline and how many times faster.
+    pub fn table(&self) -> String {
+        let mut s = String::from(
+            "| figure | median | goal | baseline | baseline median | speed-up |\n|---|---|---|---|---|---|\n",
+        );
+        for f in &self.figures {
+            let goal = match f.goal {
+                Some(g) if f.unit == "x" => format!("≥ {} {}", num(g), f.unit),
+                Some(g) => format!("≤ {} {}", num(g), f.unit),
+                None => "–".into(),
+            };
+            let (bn, bm, ratio) = match &f.baseline {
+                Some(b) => (
+                    b.name.clone(),
+                    format!("{} {}", num(b.median), b.unit),
+                    if f.median > 0.0 {
+                        format!("{}×", num(b.median / f.median))
+                    } else {
+                        "–".into()
+                    },
+                ),
+                None => ("–".into(), "–".into(), "–".into()),
+            };
+            s.push_str(&format!(
+                "| {} | {} {} | {goal} | {bn} | {bm} | {ratio} |\n",
+                f.name,
+                num(f.median),
+                f.unit
+            ));
+        }
+        s
+    }
+}

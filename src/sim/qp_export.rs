@@ -1,0 +1,191 @@
+//! `--export-qp DIR`: the QP of every MPC step of a run as one JSON file per step
+//! (`DIR/qp_00000.json`, …), in the controller's condensed form (the thesis' eq. 3.29 + 3.38):
+//!
+//! ```text
+//! min_x ½ xᵀ H x + cᵀ x   s.t.   A x ≤ b,   lb ≤ x ≤ ub
+//! ```
+//!
+//! x = U = [u₀; …; u_{M−1}] ∈ ℝ^{6M}, the joint accelerations q̈ over the horizon [rad/s²]. The
+//! cost is the controller's normalised one (every term multiplied by `scale`, which does not move
+//! the minimiser). There are no equality rows in this form (the double integrator is condensed
+//! into H, c, A, b). The README describes every field. Only the controller's public view is read
+//! ([`crate::control::IkMpc::qp`], [`crate::control::IkMpc::solution`]); the loop is not changed.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::runner::MpcStepView;
+use crate::control::qp::{MpcQp, RowKind};
+use crate::{Error, Result};
+
+/// Name of the schema written in every file.
+pub const SCHEMA: &str = "twin-qp/1";
+
+/// One exported QP (the JSON file's content).
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
+pub struct QpRecord {
+    pub schema: String,
+    /// The problem's form, spelled out.
+    pub form: String,
+    /// Control step k (0-based) and the time of its measurement [s].
+    pub step: usize,
+    pub t_s: f64,
+    /// Horizon M, sample time T_s [s], variables n = 6M, inequality rows m.
+    pub horizon: usize,
+    pub ts: f64,
+    pub n: usize,
+    pub m: usize,
+    /// The factor every cost term was multiplied by.
+    pub scale: f64,
+    /// H (n rows of n, symmetric), c (n), A (m rows of n), b (m), lb and ub (n).
+    #[serde(rename = "H")]
+    pub h: Vec<Vec<f64>>,
+    pub c: Vec<f64>,
+    #[serde(rename = "A")]
+    pub a: Vec<Vec<f64>>,
+    pub b: Vec<f64>,
+    pub lb: Vec<f64>,
+    pub ub: Vec<f64>,
+    /// What each row of A stands for (`position-upper`, …, `obstacle`, `self-collision`) and the
+    /// predicted step s (1…M) it constrains.
+    pub row_kind: Vec<String>,
+    pub row_step: Vec<usize>,
+    /// The input sequence the controller applied: the QP's solution (clipped to the bounds), or
+    /// the braking sequence when `fallback`.
+    pub x: Vec<f64>,
+    /// ½ xᵀHx + cᵀx at `x`.
+    pub objective: f64,
+    /// Largest violation max(Ax − b, x − ub, lb − x) at `x` (≤ 0: feasible).
+    pub max_violation: f64,
+    /// Backend, its status and iterations; whether it fell back to braking, whether damper rows
+    /// were relaxed to what braking achieves before this QP (the exported rows are the relaxed
+    /// ones).
+    pub solver: String,
+    pub status: String,
+    pub iterations: usize,
+    pub fallback: bool,
+    pub relaxed: bool,
+    /// QP build, solve, and whole-step times [µs].
+    pub build_us: f64,
+    pub solve_us: f64,
+    pub step_us: f64,
+}
+
+/// The export's spelling of a row kind.
+fn kind_name(k: u8) -> &'static str {
+    const KINDS: [(RowKind, &str); 8] = [
+        (RowKind::PositionUpper, "position-upper"),
+        (RowKind::PositionLower, "position-lower"),
+        (RowKind::VelocityUpper, "velocity-upper"),
+        (RowKind::VelocityLower, "velocity-lower"),
+        (RowKind::ViabilityUpper, "viability-upper"),
+        (RowKind::ViabilityLower, "viability-lower"),
+        (RowKind::Obstacle, "obstacle"),
+        (RowKind::SelfCollision, "self-collision"),
+    ];
+    KINDS
+        .iter()
+        .find(|(r, _)| *r as u8 == k)
+        .map_or("unknown", |(_, n)| n)
+}
+
+/// Rows of a row-major `rows × n` matrix.
+fn rows_of(v: &[f64], n: usize) -> Vec<Vec<f64>> {
+    if n == 0 {
+        return Vec::new();
+    }
+    v.chunks(n).map(<[f64]>::to_vec).collect()
+}
+
+impl QpRecord {
+    /// The record of the step `view` shows, taken at control step `step`, time `t_s`.
+    pub fn of(step: usize, t_s: f64, view: &MpcStepView) -> QpRecord {
+        let qp: &MpcQp = view.controller.qp();
+        let x = view.controller.solution().to_vec();
+        let d = &view.output.diag;
+        QpRecord {
+            schema: SCHEMA.into(),
+            form: "min 0.5 x'Hx + c'x s.t. A x <= b, lb <= x <= ub".into(),
+            step,
+            t_s,
+            horizon: qp.horizon,
+            ts: qp.ts,
+            n: qp.n,
+            m: qp.rows(),
+            scale: qp.scale,
+            h: rows_of(&qp.h, qp.n),
+            c: qp.c.clone(),
+            a: rows_of(&qp.a, qp.n),
+            b: qp.b.clone(),
+            lb: qp.lb.clone(),
+            ub: qp.ub.clone(),
+            row_kind: qp.tags.iter().map(|t| kind_name(t.kind()).into()).collect(),
+            row_step: qp.tags.iter().map(|t| t.step()).collect(),
+            objective: qp.objective(&x),
+            max_violation: qp.max_violation(&x),
+            x,
+            solver: view.controller.solver_kind().name().into(),
+            status: serde_json::to_value(d.status)
+                .ok()
+                .and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default(),
+            iterations: d.iterations,
+            fallback: d.fallback,
+            relaxed: d.relaxed,
+            build_us: d.build_us,
+            solve_us: d.solve_us,
+            step_us: d.step_us,
+        }
+    }
+}
+
+/// Writes the QPs of a run into a folder: every `every`-th MPC step, at most `max` files.
+pub struct QpExporter {
+    dir: PathBuf,
+    every: usize,
+    max: usize,
+    written: usize,
+}
+
+fn io_err(path: &Path, source: std::io::Error) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+impl QpExporter {
+    /// An exporter into `dir` (created); `every` ≥ 1.
+    pub fn new(dir: &Path, every: usize, max: usize) -> Result<QpExporter> {
+        if every == 0 {
+            return Err(Error::invalid("--export-qp-every", "0 must be at least 1"));
+        }
+        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+        Ok(QpExporter {
+            dir: dir.to_path_buf(),
+            every,
+            max,
+            written: 0,
+        })
+    }
+
+    /// Files written so far.
+    pub fn written(&self) -> usize {
+        self.written
+    }
+
+    /// Writes `DIR/qp_KKKKK.json` for control step `k` when it is due.
+    pub fn record(&mut self, k: usize, t_s: f64, view: &MpcStepView) -> Result<()> {
+        if k % self.every != 0 || self.written >= self.max {
+            return Ok(());
+        }
+        let rec = QpRecord::of(k, t_s, view);
+        let path = self.dir.join(format!("qp_{k:05}.json"));
+        let text =
+            serde_json::to_string(&rec).map_err(|e| Error::invalid("QP export", e.to_string()))?;
+        std::fs::write(&path, text).map_err(|e| io_err(&path, e))?;
+        self.written += 1;
+        Ok(())
+    }
+}
