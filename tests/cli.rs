@@ -123,3 +123,47 @@ fn ik_bench_rejects_an_unknown_solver() {
         "{err}"
     );
 }
+
+#[test]
+fn bench_quick_json_lists_every_figure() {
+    // Timings are not asserted (no wall-clock assertions in tests): names, units and shape only.
+    let (code, out, err) = twin(&["bench", "--json", "--quick"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
+    let figs = v["figures"].as_array().expect("figures");
+    let names: Vec<&str> = figs.iter().map(|f| f["name"].as_str().unwrap()).collect();
+    for want in [
+        "fk",
+        "lidar scan",
+        "polytope",
+        "planner call",
+        "mpc step M=5 active-set",
+        "mpc step M=5 clarabel",
+        "mpc step M=10 active-set",
+        "physics step",
+        "real-time factor cluttered",
+    ] {
+        assert!(names.contains(&want), "figure {want} in {names:?}");
+    }
+    for f in figs {
+        assert!(f["median"].is_number() && f["unit"].is_string(), "{f}");
+        assert!(
+            f.get("goal").is_some() && f.get("baseline").is_some(),
+            "{f}"
+        );
+        if let Some(b) = f["baseline"].as_object() {
+            assert!(b["name"].is_string() && b["median"].is_number() && b["unit"].is_string());
+        }
+    }
+    let m5 = figs
+        .iter()
+        .find(|f| f["name"] == "mpc step M=5 active-set")
+        .unwrap();
+    assert_eq!(m5["baseline"]["name"], "mpc step M=5 clarabel");
+    assert_eq!(
+        figs.iter()
+            .find(|f| f["name"] == "real-time factor cluttered")
+            .unwrap()["unit"],
+        "x"
+    );
+}
