@@ -130,7 +130,7 @@ pub struct RunArgs {
     /// With --export-qp: only every K-th control step.
     #[arg(long, value_name = "K", default_value_t = 1)]
     pub export_qp_every: usize,
-    /// With --export-qp: at most N files (about 50 kB each at M = 5).
+    /// With --export-qp: at most N files (20–60 kB each at M = 5).
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub export_qp_max: usize,
     #[command(flatten)]
