@@ -10,6 +10,13 @@ fn main() {
         cfg.plant = PlantKind::Ideal;
     }
     let sc = Scenario::resolve(name).expect("scenario");
+    // Extra settings as in `twin --set`: TWIN_SET="planner.retrace=true perception.memory_time=5".
+    if let Ok(sets) = std::env::var("TWIN_SET") {
+        for kv in sets.split_whitespace() {
+            let (k, v) = kv.split_once('=').expect("KEY=VALUE");
+            cfg.set(k, v).expect("a valid setting");
+        }
+    }
     let seed = args.get(3).and_then(|s| s.parse().ok());
     let r = run(&sc, seed, &cfg, &mut |_| true).expect("runs");
     for p in &r.plans {

@@ -192,6 +192,11 @@ pub struct PlannerParams {
     pub stall_time: f64,
     /// Progress towards the goal that resets the stall clock [m].
     pub stall_progress: f64,
+    /// Retrace the trail towards a goal the arm has visited before (home), see
+    /// `Planner::retrace`; off = the thesis' target shifting on the way home as well.
+    pub retrace: bool,
+    /// A goal within this distance of a trail point counts as visited [m].
+    pub retrace_within: f64,
     /// Where the end effector points at the end of a segment.
     pub orient_toward: OrientToward,
     /// Inflate every return by the LiDAR's ray spacing at its distance plus d_res when testing
@@ -219,6 +224,8 @@ impl Default for PlannerParams {
             d_obs_bar: 0.05,
             stall_time: 1.5,
             stall_progress: 0.005,
+            retrace: false,
+            retrace_within: 0.02,
             orient_toward: OrientToward::TemporaryTarget,
             inflate_returns: true,
         }

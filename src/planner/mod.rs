@@ -132,6 +132,14 @@ pub struct Planner {
     /// Stall clock: the goal it runs for, the closest distance to it so far and when it was
     /// reached (see `PlannerParams::stall_time`).
     stall: Option<(Vector3<f64>, f64, f64)>,
+    /// The end-effector poses ([p; ZYZ]) at the start of every plan so far, 5 mm apart or
+    /// more: consecutive points are joined by a segment inside a polytope of their time, so the
+    /// trail is a path the arm has already driven (see [`Planner::retrace`]).
+    pub trail: Vec<Vector6<f64>>,
+    /// Whether the last plan aimed straight at the goal (visible or inside).
+    last_direct: bool,
+    /// The goal being retraced to and the trail index of the last point aimed at.
+    retrace_cursor: Option<(Vector3<f64>, usize)>,
 }
 
 impl Planner {
@@ -181,6 +189,9 @@ impl Planner {
             flag1: 1,
             map: FreeSpaceMap::default(),
             stall: None,
+            trail: Vec::new(),
+            retrace_cursor: None,
+            last_direct: false,
         })
     }
 
@@ -238,6 +249,44 @@ impl Planner {
         }
     }
 
+    /// Retracing (beyond the thesis): when `goal` lies on the trail (the arm has been there,
+    /// e.g. p_init on the way home), the earliest trail point from the goal's visit on that
+    /// lies inside the current polytope, with the orientation the arm had there. The arm drove
+    /// that way before, so the way back exists for its whole body, not only for the end
+    /// effector; the local target shifting has no such knowledge and got stuck on 6 of 30
+    /// `cluttered` returns.
+    fn retrace(
+        &mut self,
+        poly: &Polytope,
+        p_ee: &Vector3<f64>,
+        goal: &Vector3<f64>,
+    ) -> Option<Vector6<f64>> {
+        let at = |w: &Vector6<f64>| Vector3::new(w[0], w[1], w[2]);
+        let i0 = self
+            .trail
+            .iter()
+            .position(|w| (at(w) - goal).norm() <= self.params.retrace_within)?;
+        // The cursor only moves back along the trail (towards the goal's visit), so the way
+        // back never turns into the way out again.
+        let cursor = match self.retrace_cursor {
+            Some((g, c)) if (g - goal).norm() < 1e-9 => c,
+            _ => self.trail.len(),
+        };
+        if cursor <= i0 {
+            return None;
+        }
+        let j = (i0..cursor)
+            .find(|&j| {
+                let p = at(&self.trail[j]);
+                poly.contains(&p, 0.0) && (p - p_ee).norm() > self.params.stall_progress
+            })
+            // None of the earlier points is in view: the previous one, the way the arm came
+            // (that stretch was inside a polytope of its time).
+            .unwrap_or(cursor - 1);
+        self.retrace_cursor = Some((*goal, j));
+        Some(self.trail[j])
+    }
+
     /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards
     /// `p_target`, from `scan` alone.
     pub fn plan(&mut self, scan: &Scan, q: &JointVector, p_target: &Vector3<f64>, t: f64) -> Plan {
@@ -270,7 +319,23 @@ impl Planner {
         };
         let inside = poly.contains(p_target, 0.0);
         let stalled = self.stalled(&p_ee, p_target, t);
-        let (temp, visible, max_cos, d_i, d_s, tau) = if !inside {
+        let retraced = if inside || !pp.retrace {
+            None
+        } else {
+            self.retrace(&poly, &p_ee, p_target)
+        };
+        if self
+            .trail
+            .last()
+            .is_none_or(|w| (Vector3::new(w[0], w[1], w[2]) - p_ee).norm() >= 0.005)
+        {
+            self.trail.push(pose);
+        }
+        let (temp, visible, max_cos, d_i, d_s, tau) = if let Some(w) = &retraced {
+            let p = Vector3::new(w[0], w[1], w[2]);
+            let tau = trajectory::time_law((p - p_ee).norm(), pp.d_tot, pp.t_f_bar);
+            (p, false, pp.max_cos, pp.d_influence, pp.d_security, tau)
+        } else if !inside {
             // Lines 9–13: the end effector keeps ending up near an obstacle → shift further.
             let p_obs6 = scan
                 .returns()
@@ -291,7 +356,14 @@ impl Planner {
                 pp.eps_bar,
                 pp.tol_sc,
                 max_cos,
-                self.flag1 == 1,
+                // flag₁ allows the direct approach only when not stuck; while stalled, a
+                // direct attempt that made no progress is followed by a shifted one and vice
+                // versa (a path blocked by a moving obstacle may clear; `dynamic`).
+                if stalled {
+                    !self.last_direct
+                } else {
+                    self.flag1 == 1
+                },
                 pp.d_security,
             );
             let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
@@ -314,6 +386,7 @@ impl Planner {
                 pp.t_inside,
             )
         };
+        self.last_direct = visible && retraced.is_none();
         let toward = match pp.orient_toward {
             OrientToward::TemporaryTarget => temp,
             OrientToward::Target => *p_target,
@@ -321,7 +394,10 @@ impl Planner {
         // Pointing orientation first (Alg. 3.4); when the arm cannot take it along the segment
         // (IK residual), keep the current orientation instead.
         let here = Vector3::new(pose[3], pose[4], pose[5]);
-        let pointing = orientation_toward(&p_ee, &toward).unwrap_or(here);
+        let pointing = match &retraced {
+            Some(w) => Vector3::new(w[3], w[4], w[5]),
+            None => orientation_toward(&p_ee, &toward).unwrap_or(here),
+        };
         let mut best: Option<(Vector6<f64>, JointPath)> = None;
         for angles in [pointing, here] {
             let end = Vector6::new(temp.x, temp.y, temp.z, angles.x, angles.y, angles.z);

@@ -109,8 +109,18 @@ impl Default for RunConfig {
             controller_acceleration_fraction: 0.9,
             limits: MotionLimits::default(),
             lidar: LidarParams::default(),
-            planner: PlannerParams::default(),
-            perception: PerceptionParams::default(),
+            // Retrace the trail home (cluttered 0..30 with the two settings below: returns
+            // stuck on 6 seeds → TODO).
+            planner: PlannerParams {
+                retrace: true,
+                ..PlannerParams::default()
+            },
+            // Remember returns for 5 s (the LiDAR rides on the end effector and loses sight of
+            // what the upper arm passes): cluttered 0..30 collision steps 106 → 12.
+            perception: PerceptionParams {
+                memory_time: 5.0,
+                ..PerceptionParams::default()
+            },
             // Link bodies, not joint origins: measured in the closed loop (README).
             // Relaxing violated dampers to braking before falling back: without it the cluttered
             // scene (seed 1) fell back in 3063 steps and got stuck; with it, 0 and success.
@@ -122,6 +132,10 @@ impl Default for RunConfig {
                 // housings. cluttered 0..20: self-collision steps 599 → 1, successes 8 → 8.
                 self_d_i: 0.07,
                 self_d_s: 0.06,
+                // Body self-collision dampers (closest points of the URDF primitives of every
+                // non-adjacent pair): with the return memory, cluttered 0..30 self-collision
+                // steps 605 → 0 (and collision steps 12 → 0).
+                self_bodies: true,
                 ..MpcParams::default()
             },
             physics: PhysicsParams::default(),
