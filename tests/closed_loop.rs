@@ -18,8 +18,9 @@ fn run_ok(name: &str, seed: Option<u64>, plant: PlantKind) -> twin::sim::RunResu
 }
 
 /// Scenarios that the default configuration completes in the physics plant: target reached,
-/// home reached, and the truth saw no contact with obstacles, ground or itself. (`table` gets
-/// stuck and `dynamic` is hit by its moving obstacle today; see the README's closed-loop table.)
+/// home reached, the truth saw no contact with obstacles, ground or itself, and no joint left
+/// its limits. (`table` gets stuck above the table top and `dynamic` is hit by its moving
+/// obstacle today; see the README's closed-loop table.)
 #[test]
 fn scenarios_reach_and_return_without_true_collisions() {
     for (name, seed) in [
@@ -38,6 +39,10 @@ fn scenarios_reach_and_return_without_true_collisions() {
         );
         assert_eq!(s.collisions, 0, "{name}: {:?}", s.failure);
         assert_eq!(s.self_collisions, 0, "{name}");
+        assert_eq!(
+            s.limit_violations, 0,
+            "{name}: joint limits left by more than 1 %"
+        );
         assert!(
             s.min_clearance_m > 0.0,
             "{name}: min clearance {}",
@@ -208,4 +213,26 @@ fn cli_validate_reports_json() {
         assert!(v.get(k).is_some(), "field {k}");
     }
     assert_eq!(v["runs"], 2);
+}
+
+/// `--set KEY=VALUE` reaches any field of the run configuration and names what was wrong.
+#[test]
+fn run_config_set_reaches_nested_fields_and_names_errors() {
+    let mut c = RunConfig::default();
+    c.set("planner.d_security", "0.03").unwrap();
+    assert_eq!(c.planner.d_security, 0.03);
+    c.set("mpc.w", "[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]").unwrap();
+    assert_eq!(c.mpc.w[5], 6.0);
+    c.set("perception.memory_time", "0").unwrap();
+    assert_eq!(c.perception.memory_time, 0.0);
+    for (k, v, needle) in [
+        ("planner.nope", "1", "nope"),
+        ("nope", "1", "nope"),
+        ("planner.d_security", "abc", "not a TOML value"),
+        ("planner.d_security", "true", "expected f64"),
+        ("body_margin.x", "1", "body_margin"),
+    ] {
+        let e = c.clone().set(k, v).unwrap_err().to_string();
+        assert!(e.contains(needle) && e.contains(k), "{k}={v}: {e}");
+    }
 }

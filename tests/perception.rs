@@ -151,3 +151,72 @@ fn closest_point_on_segment_is_optimal() {
     })
     .is_err());
 }
+
+/// The return memory keeps what went out of range, forgets what a later ray shows free, and
+/// forgets everything after `memory_time`.
+#[test]
+fn return_memory_keeps_out_of_view_returns_and_carves_free_space() {
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
+    let lidar_p = LidarParams::default();
+    let mut lidar = Lidar::new(&lidar_p).unwrap();
+    let params = PerceptionParams {
+        memory_time: 5.0,
+        memory_period: 0.0,
+        ..PerceptionParams::default()
+    };
+    let mut finder = ObstacleFinder::with_memory(params, &lidar_p).unwrap();
+    let centre = Vector3::new(0.2, 0.0, 0.2);
+    let with = SceneGeometry::new(&[Obstacle::sphere("s", centre, 0.05)], -10.0);
+    let without = SceneGeometry::new(&[], -10.0);
+    let a = Vector3::new(0.0, 0.0, 0.2);
+    let far = Vector3::new(-0.5, 0.0, 0.2); // 0.65 m from the sphere: beyond the 0.5 m range
+
+    let s1 = lidar.scan(&with, &a, 0.0);
+    assert!(s1.n_returns() > 20);
+    finder.cluster(&s1);
+    assert_eq!(finder.cloud().len(), s1.n_returns());
+
+    // Out of range: nothing returns, the remembered surface points stay.
+    let s2 = lidar.scan(&with, &far, 0.1);
+    assert_eq!(s2.n_returns(), 0);
+    finder.cluster(&s2);
+    assert!(!finder.cloud().is_empty());
+    for p in finder.cloud() {
+        assert!(
+            ((p - centre).norm() - 0.05).abs() < 0.02,
+            "{p:?} is not on the sphere"
+        );
+    }
+
+    // The sphere has gone: rays from A now pass where it was, so the memory forgets it.
+    let s3 = lidar.scan(&without, &a, 0.2);
+    finder.cluster(&s3);
+    assert!(
+        finder.cloud().is_empty(),
+        "{} points left",
+        finder.cloud().len()
+    );
+
+    // Expiry: remembered out of view, then older than memory_time.
+    finder.cluster(&lidar.scan(&with, &a, 1.0));
+    finder.cluster(&lidar.scan(&with, &far, 1.1));
+    assert!(!finder.cloud().is_empty());
+    finder.cluster(&lidar.scan(&with, &far, 7.0));
+    assert!(finder.cloud().is_empty());
+
+    // Bad settings are refused by name.
+    for (k, v) in [
+        ("memory_time", -1.0),
+        ("memory_voxel", 0.0),
+        ("memory_period", f64::NAN),
+    ] {
+        let mut p = PerceptionParams::default();
+        match k {
+            "memory_time" => p.memory_time = v,
+            "memory_voxel" => p.memory_voxel = v,
+            _ => p.memory_period = v,
+        }
+        let e = ObstacleFinder::new(p).unwrap_err().to_string();
+        assert!(e.contains(k), "{e}");
+    }
+}

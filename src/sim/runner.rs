@@ -10,6 +10,8 @@ use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use super::record::{RunSummary, Stats, StepRow};
+use super::self_model::SelfModel;
+use crate::control::mpc::SelfWitness;
 use crate::control::{
     IdealPlant, IkMpc, MpcInput, ObstaclePoints as MpcObstacles, Plant as _, SolverKind,
 };
@@ -17,8 +19,6 @@ use crate::params::{
     LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
 };
 use crate::perception::{ObstacleFinder, ObstaclePoints, Scan};
-use super::self_model::SelfModel;
-use crate::control::mpc::SelfWitness;
 use crate::planner::{Plan, Planner};
 use crate::robot::{Chain, JointVector, Workspace, N_JOINTS};
 use crate::world::truth::TruthStep;
@@ -106,7 +106,7 @@ impl Default for RunConfig {
             keep_rows: true,
             body_margin: 0.03,
             controller_velocity_fraction: 0.97,
-            controller_acceleration_fraction: 0.9,
+            controller_acceleration_fraction: 0.85,
             limits: MotionLimits::default(),
             lidar: LidarParams::default(),
             // Retrace the trail home (cluttered 0..30 with the two settings below: returns
@@ -223,13 +223,19 @@ impl RunConfig {
         let mut root = toml::Value::try_from(&*self).map_err(|e| bad(e.to_string()))?;
         let parsed: toml::Table = toml::from_str(&format!("v = {value}"))
             .map_err(|_| bad(format!("'{value}' is not a TOML value")))?;
-        let new = parsed.get("v").cloned().ok_or_else(|| bad("no value".into()))?;
+        let new = parsed
+            .get("v")
+            .cloned()
+            .ok_or_else(|| bad("no value".into()))?;
         let mut node = &mut root;
         let keys: Vec<&str> = path.split('.').collect();
         for (i, key) in keys.iter().enumerate() {
-            let table = node
-                .as_table_mut()
-                .ok_or_else(|| bad(format!("'{}' is not a group of settings", keys[..i].join("."))))?;
+            let table = node.as_table_mut().ok_or_else(|| {
+                bad(format!(
+                    "'{}' is not a group of settings",
+                    keys[..i].join(".")
+                ))
+            })?;
             if i + 1 == keys.len() {
                 table.insert((*key).to_string(), new.clone());
                 break;
@@ -238,9 +244,9 @@ impl RunConfig {
                 .get_mut(*key)
                 .ok_or_else(|| bad(format!("no setting '{}'", keys[..=i].join("."))))?;
         }
-        let c: RunConfig = root.try_into().map_err(|e: toml::de::Error| {
-            bad(e.message().trim().to_string())
-        })?;
+        let c: RunConfig = root
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.message().trim().to_string()))?;
         *self = c;
         Ok(())
     }

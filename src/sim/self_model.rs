@@ -77,7 +77,9 @@ impl SelfModel {
                 continue;
             }
             let to_local = |body: usize, p: Vector3<f64>| -> Vector3<f64> {
-                bodies[body].inverse_transform_point(&Point3::from(p)).coords
+                bodies[body]
+                    .inverse_transform_point(&Point3::from(p))
+                    .coords
             };
             let w1 = Vector3::new(c.point1.x, c.point1.y, c.point1.z);
             let w2 = Vector3::new(c.point2.x, c.point2.y, c.point2.z);
