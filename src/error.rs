@@ -43,6 +43,9 @@ pub enum Error {
     /// A geometric computation had no valid answer for the given input.
     #[error("{0}")]
     Geometry(String),
+    /// The off-screen renderer could not start or draw: no graphics adapter, or a wgpu error.
+    #[error("render: {0}")]
+    Render(String),
 }
 
 impl Error {

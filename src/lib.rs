@@ -24,6 +24,7 @@ pub mod error;
 pub mod params;
 pub mod perception;
 pub mod planner;
+pub mod render;
 pub mod robot;
 pub mod sim;
 pub mod world;

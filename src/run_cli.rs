@@ -7,6 +7,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use twin::control::SolverKind;
 use twin::params::LinkModel;
+use twin::render::frames::FrameOptions;
+use twin::render::{parse_camera, parse_size, FrameRecorder};
 use twin::sim::record::{write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
 use twin::sim::{run, LidarSchedule, PlantKind, RunConfig};
@@ -113,9 +115,23 @@ pub struct RunArgs {
     /// Seed of the random obstacles (default: the scenario's own).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Write rendered PNG frames into DIR.
+    /// Write rendered PNG frames into DIR (frame_00000.png, …, and final.png of the whole run).
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    /// Control steps between two frames of --frames.
+    #[arg(long, value_name = "N", default_value_t = twin::render::frames::DEFAULT_EVERY)]
+    pub frame_every: usize,
+    /// Frame size in pixels, WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", default_value = "1280x720")]
+    pub size: String,
+    /// Camera of the frames: iso, top, side, or an eye EX,EY,EZ[:TX,TY,TZ] looking at a target [m].
+    #[arg(
+        long,
+        value_name = "VIEW",
+        default_value = "iso",
+        allow_hyphen_values = true
+    )]
+    pub camera: String,
     /// Output folder for summary.json and trajectory.csv (default: the frames folder, or out/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -151,11 +167,23 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         .clone()
         .or_else(|| args.frames.clone())
         .unwrap_or_else(|| PathBuf::from("out"));
-    if args.frames.is_some() {
-        eprintln!(
-            "note: --frames: the off-screen renderer is not built yet; no frames are written"
-        );
+    // Frame flags are checked whether or not --frames is given; the adapter is only created
+    // with --frames, and before the run, so a machine without one fails at once.
+    let (width, height) = parse_size(&args.size)?;
+    let camera = parse_camera(&args.camera)?;
+    if args.frame_every == 0 {
+        return Err(Error::invalid("--frame-every", "0 must be at least 1"));
     }
+    let mut recorder = match &args.frames {
+        Some(dir) => Some(FrameRecorder::start(FrameOptions {
+            dir: dir.clone(),
+            every: args.frame_every,
+            width,
+            height,
+            camera,
+        })?),
+        None => None,
+    };
     let pb = bar(
         (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
         &scenario.name,
@@ -164,11 +192,28 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         if v.k % 25 == 0 {
             pb.set_position(v.k as u64);
         }
-        true
+        recorder.as_mut().is_none_or(|r| r.observe(v))
     })?;
     pb.finish_and_clear();
     write_summary(&out, &result.summary)?;
     write_trajectory(&out, &result.rows)?;
+    let frames = match recorder {
+        Some(r) => {
+            let dir = r.dir().to_path_buf();
+            Some((r.finish(&result)?, dir))
+        }
+        None => None,
+    };
+    if let Some((stats, dir)) = &frames {
+        eprintln!(
+            "frames: {} PNGs in {} ({}; render {:.1} s, encode {:.1} s, on a worker thread)",
+            stats.frames,
+            dir.display(),
+            stats.adapter,
+            stats.render_s,
+            stats.encode_s
+        );
+    }
     if args.json {
         println!(
             "{}",
