@@ -228,3 +228,25 @@ fn cli_writes_frames_and_final_png() {
     assert!(dir.join("summary.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn frames_without_an_adapter_fail_before_the_run_naming_the_packages() {
+    // No backend that this Linux build has: the same answer as a machine without drivers.
+    let dir = std::env::temp_dir().join(format!("twin-noadapter-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(["--scenario", "sphere", "--frames", dir.to_str().unwrap()])
+        .env("WGPU_BACKEND", "metal")
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("apt-get install mesa-vulkan-drivers")
+            && err.contains("libegl1 libegl-mesa0 libgl1-mesa-dri"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty(), "the run must not start");
+    assert!(!dir.exists(), "nothing written before the adapter exists");
+}

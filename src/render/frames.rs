@@ -138,11 +138,11 @@ impl FrameRecorder {
         if options.every == 0 {
             return Err(Error::invalid("--frame-every", "0 must be at least 1"));
         }
+        let mut renderer = Renderer::new(options.width, options.height)?;
         std::fs::create_dir_all(&options.dir).map_err(|source| Error::Io {
             path: options.dir.clone(),
             source,
         })?;
-        let mut renderer = Renderer::new(options.width, options.height)?;
         let (tx, rx) = sync_channel::<Job>(QUEUE_FRAMES);
         let spec = options.camera.clone();
         let worker = std::thread::Builder::new()

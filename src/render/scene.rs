@@ -56,6 +56,8 @@ pub const GRID_WIDTH_PX: f32 = 1.0;
 /// Radii of the target markers [m].
 pub const TARGET_RADIUS: f64 = 0.011;
 pub const TEMP_TARGET_RADIUS: f64 = 0.008;
+/// Opacity of the arm in the final frame of a run.
+pub const GHOST_ALPHA: f32 = 0.55;
 /// Points per planned segment.
 const PLAN_SAMPLES: usize = 48;
 /// Room left around the arm's joints and the target when framing [m].
@@ -234,13 +236,15 @@ fn rgba_of(c: &Option<[f64; 4]>) -> Rgba {
     c.map_or(palette::ARM_DEFAULT, |c| c.map(|v| v as f32))
 }
 
-/// The arm's visual primitives at `q` (mesh references cannot be drawn and are skipped).
-fn add_arm(mesh: &mut Mesh, chain: &Chain, q: &JointVector) {
+/// The arm's visual primitives at `q` (mesh references cannot be drawn and are skipped),
+/// with their alpha scaled by `alpha`.
+fn add_arm(mesh: &mut Mesh, chain: &Chain, q: &JointVector, alpha: f32) {
     let fk = chain.fk(q);
     for (body, pose) in chain.bodies.iter().zip(fk.bodies.iter()) {
         for v in &body.visuals {
             let p = pose * v.pose;
-            let c = rgba_of(&v.rgba);
+            let mut c = rgba_of(&v.rgba);
+            c[3] *= alpha;
             match &v.shape {
                 Shape::Box { half_extents } => mesh.add_box(&p, half_extents, c),
                 Shape::Cylinder {
@@ -308,7 +312,12 @@ pub fn build(snap: &Snapshot, chain: &Chain, height: u32) -> DrawList {
     let px = (height as f32 / 720.0).max(0.5);
     let mut draw = DrawList::default();
     add_ground(&mut draw, &snap.bounds(chain), snap.ground_z, px);
-    add_arm(&mut draw.opaque, chain, &snap.q);
+    if snap.map {
+        // The final frame: a ghost of the arm, so the path and the map behind it show.
+        add_arm(&mut draw.translucent, chain, &snap.q, GHOST_ALPHA);
+    } else {
+        add_arm(&mut draw.opaque, chain, &snap.q, 1.0);
+    }
     for o in &snap.obstacles {
         add_primitive(&mut draw.opaque, o, palette::OBSTACLE);
     }
