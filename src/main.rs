@@ -281,6 +281,14 @@ fn run(cli: Cli) -> twin::Result<u8> {
 }
 
 fn main() -> ExitCode {
+    // Mesa's Vulkan device-select layer prints "XDG_RUNTIME_DIR is invalid" twice per instance on
+    // a headless machine, and selects nothing the renderer needs: silence it. Set here, before
+    // any thread starts, where changing the environment is safe.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none()
+        && std::env::var_os("NODEVICE_SELECT").is_none()
+    {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => ExitCode::from(code),

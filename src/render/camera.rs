@@ -154,7 +154,11 @@ impl CameraSpec {
                 frame_box(bounds, &dir, &up, aspect)
             }
             CameraSpec::Explicit { eye, target } => {
-                let target = target.unwrap_or_else(|| Point3::from(bounds.center()));
+                let mut target = target.unwrap_or_else(|| Point3::from(bounds.center()));
+                if (eye - target).norm() < 1e-6 {
+                    // An eye on the scene's centre: look down from there rather than at nothing.
+                    target.z -= 1.0;
+                }
                 let dir = (eye - target).normalize();
                 // Up is z unless the camera looks straight down or up.
                 let up = if dir.cross(&Vector3::z()).norm() < 1e-3 {
