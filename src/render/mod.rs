@@ -425,12 +425,13 @@ impl GpuMesh<'_> {
     }
 }
 
-/// The key light: from the viewer's upper left, a little behind the viewer.
+/// The key light: from behind the viewer, a little up and to the left (surfaces facing the
+/// camera are bright in every view, top included).
 fn light_direction(camera: &Camera) -> [f32; 4] {
     let forward = (camera.target - camera.eye).normalize();
     let right = forward.cross(&camera.up).normalize();
     let up = right.cross(&forward);
-    let l = (-forward * 0.55 + up * 0.75 - right * 0.35).normalize();
+    let l = (-forward * 0.8 + up * 0.5 - right * 0.3).normalize();
     [l.x as f32, l.y as f32, l.z as f32, 0.0]
 }
 

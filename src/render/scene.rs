@@ -45,6 +45,8 @@ pub mod palette {
     pub const TEMP_TARGET: Rgba = [0.98, 0.76, 0.06, 1.0];
 }
 
+/// The ground reaches at least this far from the base in x and y [m].
+pub const GROUND_HALF_WIDTH: f64 = 0.5;
 /// Spacing of the ground grid [m].
 pub const GRID_STEP: f64 = 0.05;
 /// Sizes of the overlay [px at 720 rows; scaled with the image height].
@@ -192,6 +194,10 @@ pub struct DrawList {
 /// The ground quad and grid covering `bounds` (grown to whole grid cells, plus a margin).
 fn add_ground(draw: &mut DrawList, bounds: &Bounds, ground_z: f64, px: f32) {
     let (lo, hi) = bounds.aabb();
+    let (lo, hi) = (
+        lo.inf(&Vector3::repeat(-GROUND_HALF_WIDTH)),
+        hi.sup(&Vector3::repeat(GROUND_HALF_WIDTH)),
+    );
     let cell = |v: f64, up: bool| {
         let c = v / GRID_STEP;
         (if up { c.ceil() + 2.0 } else { c.floor() - 2.0 }) as i64
