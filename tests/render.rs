@@ -19,7 +19,8 @@ fn renderer(w: u32, h: u32) -> Renderer {
 
 /// The cluttered scenario's start configuration.
 fn q_init() -> JointVector {
-    JointVector::from_column_slice(&[1.396, 0.0, 0.3927, 0.0, -1.5708, 0.0])
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_8};
+    JointVector::from_column_slice(&[1.396, 0.0, FRAC_PI_8, 0.0, -FRAC_PI_2, 0.0])
 }
 
 const OBSTACLE_CENTER: [f64; 3] = [0.16, -0.18, 0.06];

@@ -186,7 +186,7 @@ impl FrameRecorder {
     pub fn observe(&mut self, v: &StepView) -> bool {
         self.path.push(self.chain.fk(v.q).ee_position());
         self.last_q = *v.q;
-        if v.k % self.options.every != 0 && !v.done {
+        if !v.k.is_multiple_of(self.options.every) && !v.done {
             return true;
         }
         let file = self
