@@ -272,11 +272,17 @@ fn rtf_figure(o: &BenchOptions) -> Result<Figure> {
     Ok(figure("real-time factor cluttered", rtf, "x", Some(50.0)))
 }
 
-/// `frame 1280x720`: the renderer's figure. No renderer exists on this branch, so there is none;
-/// when `src/render/` lands, time one off-screen 1280×720 frame (render + readback) of the
-/// `cluttered` scene here and return it (goal and baseline as the renderer's issue sets them).
-fn frame_figure(_o: &BenchOptions) -> Option<Figure> {
-    None
+/// `frame 1280x720`: one off-screen frame of a `cluttered`-like scene rendered, read back and
+/// PNG-encoded (`render::bench_frame`), when a graphics adapter exists; without one the figure
+/// is left out (a note on stderr says so), since runs without `--frames` never need one.
+fn frame_figure(o: &BenchOptions) -> Option<Figure> {
+    match crate::render::bench_frame(if o.quick { 2 } else { 15 }) {
+        Ok(ms) => Some(figure("frame 1280x720", ms, "ms", Some(100.0))),
+        Err(e) => {
+            eprintln!("bench: frame 1280x720 left out: {e}");
+            None
+        }
+    }
 }
 
 /// Every figure, in the order of INTERFACE.md.

@@ -26,6 +26,7 @@ pub mod params;
 pub mod perception;
 pub mod planner;
 pub mod report;
+pub mod render;
 pub mod robot;
 pub mod sim;
 pub mod world;

@@ -8,6 +8,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use twin::control::SolverKind;
 use twin::params::LinkModel;
 use twin::sim::qp_export::QpExporter;
+use twin::render::frames::FrameOptions;
+use twin::render::{parse_camera, parse_size, FrameRecorder};
 use twin::sim::record::{write_distances, write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
 use twin::sim::{run, LidarSchedule, PlantKind, RunConfig};
@@ -124,9 +126,23 @@ pub struct RunArgs {
     /// Seed of the random obstacles (default: the scenario's own).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Write rendered PNG frames into DIR.
+    /// Write rendered PNG frames into DIR (frame_00000.png, …, and final.png of the whole run).
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    /// Control steps between two frames of --frames.
+    #[arg(long, value_name = "N", default_value_t = twin::render::frames::DEFAULT_EVERY)]
+    pub frame_every: usize,
+    /// Frame size in pixels, WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", default_value = "1280x720")]
+    pub size: String,
+    /// Camera of the frames: iso, top, side, or an eye EX,EY,EZ[:TX,TY,TZ] looking at a target [m].
+    #[arg(
+        long,
+        value_name = "VIEW",
+        default_value = "iso",
+        allow_hyphen_values = true
+    )]
+    pub camera: String,
     /// Output folder for summary.json and trajectory.csv (default: the frames folder, or out/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -172,11 +188,23 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         .clone()
         .or_else(|| args.frames.clone())
         .unwrap_or_else(|| PathBuf::from("out"));
-    if args.frames.is_some() {
-        eprintln!(
-            "note: --frames: the off-screen renderer is not built yet; no frames are written"
-        );
+    // Frame flags are checked whether or not --frames is given; the adapter is only created
+    // with --frames, and before the run, so a machine without one fails at once.
+    let (width, height) = parse_size(&args.size)?;
+    let camera = parse_camera(&args.camera)?;
+    if args.frame_every == 0 {
+        return Err(Error::invalid("--frame-every", "0 must be at least 1"));
     }
+    let mut recorder = match &args.frames {
+        Some(dir) => Some(FrameRecorder::start(FrameOptions {
+            dir: dir.clone(),
+            every: args.frame_every,
+            width,
+            height,
+            camera,
+        })?),
+        None => None,
+    };
     let pb = bar(
         (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
         &scenario.name,
@@ -201,7 +229,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
                 return false;
             }
         }
-        true
+        recorder.as_mut().is_none_or(|r| r.observe(v))
     })?;
     pb.finish_and_clear();
     if let Some(e) = export_err {
@@ -216,6 +244,23 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         .map(|o| o.name.clone())
         .collect();
     write_distances(&out, &names, &result.truth_steps)?;
+    let frames = match recorder {
+        Some(r) => {
+            let dir = r.dir().to_path_buf();
+            Some((r.finish(&result)?, dir))
+        }
+        None => None,
+    };
+    if let Some((stats, dir)) = &frames {
+        eprintln!(
+            "frames: {} PNGs in {} ({}; render {:.1} s, encode {:.1} s, on a worker thread)",
+            stats.frames,
+            dir.display(),
+            stats.adapter,
+            stats.render_s,
+            stats.encode_s
+        );
+    }
     if args.json {
         println!(
             "{}",
