@@ -178,6 +178,8 @@ pub struct Plant {
     obstacle_bodies: Vec<RigidBodyHandle>,
     /// Set-point at the start of the current control step, and the one to reach at its end.
     sp_prev: (JointVector, JointVector),
+    /// Whether `sp_next` was set since the last step.
+    sp_fresh: bool,
     sp_next: (JointVector, JointVector),
     /// Joint velocity measured over the last substep (see [`Plant::joint_state`]).
     qd: JointVector,
@@ -340,6 +342,7 @@ impl Plant {
             obstacles: obstacles.to_vec(),
             obstacle_bodies,
             sp_prev: (*q, JointVector::zeros()),
+            sp_fresh: false,
             sp_next: (*q, JointVector::zeros()),
             qd: JointVector::zeros(),
             time: 0.0,
@@ -488,6 +491,7 @@ impl Plant {
     /// velocities [rad/s]. Call once per step; without a new call the arm holds the last one.
     pub fn set_setpoint(&mut self, q: &JointVector, qd: &JointVector) {
         self.sp_next = (*q, *qd);
+        self.sp_fresh = true;
     }
 
     fn apply_motor_targets(&mut self, q: &JointVector, qd: &JointVector) {
@@ -508,7 +512,9 @@ impl Plant {
         let n = self.params.substeps;
         let t_s = self.params.control_period;
         let h = t_s / n as f64;
-        let (p0, v0) = if self.params.setpoint_from_state {
+        // A hold (no new set-point this step) keeps the target still: starting it at the
+        // measured state would feed the encoder's velocity back into the hold every step.
+        let (p0, v0) = if self.params.setpoint_from_state && self.sp_fresh {
             self.joint_state()
         } else {
             self.sp_prev
@@ -538,6 +544,7 @@ impl Plant {
         }
         self.time += t_s;
         self.sp_prev = self.sp_next;
+        self.sp_fresh = false;
     }
 
     /// Joint positions [rad] of the simulated arm.
