@@ -192,6 +192,13 @@ pub struct PlannerParams {
     pub stall_time: f64,
     /// Progress towards the goal that resets the stall clock [m].
     pub stall_progress: f64,
+    /// After this many consecutive stalled plans (flag₁), aim at the free point farthest from
+    /// the recent trail instead (`planner::target::explore_target`); 0 = never.
+    pub explore_after: u32,
+    /// How many of the latest trail points count as recently visited.
+    pub explore_memory: usize,
+    /// Weight of the progress towards the target against novelty in the exploration score.
+    pub explore_progress_weight: f64,
     /// Retrace the trail towards a goal the arm has visited before (home), see
     /// `Planner::retrace`; off = the thesis' target shifting on the way home as well.
     pub retrace: bool,
@@ -224,6 +231,9 @@ impl Default for PlannerParams {
             d_obs_bar: 0.05,
             stall_time: 1.5,
             stall_progress: 0.005,
+            explore_after: 0,
+            explore_memory: 40,
+            explore_progress_weight: 0.5,
             retrace: false,
             retrace_within: 0.02,
             orient_toward: OrientToward::TemporaryTarget,
@@ -242,6 +252,9 @@ pub struct PerceptionParams {
     pub kmeans_seed: u64,
     /// Maximum Lloyd iterations.
     pub kmeans_max_iter: usize,
+    /// Start each k-means from the previous scan's centroids instead of a fresh k-means++
+    /// seeding (same fixed point, a few passes instead of many; off = seeded every scan).
+    pub kmeans_warm_start: bool,
     /// Keep returns of past scans this long for the closest-point search (0 = the thesis:
     /// the current scan only); see `perception::memory` [s].
     pub memory_time: f64,
@@ -257,6 +270,7 @@ impl Default for PerceptionParams {
             n_obs: 4,
             kmeans_seed: 0x5eed,
             kmeans_max_iter: 50,
+            kmeans_warm_start: false,
             memory_time: 0.0,
             memory_voxel: 0.015,
             memory_period: 0.1,

@@ -71,6 +71,35 @@ impl KMeans {
                 *d = d.min((p - c).norm_squared());
             }
         }
+        self.lloyd(points, max_iter, out);
+    }
+
+    /// Lloyd iterations from the centroids `init` (the previous scan's clusters: consecutive
+    /// scans 10 ms apart barely differ, so this converges in a few passes where k-means++
+    /// seeding needs many). Falls back to [`KMeans::run`] when `init` does not hold
+    /// min(k, n) centroids.
+    pub fn run_from(
+        &mut self,
+        points: &[Vector3<f64>],
+        init: &[Vector3<f64>],
+        k: usize,
+        seed: u64,
+        max_iter: usize,
+        out: &mut Clusters,
+    ) {
+        if points.is_empty() || k == 0 || init.len() != k.min(points.len()) {
+            self.run(points, k, seed, max_iter, out);
+            return;
+        }
+        out.centroids.clear();
+        out.centroids.extend_from_slice(init);
+        out.labels.clear();
+        out.iterations = 0;
+        self.lloyd(points, max_iter, out);
+    }
+
+    /// Lloyd iterations from `out.centroids` until no label changes (at most `max_iter`).
+    fn lloyd(&mut self, points: &[Vector3<f64>], max_iter: usize, out: &mut Clusters) {
         let k = out.centroids.len();
         out.labels.resize(points.len(), usize::MAX);
         for it in 0..max_iter.max(1) {

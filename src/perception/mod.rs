@@ -28,6 +28,8 @@ pub struct ObstacleFinder {
     /// Returns of past scans (when `params.memory_time` > 0 and a LiDAR grid was given).
     pub memory: Option<ReturnMemory>,
     last_memory_update: f64,
+    /// The last clusters' centroids, the warm start of the next k-means.
+    prev_centroids: Vec<Vector3<f64>>,
 }
 
 impl ObstacleFinder {
@@ -84,13 +86,25 @@ impl ObstacleFinder {
             m.extend_unseen(scan, &mut self.cloud);
         }
         let p = &self.params;
-        self.kmeans.run(
-            &self.cloud,
-            p.n_obs,
-            p.kmeans_seed,
-            p.kmeans_max_iter,
-            &mut self.clusters,
-        );
+        if p.kmeans_warm_start {
+            self.prev_centroids.clone_from(&self.clusters.centroids);
+            self.kmeans.run_from(
+                &self.cloud,
+                &self.prev_centroids,
+                p.n_obs,
+                p.kmeans_seed,
+                p.kmeans_max_iter,
+                &mut self.clusters,
+            );
+        } else {
+            self.kmeans.run(
+                &self.cloud,
+                p.n_obs,
+                p.kmeans_seed,
+                p.kmeans_max_iter,
+                &mut self.clusters,
+            );
+        }
     }
 
     /// The returns clustered by the last [`ObstacleFinder::cluster`].

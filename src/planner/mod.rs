@@ -16,7 +16,7 @@ use nalgebra::{Vector3, Vector6};
 
 pub use map::FreeSpaceMap;
 pub use polytope::{NoFreeSpace, Polytope, PolytopeBuilder};
-pub use target::{orientation_toward, temp_target, TempTarget};
+pub use target::{explore_target, orientation_toward, temp_target, TempTarget};
 pub use trajectory::{JointPath, PoseSample, Segment};
 
 use crate::params::{LidarParams, MotionLimits, OrientToward, PlannerParams};
@@ -136,6 +136,9 @@ pub struct Planner {
     /// more: consecutive points are joined by a segment inside a polytope of their time, so the
     /// trail is a path the arm has already driven (see [`Planner::retrace`]).
     pub trail: Vec<Vector6<f64>>,
+    /// Pointing directions tried when neither Alg. 3.4's orientation nor the current one is
+    /// reachable at the temporary target.
+    orientation_candidates: Vec<Vector3<f64>>,
     /// Whether the last plan aimed straight at the goal (visible or inside).
     last_direct: bool,
     /// The goal being retraced to and the trail index of the last point aimed at.
@@ -192,6 +195,7 @@ impl Planner {
             trail: Vec::new(),
             retrace_cursor: None,
             last_direct: false,
+            orientation_candidates: crate::robot::workspace::fibonacci_sphere(32),
         })
     }
 
@@ -348,7 +352,28 @@ impl Planner {
             } else {
                 self.flag1 = 1;
             }
-            let tt = temp_target(
+            let explore = (stalled && pp.explore_after > 0 && self.flag1 > pp.explore_after)
+                .then(|| {
+                    let visited: Vec<Vector3<f64>> = self
+                        .trail
+                        .iter()
+                        .rev()
+                        .take(pp.explore_memory)
+                        .map(|w| Vector3::new(w[0], w[1], w[2]))
+                        .collect();
+                    explore_target(
+                        scan,
+                        &poly,
+                        &p_ee,
+                        p_target,
+                        pp.eps_bar.min((p_target - p_ee).norm()),
+                        pp.d_security,
+                        &visited,
+                        pp.explore_progress_weight,
+                    )
+                })
+                .flatten();
+            let tt = explore.unwrap_or_else(|| temp_target(
                 scan,
                 &poly,
                 &p_ee,
@@ -365,7 +390,7 @@ impl Planner {
                     self.flag1 == 1
                 },
                 pp.d_security,
-            );
+            ));
             let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
             (
                 tt.point,
@@ -411,6 +436,31 @@ impl Planner {
             }
             if good {
                 break;
+            }
+        }
+        // Neither pointing nor the current orientation can be taken at the temporary target
+        // (joint limits): try pointing directions over the sphere and keep the one the arm
+        // reaches best. The MPC trades about 1 cm of position for 1 rad of orientation with the
+        // thesis' weights, so an unreachable orientation left `cluttered` runs 2–4 cm short of
+        // targets near the edge of the workspace.
+        if best.as_ref().is_some_and(|(_, b)| b.residual >= IK_TOLERANCE) {
+            for u in &self.orientation_candidates {
+                let Some(a) = orientation_toward(&temp, &(temp + u)) else {
+                    continue;
+                };
+                let end = Vector6::new(temp.x, temp.y, temp.z, a.x, a.y, here.z);
+                let path =
+                    JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
+                if best
+                    .as_ref()
+                    .is_none_or(|(_, b)| path.residual < b.residual)
+                {
+                    let good = path.residual < IK_TOLERANCE;
+                    best = Some((end, path));
+                    if good {
+                        break;
+                    }
+                }
             }
         }
         let (end, path) = best.expect("two candidates were tried");

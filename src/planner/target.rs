@@ -119,3 +119,55 @@ pub fn orientation_toward(from: &Vector3<f64>, to: &Vector3<f64>) -> Option<Vect
     let theta = (u.x * u.x + u.y * u.y).sqrt().atan2(u.z);
     Some(Vector3::new(phi, theta, 0.0))
 }
+
+/// Exploration when the target shifting has stalled for long (beyond the thesis): among the
+/// free directions (readings beyond `free_beyond`), the point of each inside the polytope (kept
+/// `inset` from its faces) that is farthest from where the end effector has recently been
+/// (`visited`), plus `progress_weight` times how much nearer the target it is than p_EE. The
+/// local shifting of Alg. 3.3 picks nearly the same direction at every call from the same spot
+/// and oscillates; this moves the arm somewhere it has not been. `None` without free rays.
+#[allow(clippy::too_many_arguments)]
+pub fn explore_target(
+    scan: &Scan,
+    poly: &Polytope,
+    p_ee: &Vector3<f64>,
+    p_target: &Vector3<f64>,
+    free_beyond: f64,
+    inset: f64,
+    visited: &[Vector3<f64>],
+    progress_weight: f64,
+) -> Option<TempTarget> {
+    let inset = inset.clamp(0.0, poly.margin(p_ee).max(0.0));
+    let d0 = (p_target - p_ee).norm();
+    let mut best: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
+    for (p, &d) in scan.points.iter().zip(&scan.distances) {
+        if d <= free_beyond {
+            continue;
+        }
+        let t = poly.clip_segment_inset(p_ee, p, inset);
+        let c = p_ee + (p - p_ee) * (t * INSIDE_FRACTION);
+        let novelty = visited
+            .iter()
+            .map(|v| (c - v).norm())
+            .fold(f64::INFINITY, f64::min);
+        let novelty = if novelty.is_finite() { novelty } else { 0.0 };
+        let score = novelty + progress_weight * (d0 - (p_target - c).norm());
+        if best.as_ref().is_none_or(|(s, _, _)| score > *s) {
+            best = Some((score, c, *p));
+        }
+    }
+    best.map(|(_, point, aim)| {
+        let v = aim - p_ee;
+        let cosine = if v.norm() > 1e-12 && d0 > 1e-12 {
+            v.dot(&(p_target - p_ee)) / (v.norm() * d0)
+        } else {
+            0.0
+        };
+        TempTarget {
+            point,
+            aim,
+            visible: false,
+            cosine,
+        }
+    })
+}

@@ -117,8 +117,11 @@ impl Default for RunConfig {
             },
             // Remember returns for 5 s (the LiDAR rides on the end effector and loses sight of
             // what the upper arm passes): cluttered 0..30 collision steps 106 → 12.
+            // k-means warm-started from the last scan's centroids: the loop clusters every
+            // step, and fresh k-means++ seeding took half the loop's time with the memory.
             perception: PerceptionParams {
                 memory_time: 5.0,
+                kmeans_warm_start: true,
                 ..PerceptionParams::default()
             },
             // Link bodies, not joint origins: measured in the closed loop (README).
