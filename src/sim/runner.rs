@@ -111,8 +111,13 @@ impl Default for RunConfig {
             lidar: LidarParams::default(),
             // Retrace the trail home (cluttered 0..30 with the two settings below: returns
             // stuck on 6 seeds → TODO).
+            // The final approach (target inside the polytope) relaxes d_i/d_s by 2 cm instead of
+            // the thesis' 1 cm: the loop's 3 cm body margin sits on top of them, and at 1 cm
+            // 8 of 100 `cluttered` runs stopped 2–9 cm short of the target (seeds 33, 69, 73
+            // reach it at 2 cm; at 2.5 cm seed 73 touches an obstacle).
             planner: PlannerParams {
                 retrace: true,
+                relax_inside: 0.02,
                 ..PlannerParams::default()
             },
             // Remember returns for 5 s (the LiDAR rides on the end effector and loses sight of
