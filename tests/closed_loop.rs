@@ -20,13 +20,12 @@ fn run_ok(name: &str, seed: Option<u64>, plant: PlantKind) -> twin::sim::RunResu
 /// Scenarios that the default configuration completes in the physics plant: target reached,
 /// home reached, the truth saw no contact with obstacles, ground or itself, and no joint left
 /// its limits. (`table` gets stuck above the table top and `dynamic` is hit by its moving
-/// obstacle today; see the README's closed-loop table.)
+/// obstacle today; see the README's closed-loop table. `cluttered` is random: its seeds are checked as a batch below.)
 #[test]
 fn scenarios_reach_and_return_without_true_collisions() {
     for (name, seed) in [
         ("circle", None),
         ("test2", None),
-        ("cluttered", Some(1)),
         ("test1", None),
         ("sphere", None),
     ] {
@@ -213,6 +212,35 @@ fn cli_validate_reports_json() {
         assert!(v.get(k).is_some(), "field {k}");
     }
     assert_eq!(v["runs"], 2);
+}
+
+/// `cluttered` over seeds 0..9 (the loop is chaotic: which seeds get stuck changes with any
+/// change of the controller, so the claim is a rate, as `twin validate` measures it): no run
+/// may touch an obstacle, the ground or itself or leave a joint limit, and most must succeed
+/// (0..100 with the defaults: 72 of 100, all failures stuck; README).
+#[test]
+fn cluttered_seeds_never_collide_and_mostly_succeed() {
+    let sc = Scenario::resolve("cluttered").unwrap();
+    let r = twin::sim::validate::validate(&sc, 0..9, &RunConfig::default(), 2, &|_, _| {}).unwrap();
+    assert_eq!(r.runs, 9);
+    assert_eq!(r.collisions, 0, "{:?}", r.failures);
+    assert_eq!(r.self_collisions, 0, "{:?}", r.failures);
+    assert_eq!(r.limit_violations, 0, "{:?}", r.failures);
+    assert!(r.min_clearance_m > 0.0, "{}", r.min_clearance_m);
+    assert!(
+        r.succeeded >= 5,
+        "{} of 9 succeeded: {:?}",
+        r.succeeded,
+        r.failures
+    );
+    for f in &r.failures {
+        assert!(
+            f.reason.starts_with("stuck"),
+            "seed {}: {}",
+            f.seed,
+            f.reason
+        );
+    }
 }
 
 /// `--set KEY=VALUE` reaches any field of the run configuration and names what was wrong.

@@ -373,24 +373,26 @@ impl Planner {
                     )
                 })
                 .flatten();
-            let tt = explore.unwrap_or_else(|| temp_target(
-                scan,
-                &poly,
-                &p_ee,
-                p_target,
-                pp.eps_bar,
-                pp.tol_sc,
-                max_cos,
-                // flag₁ allows the direct approach only when not stuck; while stalled, a
-                // direct attempt that made no progress is followed by a shifted one and vice
-                // versa (a path blocked by a moving obstacle may clear; `dynamic`).
-                if stalled {
-                    !self.last_direct
-                } else {
-                    self.flag1 == 1
-                },
-                pp.d_security,
-            ));
+            let tt = explore.unwrap_or_else(|| {
+                temp_target(
+                    scan,
+                    &poly,
+                    &p_ee,
+                    p_target,
+                    pp.eps_bar,
+                    pp.tol_sc,
+                    max_cos,
+                    // flag₁ allows the direct approach only when not stuck; while stalled, a
+                    // direct attempt that made no progress is followed by a shifted one and vice
+                    // versa (a path blocked by a moving obstacle may clear; `dynamic`).
+                    if stalled {
+                        !self.last_direct
+                    } else {
+                        self.flag1 == 1
+                    },
+                    pp.d_security,
+                )
+            });
             let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
             (
                 tt.point,
@@ -443,14 +445,16 @@ impl Planner {
         // reaches best. The MPC trades about 1 cm of position for 1 rad of orientation with the
         // thesis' weights, so an unreachable orientation left `cluttered` runs 2–4 cm short of
         // targets near the edge of the workspace.
-        if best.as_ref().is_some_and(|(_, b)| b.residual >= IK_TOLERANCE) {
+        if best
+            .as_ref()
+            .is_some_and(|(_, b)| b.residual >= IK_TOLERANCE)
+        {
             for u in &self.orientation_candidates {
                 let Some(a) = orientation_toward(&temp, &(temp + u)) else {
                     continue;
                 };
                 let end = Vector6::new(temp.x, temp.y, temp.z, a.x, a.y, here.z);
-                let path =
-                    JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
+                let path = JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
                 if best
                     .as_ref()
                     .is_none_or(|(_, b)| path.residual < b.residual)
