@@ -53,6 +53,11 @@ pub fn closest_to_points(
 }
 
 /// Alg. 3.6 with link bodies: the nearest member of each cluster to each link segment.
+///
+/// One pass over the cloud with the six segments inside (each point is loaded once), the
+/// segments' b − a and |b − a|² precomputed (the arithmetic of [`closest_on_segment`], so the
+/// results are bit-identical): the loop calls this every control step, on the current returns
+/// plus the memory's.
 pub fn closest_to_segments(
     points: &[Vector3<f64>],
     clusters: &Clusters,
@@ -60,21 +65,33 @@ pub fn closest_to_segments(
     out: &mut ObstaclePoints,
 ) {
     let k = clusters.centroids.len().min(MAX_CLUSTERS);
-    for (i, (a, b)) in links.iter().enumerate() {
-        let mut slots = [(f64::INFINITY, usize::MAX); MAX_CLUSTERS];
-        for (j, (p, &l)) in points.iter().zip(&clusters.labels).enumerate() {
-            if l >= k {
-                continue;
-            }
-            let d = (p - closest_on_segment(a, b, p)).norm_squared();
-            if d < slots[l].0 {
-                slots[l] = (d, j);
+    let segs: [(Vector3<f64>, Vector3<f64>, f64); N_JOINTS] = std::array::from_fn(|i| {
+        let (a, b) = links[i];
+        let ab = b - a;
+        let l2 = ab.norm_squared();
+        (a, ab, l2)
+    });
+    let mut slots = [[(f64::INFINITY, usize::MAX); MAX_CLUSTERS]; N_JOINTS];
+    for (j, (p, &l)) in points.iter().zip(&clusters.labels).enumerate() {
+        if l >= k {
+            continue;
+        }
+        for (slot, (a, ab, l2)) in slots.iter_mut().zip(&segs) {
+            let c = if *l2 < 1e-24 {
+                *a
+            } else {
+                a + ab * ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+            };
+            let d = (p - c).norm_squared();
+            if d < slot[l].0 {
+                slot[l] = (d, j);
             }
         }
-        let list = &mut out.per_link[i];
+    }
+    for (list, slot) in out.per_link.iter_mut().zip(&slots) {
         list.clear();
         list.extend(
-            slots[..k]
+            slot[..k]
                 .iter()
                 .filter(|s| s.1 != usize::MAX)
                 .map(|s| points[s.1]),
