@@ -313,10 +313,11 @@ fn obstacle_distances(run: &RunData) -> Result<Figure> {
     }
     let cols = if cells.len() <= 4 { 2 } else { 4 };
     Ok(Figure {
-        title: format!("Distance from each link to each obstacle: {}", run.title),
+        title: format!("Link–obstacle distances: {}", run.title),
         cells,
         cols,
-        cell: (520, 360),
+        // Wide enough for the title with two columns (520 cut it at both ends).
+        cell: (640, 380),
     })
 }
 
