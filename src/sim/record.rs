@@ -132,6 +132,9 @@ pub struct RunSummary {
     pub truth: TruthSummary,
     /// The limits and distances the run was held to (what `twin report` draws as limit lines).
     pub constraints: ConstraintSummary,
+    /// Every setting of the run (`twin config`'s keys, `--set` overrides applied), so that a
+    /// summary says exactly how it was produced.
+    pub config: RunConfig,
 }
 
 /// The limits and security distances of a run, as `summary.json` records them for reports.
@@ -248,6 +251,7 @@ impl RunSummary {
             failure: reason,
             truth: truth.clone(),
             constraints: ConstraintSummary::of(config),
+            config: config.clone(),
         }
     }
 
