@@ -333,6 +333,11 @@ pub struct MpcParams {
     /// bodies (their URDF collision primitives) instead of the thesis' six pairs of joint-frame
     /// origins; `self_body_d_i` / `self_body_d_s` are then surface-to-surface distances.
     pub self_bodies: bool,
+    /// Worst-case speed at which any obstacle may approach [m/s] (0 = static obstacles, the
+    /// thesis): every obstacle damper assumes its point comes `obstacle_speed · s · T_s` closer
+    /// by predicted step s and keeps approaching at that speed, as speed-and-separation
+    /// monitoring bounds a moving obstacle without measuring it.
+    pub obstacle_speed: f64,
     /// Influence distance of the body self-collision dampers [m].
     pub self_body_d_i: f64,
     /// Security distance of the body self-collision dampers [m].
@@ -375,6 +380,7 @@ impl Default for MpcParams {
             self_collision: true,
             link_model: LinkModel::JointOrigins,
             self_bodies: false,
+            obstacle_speed: 0.0,
             self_body_d_i: 0.035,
             self_body_d_s: 0.015,
             escape_share: 0.5,

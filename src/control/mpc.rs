@@ -721,9 +721,16 @@ impl IkMpc {
             let fk = &self.fk[s];
             let zeta = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
             for link in 1..=N_JOINTS {
+                // Obstacles that may move (speed-and-separation style): by predicted step s an
+                // obstacle point may have come `grow` closer, and it may keep approaching at
+                // `obstacle_speed`, which the link must outrun.
+                let grow = p.obstacle_speed * s as f64 * ts;
                 for (j, o) in inp.obstacles.get(link).iter().enumerate() {
                     let (pt, jac) = link_point(fk, link, o, segments);
-                    if let Some(vd) = VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i, inp.d_s) {
+                    if let Some(mut vd) =
+                        VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i + grow, inp.d_s + grow)
+                    {
+                        vd.rhs -= p.obstacle_speed;
                         let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                         let tag = RowTag::new(RowKind::Obstacle, link, j, s);
                         diag.obstacle_rows +=
