@@ -267,3 +267,49 @@ fn polytopes_do_not_reach_into_obstacles_between_rays() {
     );
     assert_eq!(ground_inflated, 0, "nor into the ground");
 }
+
+/// Retracing: towards a goal on the trail (home) that an obstacle hides, the planner aims at the
+/// trail point it came by; without retracing it does not. (The orientation it asks for there is
+/// the recorded one when the IK can follow the segment to it, else the planner's usual
+/// fallbacks; here the IK check picks a fallback, so only the position is asserted.)
+#[test]
+fn retrace_aims_back_along_the_trail_towards_a_visited_goal() {
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
+    let chain = Chain::mycobot280();
+    let lidar_p = LidarParams::default();
+    let mut lidar = Lidar::new(&lidar_p).unwrap();
+    let q0 = JointVector::new(0.4, 0.0, 0.4, 0.0, -1.2, 0.0);
+    let q1 = JointVector::new(0.9, -0.2, 0.5, 0.0, -1.2, 0.0);
+    let q2 = JointVector::new(1.4, -0.4, 0.6, 0.0, -1.2, 0.0);
+    let (home, p1, p2) = (
+        chain.fk(&q0).ee_position(),
+        chain.fk(&q1).ee_position(),
+        chain.fk(&q2).ee_position(),
+    );
+    assert!((p2 - home).norm() > 0.1, "the arm must have moved");
+    let empty = SceneGeometry::new(&[], -10.0);
+    let far_target = Vector3::new(0.0, 0.25, 0.25);
+    // A sphere between the last pose and home hides home.
+    let centre = p2 + (home - p2) * 0.5;
+    let wall = SceneGeometry::new(
+        &[Obstacle::sphere("wall", centre, 0.3 * (home - p2).norm())],
+        -10.0,
+    );
+    for retrace in [true, false] {
+        let mut pl = planner(PlannerParams {
+            retrace,
+            ..PlannerParams::default()
+        });
+        pl.plan(&lidar.scan(&empty, &home, 0.0), &q0, &far_target, 0.0);
+        pl.plan(&lidar.scan(&empty, &p1, 1.0), &q1, &far_target, 1.0);
+        let scan = lidar.scan(&wall, &p2, 2.0);
+        let plan = pl.plan(&scan, &q2, &home, 2.0);
+        assert!(!plan.target_inside, "home must be hidden");
+        let back = (plan.temp_target - p1).norm() < 1e-9;
+        assert_eq!(
+            back, retrace,
+            "retrace {retrace}: aimed at {:?}",
+            plan.temp_target
+        );
+    }
+}
