@@ -120,6 +120,23 @@ pub struct SelfWitness {
     pub local_b: Vector3<f64>,
 }
 
+/// [`SELF_COLLISION_PAIRS`] as body-fixed points: the origin of frame k is fixed to body k, so
+/// its coordinates in body k's frame are the same at every configuration.
+fn origin_pairs(chain: &Chain) -> [SelfWitness; SELF_COLLISION_PAIRS.len()] {
+    let fk = chain.fk(&JointVector::zeros());
+    let local = |k: usize| {
+        fk.bodies[k]
+            .inverse_transform_point(&nalgebra::Point3::from(fk.frame_origin(k)))
+            .coords
+    };
+    SELF_COLLISION_PAIRS.map(|(a, b)| SelfWitness {
+        body_a: a,
+        local_a: local(a),
+        body_b: b,
+        local_b: local(b),
+    })
+}
+
 /// Diagnostics of one step.
 #[derive(Clone, Copy, Debug)]
 pub struct MpcDiagnostics {
@@ -222,6 +239,8 @@ pub struct IkMpc {
     /// Body-fixed witness points of nearby non-adjacent body pairs, set before each step when
     /// `params.self_bodies` is on (see [`IkMpc::set_self_witnesses`]).
     self_witnesses: Vec<SelfWitness>,
+    /// The thesis' self-collision pairs of joint-frame origins as body-fixed points.
+    origin_pairs: [SelfWitness; SELF_COLLISION_PAIRS.len()],
     params: MpcParams,
     qmin: JointVector,
     qmax: JointVector,
@@ -308,9 +327,11 @@ impl IkMpc {
             ..Default::default()
         };
         qp.reserve(m, max_rows);
+        let origin_pairs = origin_pairs(&chain);
         Ok(IkMpc {
             chain,
             self_witnesses: Vec::with_capacity(16),
+            origin_pairs,
             qmin: JointVector::from_column_slice(&lo),
             qmax: JointVector::from_column_slice(&hi),
             vmax,
@@ -738,39 +759,21 @@ impl IkMpc {
                     }
                 }
             }
-            if p.self_collision && p.self_bodies {
+            if p.self_collision {
+                // Both models are pairs of points fixed to two bodies: the closest points of
+                // nearby non-adjacent bodies (`self_bodies`), or the thesis' six pairs of joint
+                // origins, with their own distances.
+                let (pairs, d_i, d_s) = if p.self_bodies {
+                    (&self.self_witnesses[..], p.self_body_d_i, p.self_body_d_s)
+                } else {
+                    (&self.origin_pairs[..], p.self_d_i, p.self_d_s)
+                };
                 let zs = zeta_schedule(p.self_zeta_init, p.self_zeta_end, s, m);
-                for (pi, w) in self.self_witnesses.iter().enumerate() {
-                    let pa = fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a);
-                    let pb = fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b);
-                    let jac = fk.point_jacobian(w.body_a, &pa.coords)
-                        - fk.point_jacobian(w.body_b, &pb.coords);
-                    if let Some(vd) = VelocityDamper::new(
-                        &pa.coords,
-                        &pb.coords,
-                        &jac,
-                        zs,
-                        p.self_body_d_i,
-                        p.self_body_d_s,
-                    ) {
-                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
-                        let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
-                        diag.self_rows +=
-                            push_damper(qp, &mut rb, &self.amax, s, &vd, tag, &mut diag);
-                    }
-                }
-            } else if p.self_collision {
-                let zs = zeta_schedule(p.self_zeta_init, p.self_zeta_end, s, m);
-                for (pi, &(a, b)) in SELF_COLLISION_PAIRS.iter().enumerate() {
-                    let jac = fk.frame_jacobian(a) - fk.frame_jacobian(b);
-                    if let Some(vd) = VelocityDamper::new(
-                        &fk.frame_origin(a),
-                        &fk.frame_origin(b),
-                        &jac,
-                        zs,
-                        p.self_d_i,
-                        p.self_d_s,
-                    ) {
+                for (pi, w) in pairs.iter().enumerate() {
+                    let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
+                    let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
+                    let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
+                    if let Some(vd) = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s) {
                         let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                         let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
                         diag.self_rows +=
