@@ -192,6 +192,8 @@ pub struct PlannerParams {
     pub stall_time: f64,
     /// Progress towards the goal that resets the stall clock [m].
     pub stall_progress: f64,
+    /// flag₁ restarts at 1 after this value (0 = never, the thesis' monotone decay).
+    pub flag_cycle: u32,
     /// After this many consecutive stalled plans (flag₁), aim at the free point farthest from
     /// the recent trail instead (`planner::target::explore_target`); 0 = never.
     pub explore_after: u32,
@@ -231,6 +233,7 @@ impl Default for PlannerParams {
             d_obs_bar: 0.05,
             stall_time: 1.5,
             stall_progress: 0.005,
+            flag_cycle: 0,
             explore_after: 0,
             explore_memory: 40,
             explore_progress_weight: 0.5,

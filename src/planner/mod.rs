@@ -349,6 +349,12 @@ impl Planner {
             if p_obs6 < pp.d_obs_bar || stalled {
                 max_cos = 0.5f64.powf(0.8 * self.flag1 as f64);
                 self.flag1 += 1;
+                // Once the shift is nearly perpendicular (flag₁ past `flag_cycle`), start the
+                // decay over: stuck for good, the printed decay ends at max_cos → 0 and keeps
+                // aiming sideways (`table`: hovering above the table top).
+                if pp.flag_cycle > 0 && self.flag1 > pp.flag_cycle {
+                    self.flag1 = 1;
+                }
             } else {
                 self.flag1 = 1;
             }
