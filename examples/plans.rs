@@ -13,8 +13,7 @@ fn main() {
     // Extra settings as in `twin --set`: TWIN_SET="planner.retrace=true perception.memory_time=5".
     if let Ok(sets) = std::env::var("TWIN_SET") {
         for kv in sets.split_whitespace() {
-            let (k, v) = kv.split_once('=').expect("KEY=VALUE");
-            cfg.set(k, v).expect("a valid setting");
+            cfg.set_pair(kv).expect("a valid KEY=VALUE setting");
         }
     }
     let seed = args.get(3).and_then(|s| s.parse().ok());

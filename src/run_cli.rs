@@ -107,10 +107,7 @@ impl RunFlags {
         c.goal_tolerance = self.goal_tolerance;
         c.time_limit = self.time_limit;
         for kv in &self.set {
-            let (k, v) = kv
-                .split_once('=')
-                .ok_or_else(|| Error::invalid("--set", format!("'{kv}' is not KEY=VALUE")))?;
-            c.set(k.trim(), v.trim())?;
+            c.set_pair(kv)?;
         }
         c.validate()?;
         Ok(c)

@@ -51,6 +51,26 @@ pub struct Polytope {
     pub d_min: f64,
 }
 
+/// The plane (unit normal, offset n·x ≤ offset) of hull triangle (a, b, c), its normal pointing
+/// away from the interior point `inside`; `None` for a degenerate triangle.
+pub(super) fn face_plane(
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    c: &Vector3<f64>,
+    inside: &Vector3<f64>,
+) -> Option<(Vector3<f64>, f64)> {
+    let n = (b - a).cross(&(c - a));
+    let len = n.norm();
+    if len < 1e-18 {
+        return None;
+    }
+    let mut n = n / len;
+    if n.dot(&(inside - a)) > 0.0 {
+        n = -n;
+    }
+    Some((n, n.dot(a)))
+}
+
 impl Polytope {
     /// Smallest slack min_i (b_i − n_i·p): ≥ 0 inside.
     pub fn margin(&self, p: &Vector3<f64>) -> f64 {
@@ -284,33 +304,14 @@ impl PolytopeBuilder {
         let Ok((hv, ht)) = parry3d_f64::transformation::try_convex_hull(&pts) else {
             return false;
         };
-        for t in &ht {
-            let a = Vector3::new(
-                hv[t[0] as usize].x,
-                hv[t[0] as usize].y,
-                hv[t[0] as usize].z,
-            );
-            let b = Vector3::new(
-                hv[t[1] as usize].x,
-                hv[t[1] as usize].y,
-                hv[t[1] as usize].z,
-            );
-            let c = Vector3::new(
-                hv[t[2] as usize].x,
-                hv[t[2] as usize].y,
-                hv[t[2] as usize].z,
-            );
-            let n = (b - a).cross(&(c - a));
-            let len = n.norm();
-            if len < 1e-18 {
-                continue;
-            }
-            let mut n = n / len;
-            if n.dot(&(p - a)) > 0.0 {
-                n = -n;
-            }
-            self.planes.push((n, n.dot(&a)));
-        }
+        let at = |i: u32| {
+            let v = hv[i as usize];
+            Vector3::new(v.x, v.y, v.z)
+        };
+        self.planes.extend(
+            ht.iter()
+                .filter_map(|t| face_plane(&at(t[0]), &at(t[1]), &at(t[2]), p)),
+        );
         true
     }
 

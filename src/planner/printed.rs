@@ -21,7 +21,7 @@
 use nalgebra::Vector3;
 use parry3d_f64::math::Vector as PVec;
 
-use super::polytope::{vertices_of, NoFreeSpace, Polytope};
+use super::polytope::{face_plane, vertices_of, NoFreeSpace, Polytope};
 use super::sphere::DirectionMesh;
 use crate::perception::Scan;
 use crate::robot::Workspace;
@@ -35,20 +35,10 @@ fn hull_planes(pts: &[Vector3<f64>], c: &Vector3<f64>) -> Option<Vec<(Vector3<f6
         let v = hv[i as usize];
         Vector3::new(v.x, v.y, v.z)
     };
-    let mut planes = Vec::with_capacity(ht.len());
-    for t in &ht {
-        let (a, b, d) = (at(t[0]), at(t[1]), at(t[2]));
-        let n = (b - a).cross(&(d - a));
-        let len = n.norm();
-        if len < 1e-18 {
-            continue;
-        }
-        let mut n = n / len;
-        if n.dot(&(c - a)) > 0.0 {
-            n = -n;
-        }
-        planes.push((n, n.dot(&a)));
-    }
+    let planes = ht
+        .iter()
+        .filter_map(|t| face_plane(&at(t[0]), &at(t[1]), &at(t[2]), c))
+        .collect();
     Some(planes)
 }
 

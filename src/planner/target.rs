@@ -22,12 +22,29 @@ pub struct TempTarget {
 /// strictly inside (the printed 1000-sample search lands within 1/1000 of the boundary too).
 const INSIDE_FRACTION: f64 = 0.999;
 
+/// Stop short of the free-space boundary by `inset`, but never behind the start.
+fn usable_inset(poly: &Polytope, p_ee: &Vector3<f64>, inset: f64) -> f64 {
+    inset.clamp(0.0, poly.margin(p_ee).max(0.0))
+}
+
+/// The farthest point of the segment p_EE → `aim` inside the polytope eroded by `inset`.
+fn clip_toward(
+    poly: &Polytope,
+    p_ee: &Vector3<f64>,
+    aim: &Vector3<f64>,
+    inset: f64,
+) -> Vector3<f64> {
+    let t = poly.clip_segment_inset(p_ee, aim, inset);
+    p_ee + (aim - p_ee) * (t * INSIDE_FRACTION)
+}
+
 /// Algorithm 3.3. Candidates are readings with distance > min(ε̄, ‖p_target − p_EE‖)
 /// (max-range readings included: they are free directions). The printed rule is distance > ε̄;
 /// a ray that runs past a target nearer than ε̄ before it hits anything sees that target all the
 /// same, so such rays count as free as well (`table`: the floor 0.33 m below the end effector
-/// made every downward ray a non-candidate, and the target 0.18 m away never visible). Visibility needs a candidate with cosine > TOL_sc and `allow_visible`
-/// (Alg. 3.5's flag₁: not stuck). Otherwise the candidate with the largest cosine below
+/// made every downward ray a non-candidate, and the target 0.18 m away never visible).
+/// Visibility needs a candidate with cosine > TOL_sc and `allow_visible` (Alg. 3.5's flag₁: not
+/// stuck). Otherwise the candidate with the largest cosine below
 /// `max_cos` is the aim. The temporary target is the farthest point of the segment p_EE → aim
 /// inside the polytope, computed exactly instead of on 1000 samples, and kept `inset` inside its
 /// faces (the planner passes d̄_s: the end effector is a body, and aiming it at the very boundary
@@ -46,12 +63,8 @@ pub fn temp_target(
 ) -> TempTarget {
     let to_target = p_target - p_ee;
     let dist = to_target.norm();
-    // Stop short of the free-space boundary by `inset` (but never behind the start).
-    let inset = inset.clamp(0.0, poly.margin(p_ee).max(0.0));
-    let clip = |aim: &Vector3<f64>| {
-        let t = poly.clip_segment_inset(p_ee, aim, inset);
-        p_ee + (aim - p_ee) * (t * INSIDE_FRACTION)
-    };
+    let inset = usable_inset(poly, p_ee, inset);
+    let clip = |aim: &Vector3<f64>| clip_toward(poly, p_ee, aim, inset);
     if dist < 1e-12 {
         return TempTarget {
             point: *p_ee,
@@ -137,15 +150,14 @@ pub fn explore_target(
     visited: &[Vector3<f64>],
     progress_weight: f64,
 ) -> Option<TempTarget> {
-    let inset = inset.clamp(0.0, poly.margin(p_ee).max(0.0));
+    let inset = usable_inset(poly, p_ee, inset);
     let d0 = (p_target - p_ee).norm();
     let mut best: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
     for (p, &d) in scan.points.iter().zip(&scan.distances) {
         if d <= free_beyond {
             continue;
         }
-        let t = poly.clip_segment_inset(p_ee, p, inset);
-        let c = p_ee + (p - p_ee) * (t * INSIDE_FRACTION);
+        let c = clip_toward(poly, p_ee, p, inset);
         let novelty = visited
             .iter()
             .map(|v| (c - v).norm())

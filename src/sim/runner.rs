@@ -223,6 +223,14 @@ impl RunConfig {
 }
 
 impl RunConfig {
+    /// [`RunConfig::set`] from one `KEY=VALUE` string (as `--set` takes it).
+    pub fn set_pair(&mut self, kv: &str) -> Result<()> {
+        let (k, v) = kv
+            .split_once('=')
+            .ok_or_else(|| Error::invalid("--set", format!("'{kv}' is not KEY=VALUE")))?;
+        self.set(k.trim(), v.trim())
+    }
+
     /// Sets the field at dotted `path` (e.g. `planner.d_security`, `body_margin`,
     /// `mpc.w`) to `value`, a TOML literal (`0.03`, `true`, `[1, 2, 3, 4, 5, 6]`,
     /// `"clarabel"`). Unknown paths and values of the wrong type are errors naming the path.
