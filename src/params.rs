@@ -258,6 +258,12 @@ pub struct PerceptionParams {
     /// Start each k-means from the previous scan's centroids instead of a fresh k-means++
     /// seeding (same fixed point, a few passes instead of many; off = seeded every scan).
     pub kmeans_warm_start: bool,
+    /// Lloyd iterations per scan when warm-started (0 = until converged, at most
+    /// `kmeans_max_iter`). Scans come every control step and barely differ, so one iteration
+    /// per scan is k-means run online: the centroids converge across scans, and the partition
+    /// only decides which returns are each link's obstacle points (the nearest return overall
+    /// is always one of them).
+    pub kmeans_warm_iter: usize,
     /// Keep returns of past scans this long for the closest-point search (0 = the thesis:
     /// the current scan only); see `perception::memory` [s].
     pub memory_time: f64,
@@ -274,6 +280,7 @@ impl Default for PerceptionParams {
             kmeans_seed: 0x5eed,
             kmeans_max_iter: 50,
             kmeans_warm_start: false,
+            kmeans_warm_iter: 0,
             memory_time: 0.0,
             memory_voxel: 0.015,
             memory_period: 0.1,

@@ -52,12 +52,17 @@ pub fn closest_to_points(
     closest_to_segments(points, clusters, &segs, out);
 }
 
+/// Points per block of [`closest_to_segments`]: the block's coordinates are copied into
+/// fixed-size arrays so the distance loop vectorises.
+const BLOCK: usize = 64;
+
 /// Alg. 3.6 with link bodies: the nearest member of each cluster to each link segment.
 ///
-/// One pass over the cloud with the six segments inside (each point is loaded once), the
-/// segments' b − a and |b − a|² precomputed (the arithmetic of [`closest_on_segment`], so the
-/// results are bit-identical): the loop calls this every control step, on the current returns
-/// plus the memory's.
+/// The loop calls this every control step, on the current returns plus the memory's (about
+/// 3000 points): the cloud is taken in blocks of [`BLOCK`] points laid out as x, y, z arrays,
+/// the squared distance of each to a segment computed for the whole block in one branch-free,
+/// vectorisable loop, then each cluster's best kept. The arithmetic is [`closest_on_segment`]'s,
+/// so the points are bit-identical to it.
 pub fn closest_to_segments(
     points: &[Vector3<f64>],
     clusters: &Clusters,
@@ -65,6 +70,7 @@ pub fn closest_to_segments(
     out: &mut ObstaclePoints,
 ) {
     let k = clusters.centroids.len().min(MAX_CLUSTERS);
+    // (a, b − a, |b − a|²); a degenerate segment is its point a (t = 0).
     let segs: [(Vector3<f64>, Vector3<f64>, f64); N_JOINTS] = std::array::from_fn(|i| {
         let (a, b) = links[i];
         let ab = b - a;
@@ -72,19 +78,34 @@ pub fn closest_to_segments(
         (a, ab, l2)
     });
     let mut slots = [[(f64::INFINITY, usize::MAX); MAX_CLUSTERS]; N_JOINTS];
-    for (j, (p, &l)) in points.iter().zip(&clusters.labels).enumerate() {
-        if l >= k {
-            continue;
+    let (mut x, mut y, mut z) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+    let mut d2 = [0.0; BLOCK];
+    let n = points.len().min(clusters.labels.len());
+    for base in (0..n).step_by(BLOCK) {
+        let m = (n - base).min(BLOCK);
+        for (i, p) in points[base..base + m].iter().enumerate() {
+            x[i] = p.x;
+            y[i] = p.y;
+            z[i] = p.z;
         }
-        for (slot, (a, ab, l2)) in slots.iter_mut().zip(&segs) {
-            let c = if *l2 < 1e-24 {
-                *a
-            } else {
-                a + ab * ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
-            };
-            let d = (p - c).norm_squared();
-            if d < slot[l].0 {
-                slot[l] = (d, j);
+        let labels = &clusters.labels[base..base + m];
+        for (slot, &(a, ab, l2)) in slots.iter_mut().zip(&segs) {
+            let deg = l2 < 1e-24;
+            for i in 0..BLOCK {
+                let (wx, wy, wz) = (x[i] - a.x, y[i] - a.y, z[i] - a.z);
+                let t = (wx * ab.x + wy * ab.y + wz * ab.z) / l2;
+                let t = if deg { 0.0 } else { t.max(0.0).min(1.0) };
+                let (cx, cy, cz) = (
+                    x[i] - (a.x + ab.x * t),
+                    y[i] - (a.y + ab.y * t),
+                    z[i] - (a.z + ab.z * t),
+                );
+                d2[i] = cx * cx + cy * cy + cz * cz;
+            }
+            for (i, &l) in labels.iter().enumerate() {
+                if l < k && d2[i] < slot[l].0 {
+                    slot[l] = (d2[i], base + i);
+                }
             }
         }
     }

@@ -104,14 +104,7 @@ impl KMeans {
         out.labels.resize(points.len(), usize::MAX);
         for it in 0..max_iter.max(1) {
             out.iterations = it + 1;
-            let mut changed = false;
-            for (p, l) in points.iter().zip(out.labels.iter_mut()) {
-                let best = nearest(&out.centroids, p);
-                if best != *l {
-                    *l = best;
-                    changed = true;
-                }
-            }
+            let changed = assign(points, &out.centroids, &mut out.labels);
             if !changed {
                 break;
             }
@@ -132,15 +125,40 @@ impl KMeans {
     }
 }
 
-fn nearest(centroids: &[Vector3<f64>], p: &Vector3<f64>) -> usize {
-    let mut best = 0;
-    let mut bd = f64::INFINITY;
-    for (i, c) in centroids.iter().enumerate() {
-        let d = (p - c).norm_squared();
-        if d < bd {
-            bd = d;
-            best = i;
+/// Points per block of [`assign`].
+const BLOCK: usize = 64;
+
+/// Labels each point with its nearest centroid (the first on ties); true when a label changed.
+/// Blocks of [`BLOCK`] points are laid out as x, y, z arrays so the distance loop over each
+/// centroid vectorises: this runs on ~3000 points every control step.
+fn assign(points: &[Vector3<f64>], centroids: &[Vector3<f64>], labels: &mut [usize]) -> bool {
+    let mut changed = false;
+    let (mut x, mut y, mut z) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+    let mut best = [f64::INFINITY; BLOCK];
+    let mut arg = [0usize; BLOCK];
+    for (pts, lab) in points.chunks(BLOCK).zip(labels.chunks_mut(BLOCK)) {
+        for (i, p) in pts.iter().enumerate() {
+            x[i] = p.x;
+            y[i] = p.y;
+            z[i] = p.z;
+        }
+        best.fill(f64::INFINITY);
+        for (c, cen) in centroids.iter().enumerate() {
+            for i in 0..BLOCK {
+                let (dx, dy, dz) = (x[i] - cen.x, y[i] - cen.y, z[i] - cen.z);
+                let d = dx * dx + dy * dy + dz * dz;
+                if d < best[i] {
+                    best[i] = d;
+                    arg[i] = c;
+                }
+            }
+        }
+        for (l, &a) in lab.iter_mut().zip(&arg) {
+            if *l != a {
+                *l = a;
+                changed = true;
+            }
         }
     }
-    best
+    changed
 }

@@ -93,7 +93,10 @@ impl ObstacleFinder {
                 &self.prev_centroids,
                 p.n_obs,
                 p.kmeans_seed,
-                p.kmeans_max_iter,
+                match p.kmeans_warm_iter {
+                    0 => p.kmeans_max_iter,
+                    n => n.min(p.kmeans_max_iter),
+                },
                 &mut self.clusters,
             );
         } else {

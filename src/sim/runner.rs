@@ -124,9 +124,12 @@ impl Default for RunConfig {
             // what the upper arm passes): cluttered 0..30 collision steps 106 → 12.
             // k-means warm-started from the last scan's centroids: the loop clusters every
             // step, and fresh k-means++ seeding took half the loop's time with the memory.
+            // One Lloyd iteration per scan (online k-means): cluttered 0..100 gave the same
+            // failures as iterating to convergence, with Lloyd 13.5 % → 5 % of the loop.
             perception: PerceptionParams {
                 memory_time: 5.0,
                 kmeans_warm_start: true,
+                kmeans_warm_iter: 1,
                 ..PerceptionParams::default()
             },
             // Link bodies, not joint origins: measured in the closed loop (README).
