@@ -165,6 +165,10 @@ pub struct PlannerParams {
     /// Fraction of the joint velocity and acceleration limits a segment may ask for; segments
     /// are lengthened until they fit (the MPC needs headroom to correct errors).
     pub limit_fraction: f64,
+    /// A segment whose joint path needs this much longer than its time law (max(τ, t_min)) is
+    /// slow: the planner then also tries the pointing directions over the sphere and keeps the
+    /// fastest followable one [s]. Infinite: only when no orientation tried can be followed.
+    pub slow_segment: f64,
     /// Vertex growth step d_step [m] (Algorithm 3.2).
     pub d_step: f64,
     /// Number of polytope vertices n_v (directions spread evenly over the sphere), chosen by
@@ -225,6 +229,7 @@ impl Default for PlannerParams {
             t_inside: 2.0,
             t_min: 0.2,
             limit_fraction: 0.8,
+            slow_segment: f64::INFINITY,
             d_step: 0.005,
             n_vertices: 42,
             d_influence: 0.05,

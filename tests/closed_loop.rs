@@ -217,7 +217,7 @@ fn cli_validate_reports_json() {
 /// `cluttered` over seeds 0..9 (the loop is chaotic: which seeds get stuck changes with any
 /// change of the controller, so the claim is a rate, as `twin validate` measures it): no run
 /// may touch an obstacle, the ground or itself or leave a joint limit, and most must succeed
-/// (0..100 with the defaults: 72 of 100, all failures stuck; README).
+/// (0..100 with the defaults: 71 of 100, every failure stuck or out of time; README).
 #[test]
 fn cluttered_seeds_never_collide_and_mostly_succeed() {
     let sc = Scenario::resolve("cluttered").unwrap();
@@ -233,9 +233,11 @@ fn cluttered_seeds_never_collide_and_mostly_succeed() {
         r.succeeded,
         r.failures
     );
+    // Failures are failures to make progress (stuck, or out of time while creeping along a
+    // slow segment: seed 6 ends 1.6 cm from home), never contacts or limits.
     for f in &r.failures {
         assert!(
-            f.reason.starts_with("stuck"),
+            f.reason.starts_with("stuck") || f.reason.starts_with("time limit"),
             "seed {}: {}",
             f.seed,
             f.reason

@@ -220,3 +220,66 @@ fn return_memory_keeps_out_of_view_returns_and_carves_free_space() {
         assert!(e.contains(k), "{e}");
     }
 }
+
+/// The blocked nearest-centroid pass labels every point with its nearest centroid, across block
+/// boundaries (64 points) and for clouds shorter than one block.
+#[test]
+fn kmeans_labels_are_nearest_centroids_across_blocks() {
+    let mut rng = common::rng(33);
+    for n in [1usize, 5, 63, 64, 65, 128, 200] {
+        let pts: Vec<Vector3<f64>> = (0..n)
+            .map(|_| {
+                Vector3::new(
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(0.0..0.4),
+                )
+            })
+            .collect();
+        let mut c = Clusters::default();
+        KMeans::default().run(&pts, 4, 9, 50, &mut c);
+        assert_eq!(c.labels.len(), n);
+        for (p, &l) in pts.iter().zip(&c.labels) {
+            let d = (p - c.centroids[l]).norm_squared();
+            for (j, q) in c.centroids.iter().enumerate() {
+                assert!(
+                    d <= (p - q).norm_squared(),
+                    "n = {n}: label {l} but centroid {j} is nearer"
+                );
+            }
+        }
+    }
+}
+
+/// One warm Lloyd iteration per scan (`kmeans_warm_iter = 1`) is k-means run online: on a fixed
+/// cloud, repeated calls reach the fixed point a full run from the same start reaches.
+#[test]
+fn one_warm_iteration_per_scan_converges_to_the_full_run() {
+    let mut rng = common::rng(34);
+    let centres = [
+        Vector3::new(0.2, 0.0, 0.1),
+        Vector3::new(-0.2, 0.1, 0.2),
+        Vector3::new(0.0, -0.25, 0.0),
+        Vector3::new(0.0, 0.2, 0.35),
+    ];
+    let pts = blobs(&mut rng, &centres, 80);
+    // A poor start: all four centroids near one blob.
+    let init: Vec<Vector3<f64>> = (0..4)
+        .map(|i| centres[0] + Vector3::new(0.01 * i as f64, 0.0, 0.0))
+        .collect();
+    let mut km = KMeans::default();
+    let mut full = Clusters::default();
+    km.run_from(&pts, &init, 4, 1, 200, &mut full);
+    assert!(full.iterations > 1);
+    let mut online = Clusters::default();
+    let mut start = init.clone();
+    for _ in 0..200 {
+        km.run_from(&pts, &start, 4, 1, 1, &mut online);
+        assert_eq!(online.iterations, 1);
+        start.clone_from(&online.centroids);
+    }
+    assert_eq!(online.labels, full.labels);
+    for (a, b) in online.centroids.iter().zip(&full.centroids) {
+        assert!((a - b).norm() < 1e-12);
+    }
+}

@@ -313,3 +313,54 @@ fn retrace_aims_back_along_the_trail_towards_a_visited_goal() {
         );
     }
 }
+
+/// `planner.slow_segment`: a segment slower than its time law by that much is traded for the
+/// fastest followable pointing direction, so it is never slower than without the option, and
+/// it stays followable when the default was; a non-positive value is refused by name.
+#[test]
+fn slow_segments_are_traded_for_faster_followable_ones() {
+    let chain = Chain::mycobot280();
+    let lidar = LidarParams::default();
+    let mut rng = common::rng(23);
+    let mut faster = 0;
+    for _ in 0..60 {
+        let q = random_pose(&chain, &mut rng);
+        let p = chain.fk(&q).ee_position();
+        let target = chain.fk(&random_pose(&chain, &mut rng)).ee_position();
+        let scene = Scene::random(&mut rng, &p, 12, 0.35, 0.06);
+        let scan = scene.scan(&p, &lidar);
+        let base = planner(PlannerParams::default()).plan(&scan, &q, &target, 1.0);
+        let traded = planner(PlannerParams {
+            slow_segment: 0.5,
+            ..PlannerParams::default()
+        })
+        .plan(&scan, &q, &target, 1.0);
+        assert_eq!(
+            base.temp_target, traded.temp_target,
+            "same temporary target"
+        );
+        if base.ik_residual < 1e-6 {
+            assert!(
+                traded.ik_residual < 1e-6,
+                "a followable segment stays followable"
+            );
+            assert!(traded.segment.duration <= base.segment.duration + 1e-9);
+            if traded.segment.duration < base.segment.duration - 1e-6 {
+                faster += 1;
+            }
+        }
+    }
+    assert!(faster > 0, "some slow segments got faster");
+    let err = Planner::new(
+        Chain::mycobot280(),
+        Workspace::mycobot280(),
+        PlannerParams {
+            slow_segment: 0.0,
+            ..PlannerParams::default()
+        },
+        LidarParams::default(),
+        MotionLimits::default(),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("planner.slow_segment"), "{err}");
+}

@@ -111,6 +111,7 @@ pub fn random_spheres(
 pub fn sphere_scene() -> Result<SphereScene> {
     let chain = Chain::mycobot280();
     let lidar = LidarParams::default();
+    #[allow(clippy::approx_constant)] // the scenario's q_init as written (π/8 to 4 digits)
     let q = JointVector::from_row_slice(&[0.3927, 0.0, 0.3927, 0.0, -2.4435, 0.0]);
     let p = chain.fk(&q).ee_position();
     let target = Vector3::new(-0.1522, -0.2238, 0.2);

@@ -94,7 +94,7 @@ pub fn closest_to_segments(
             for i in 0..BLOCK {
                 let (wx, wy, wz) = (x[i] - a.x, y[i] - a.y, z[i] - a.z);
                 let t = (wx * ab.x + wy * ab.y + wz * ab.z) / l2;
-                let t = if deg { 0.0 } else { t.max(0.0).min(1.0) };
+                let t = if deg { 0.0 } else { t.clamp(0.0, 1.0) };
                 let (cx, cy, cz) = (
                     x[i] - (a.x + ab.x * t),
                     y[i] - (a.y + ab.y * t),

@@ -85,6 +85,32 @@ pub fn return_inflation(scan: &Scan, lidar: &LidarParams, out: &mut Vec<f64>) {
 /// without bound: such stretches are not timed (the MPC's limits take over there).
 const IK_TOLERANCE: f64 = 1e-6;
 
+/// A segment end the planner considered, with its resolved joint path and the duration that
+/// path needs within the joint limits.
+struct Candidate {
+    end: Vector6<f64>,
+    path: JointPath,
+    need: f64,
+}
+
+impl Candidate {
+    /// The whole path can be followed in position.
+    fn good(&self) -> bool {
+        self.path.residual < IK_TOLERANCE
+    }
+
+    /// Followable beats unfollowable; among followable, faster; among unfollowable, the
+    /// smaller residual.
+    fn better_than(&self, other: &Candidate) -> bool {
+        match (self.good(), other.good()) {
+            (true, false) => true,
+            (false, true) => false,
+            (true, true) => self.need < other.need,
+            (false, false) => self.path.residual < other.path.residual,
+        }
+    }
+}
+
 /// One planner call's result.
 #[derive(Clone, Debug)]
 pub struct Plan {
@@ -171,6 +197,15 @@ impl Planner {
         pos("stall_time", params.stall_time)?;
         pos("stall_progress", params.stall_progress)?;
         pos("limit_fraction", params.limit_fraction)?;
+        if !(params.slow_segment > 0.0) {
+            return Err(crate::Error::invalid(
+                "planner.slow_segment",
+                format!(
+                    "{} must be a positive number of seconds (or inf)",
+                    params.slow_segment
+                ),
+            ));
+        }
         for (what, v) in [("max_cos", params.max_cos), ("tol_sc", params.tol_sc)] {
             if !(-1.0..=1.0).contains(&v) {
                 return Err(crate::Error::invalid(
@@ -431,55 +466,54 @@ impl Planner {
             Some(w) => Vector3::new(w[3], w[4], w[5]),
             None => orientation_toward(&p_ee, &toward).unwrap_or(here),
         };
-        let mut best: Option<(Vector6<f64>, JointPath)> = None;
+        let slow = tau.max(pp.t_min) + pp.slow_segment;
+        let limits = &self.limits;
+        let timed = |end: Vector6<f64>, path: JointPath| {
+            let need = path.min_duration(
+                &limits.qd_max,
+                &limits.qdd_max,
+                pp.limit_fraction,
+                IK_TOLERANCE,
+            );
+            Candidate { end, path, need }
+        };
+        let mut best: Option<Candidate> = None;
         for angles in [pointing, here] {
             let end = Vector6::new(temp.x, temp.y, temp.z, angles.x, angles.y, angles.z);
             let path = JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
-            let good = path.residual < IK_TOLERANCE;
-            if best
-                .as_ref()
-                .is_none_or(|(_, b)| path.residual < b.residual)
-            {
-                best = Some((end, path));
+            let c = timed(end, path);
+            let done = c.good() && c.need <= slow;
+            if best.as_ref().is_none_or(|b| c.better_than(b)) {
+                best = Some(c);
             }
-            if good {
+            if done {
                 break;
             }
         }
         // Neither pointing nor the current orientation can be taken at the temporary target
-        // (joint limits): try pointing directions over the sphere and keep the one the arm
-        // reaches best. The MPC trades about 1 cm of position for 1 rad of orientation with the
-        // thesis' weights, so an unreachable orientation left `cluttered` runs 2–4 cm short of
-        // targets near the edge of the workspace.
-        if best
-            .as_ref()
-            .is_some_and(|(_, b)| b.residual >= IK_TOLERANCE)
-        {
+        // (joint limits), or only slowly (near a singular configuration a straight pose
+        // segment asks for joint rates without bound): try pointing directions over the sphere
+        // and keep the one the arm follows best. The MPC trades about 1 cm of position for
+        // 1 rad of orientation with the thesis' weights, so an unreachable orientation left
+        // `cluttered` runs 2–4 cm short of targets near the edge of the workspace.
+        if best.as_ref().is_some_and(|b| !b.good() || b.need > slow) {
             for u in &self.orientation_candidates {
                 let Some(a) = orientation_toward(&temp, &(temp + u)) else {
                     continue;
                 };
                 let end = Vector6::new(temp.x, temp.y, temp.z, a.x, a.y, here.z);
                 let path = JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
-                if best
-                    .as_ref()
-                    .is_none_or(|(_, b)| path.residual < b.residual)
-                {
-                    let good = path.residual < IK_TOLERANCE;
-                    best = Some((end, path));
-                    if good {
-                        break;
-                    }
+                let c = timed(end, path);
+                let done = c.good() && c.need <= slow;
+                if best.as_ref().is_none_or(|b| c.better_than(b)) {
+                    best = Some(c);
+                }
+                if done {
+                    break;
                 }
             }
         }
-        let (end, path) = best.expect("two candidates were tried");
-        let need = path.min_duration(
-            &self.limits.qd_max,
-            &self.limits.qdd_max,
-            pp.limit_fraction,
-            IK_TOLERANCE,
-        );
+        let Candidate { end, path, need } = best.expect("two candidates were tried");
         let duration = tau.max(pp.t_min).max(need);
         let segment = Segment::new(t, duration, pose, end);
         self.map.add(poly.clone(), scan.time);
