@@ -255,10 +255,21 @@ fn run_config_set_reaches_nested_fields_and_names_errors() {
     assert_eq!(c.mpc.w[5], 6.0);
     c.set("perception.memory_time", "0").unwrap();
     assert_eq!(c.perception.memory_time, 0.0);
+    // Bare words are strings: names need no TOML quotes (quoted ones still work).
+    c.set("planner.orient_toward", "target").unwrap();
+    assert_eq!(c.planner.orient_toward, twin::params::OrientToward::Target);
+    c.set("mpc.link_model", "joint-origins").unwrap();
+    assert_eq!(c.mpc.link_model, twin::params::LinkModel::JointOrigins);
+    c.set("mpc.link_model", "\"segments\"").unwrap();
+    assert_eq!(c.mpc.link_model, twin::params::LinkModel::Segments);
+    c.set("planner.slow_segment", "inf").unwrap();
+    assert!(c.planner.slow_segment.is_infinite());
     for (k, v, needle) in [
         ("planner.nope", "1", "nope"),
         ("nope", "1", "nope"),
-        ("planner.d_security", "abc", "not a TOML value"),
+        ("planner.d_security", "[1, 2", "not a TOML value"),
+        ("planner.d_security", "abc", "expected f64"),
+        ("planner.orient_toward", "sideways", "sideways"),
         ("planner.d_security", "true", "expected f64"),
         ("body_margin.x", "1", "body_margin"),
     ] {

@@ -236,12 +236,29 @@ impl RunConfig {
 
     /// Sets the field at dotted `path` (e.g. `planner.d_security`, `body_margin`,
     /// `mpc.w`) to `value`, a TOML literal (`0.03`, `true`, `[1, 2, 3, 4, 5, 6]`,
-    /// `"clarabel"`). Unknown paths and values of the wrong type are errors naming the path.
+    /// `"clarabel"`) or a bare word taken as a string (`target`, `joint-origins`). Unknown paths
+    /// and values of the wrong type are errors naming the path.
     pub fn set(&mut self, path: &str, value: &str) -> Result<()> {
         let bad = |why: String| Error::invalid(format!("--set {path}"), why);
         let mut root = toml::Value::try_from(&*self).map_err(|e| bad(e.to_string()))?;
-        let parsed: toml::Table = toml::from_str(&format!("v = {value}"))
-            .map_err(|_| bad(format!("'{value}' is not a TOML value")))?;
+        // A bare word (`target`, `joint-origins`) is taken as a string, so names need no
+        // shell-quoted TOML quotes; `true`, `false`, `inf` and `nan` keep their TOML meaning.
+        let bare = !value.is_empty()
+            && value
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            && value
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic())
+            && !matches!(value, "true" | "false" | "inf" | "nan");
+        let literal = if bare {
+            format!("v = \"{value}\"")
+        } else {
+            format!("v = {value}")
+        };
+        let parsed: toml::Table =
+            toml::from_str(&literal).map_err(|_| bad(format!("'{value}' is not a TOML value")))?;
         let new = parsed
             .get("v")
             .cloned()
