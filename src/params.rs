@@ -364,6 +364,11 @@ pub struct MpcParams {
     /// When the QP is infeasible, relax each obstacle/self damper the braking sequence violates
     /// to the braking sequence's value and solve once more before falling back to braking.
     pub relax_dampers: bool,
+    /// With it, also relax the position-limit and viability rows the braking sequence violates.
+    /// A state the plant left just outside them (a servo overshoot of 2e-5 rad past q_max)
+    /// makes them unsatisfiable: without this, every QP from there fails and the fallback's
+    /// braking holds the arm where it is, for good (`cluttered` seed 68: 794 fallback steps).
+    pub relax_limits: bool,
     /// Number of linear pieces of the viability (braking) bound; 0 disables it.
     pub viability_pieces: usize,
     /// Margin kept from the position limits by the viability bound \[rad\].
@@ -400,6 +405,7 @@ impl Default for MpcParams {
             self_body_d_s: 0.015,
             escape_share: 0.5,
             relax_dampers: false,
+            relax_limits: false,
             viability_pieces: 3,
             viability_margin: 1e-3,
             max_iterations: 200,

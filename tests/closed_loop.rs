@@ -217,7 +217,7 @@ fn cli_validate_reports_json() {
 /// `cluttered` over seeds 0..9 (the loop is chaotic: which seeds get stuck changes with any
 /// change of the controller, so the claim is a rate, as `twin validate` measures it): no run
 /// may touch an obstacle, the ground or itself or leave a joint limit, and most must succeed
-/// (0..100 with the defaults: 71 of 100, every failure stuck or out of time; README).
+/// (0..100 with the defaults: 70 of 100, every failure stuck or out of time; README).
 #[test]
 fn cluttered_seeds_never_collide_and_mostly_succeed() {
     let sc = Scenario::resolve("cluttered").unwrap();
@@ -243,6 +243,33 @@ fn cluttered_seeds_never_collide_and_mostly_succeed() {
             f.reason
         );
     }
+}
+
+/// Regression (`cluttered` seed 68, physics): a servo overshoot left joints 1 and 5 a few
+/// micro-radians past their upper limits among relaxed obstacle dampers; the position and
+/// viability rows could not be met from there, every QP failed, and the fallback's braking held
+/// the arm in place (794 fallback steps from t = 11.5 s). `mpc.relax_limits` relaxes those rows
+/// to what braking achieves, as the dampers are.
+#[test]
+fn a_joint_left_just_past_its_limit_does_not_freeze_the_arm() {
+    let sc = Scenario::resolve("cluttered").unwrap();
+    let fallbacks = |relax: bool| {
+        let mut cfg = RunConfig {
+            time_limit: Some(16.0),
+            ..RunConfig::default()
+        };
+        cfg.mpc.relax_limits = relax;
+        let r = run(&sc, Some(68), &cfg, &mut |_| true).unwrap();
+        assert_eq!(r.summary.collisions, 0);
+        assert_eq!(r.summary.limit_violations, 0);
+        r.summary.qp_failures
+    };
+    let frozen = fallbacks(false);
+    assert!(
+        frozen > 300,
+        "the deadlock reproduces: {frozen} fallback steps"
+    );
+    assert_eq!(fallbacks(true), 0);
 }
 
 /// `--set KEY=VALUE` reaches any field of the run configuration and names what was wrong.

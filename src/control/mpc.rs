@@ -793,8 +793,9 @@ impl IkMpc {
             && self.qp.max_violation(&self.u_sol) <= ACCEPT_TOL
     }
 
-    /// Raises the right-hand side of every damper row that the braking sequence violates to
-    /// the braking sequence's value; returns whether any row changed.
+    /// Raises the right-hand side of every damper row (and, with `relax_limits`, every position
+    /// and viability row) that the braking sequence violates to the braking sequence's value;
+    /// returns whether any row changed.
     fn relax_dampers(&mut self, inp: &MpcInput) -> bool {
         let m = self.params.horizon;
         let ts = self.params.ts;
@@ -807,7 +808,16 @@ impl IkMpc {
         let mut changed = false;
         for i in 0..self.qp.rows() {
             let kind = self.qp.tags[i].kind();
-            if kind != RowKind::Obstacle as u8 && kind != RowKind::SelfCollision as u8 {
+            let damper = kind == RowKind::Obstacle as u8 || kind == RowKind::SelfCollision as u8;
+            let limit = [
+                RowKind::PositionUpper,
+                RowKind::PositionLower,
+                RowKind::ViabilityUpper,
+                RowKind::ViabilityLower,
+            ]
+            .iter()
+            .any(|&r| kind == r as u8);
+            if !(damper || (limit && self.params.relax_limits)) {
                 continue;
             }
             let ax: f64 = self

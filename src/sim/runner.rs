@@ -138,6 +138,11 @@ impl Default for RunConfig {
             mpc: MpcParams {
                 link_model: LinkModel::Segments,
                 relax_dampers: true,
+                // And the position and viability rows: a servo overshoot that leaves a joint
+                // 2e-5 rad past its limit made every QP fail and froze the arm (seed 68: 794
+                // fallback steps). cluttered 0..100: fallback steps 901 → 0, 70 succeeded
+                // (71 without: the spread of a chaotic loop), no contact, no limit violation.
+                relax_limits: true,
                 // Self-collision dampers between link points kept 6 cm apart (influence 7 cm):
                 // the thesis' 4 cm is between points, our links are 2.2–2.4 cm bodies with
                 // housings. cluttered 0..20: self-collision steps 599 → 1, successes 8 → 8.
