@@ -41,8 +41,9 @@ pub struct RunFlags {
     /// Time limit [s] (default: the scenario's).
     #[arg(long)]
     pub time_limit: Option<f64>,
-    /// Set any run setting, KEY=VALUE with a dotted key and a TOML value (repeatable), e.g.
-    /// `--set planner.d_security=0.03 --set body_margin=0.02` (the keys: `twin config`).
+    /// Set any run setting, KEY=VALUE with a dotted key and a TOML value or a bare word
+    /// (repeatable), e.g. `--set planner.d_security=0.03 --set planner.orient_toward=target`
+    /// (the keys: `twin config`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
 }
