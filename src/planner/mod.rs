@@ -477,16 +477,21 @@ impl Planner {
             );
             Candidate { end, path, need }
         };
-        let mut best: Option<Candidate> = None;
-        for angles in [pointing, here] {
+        // Resolves and times the segment to `temp` with end angles `angles`, keeps it when it
+        // beats `best`; true when it is followable and not slow (the search can stop).
+        let consider = |angles: Vector3<f64>, best: &mut Option<Candidate>| {
             let end = Vector6::new(temp.x, temp.y, temp.z, angles.x, angles.y, angles.z);
             let path = JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
             let c = timed(end, path);
             let done = c.good() && c.need <= slow;
             if best.as_ref().is_none_or(|b| c.better_than(b)) {
-                best = Some(c);
+                *best = Some(c);
             }
-            if done {
+            done
+        };
+        let mut best: Option<Candidate> = None;
+        for angles in [pointing, here] {
+            if consider(angles, &mut best) {
                 break;
             }
         }
@@ -501,14 +506,7 @@ impl Planner {
                 let Some(a) = orientation_toward(&temp, &(temp + u)) else {
                     continue;
                 };
-                let end = Vector6::new(temp.x, temp.y, temp.z, a.x, a.y, here.z);
-                let path = JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
-                let c = timed(end, path);
-                let done = c.good() && c.need <= slow;
-                if best.as_ref().is_none_or(|b| c.better_than(b)) {
-                    best = Some(c);
-                }
-                if done {
+                if consider(Vector3::new(a.x, a.y, here.z), &mut best) {
                     break;
                 }
             }
