@@ -2,15 +2,7 @@
 // Colours are stored as written (Rgba8Unorm target); lighting is a key light from the viewer's
 // upper left plus ambient and a sky term, so every face of a primitive reads differently.
 
-struct Globals {
-    view_proj: mat4x4<f32>,
-    // Unit direction towards the key light (world), w unused.
-    light_dir: vec4<f32>,
-    // Image width and height [px], then unused.
-    viewport: vec4<f32>,
-};
-
-@group(0) @binding(0) var<uniform> g: Globals;
+// Globals and the binding `g`: globals.wgsl, prepended.
 
 struct VsIn {
     @location(0) pos: vec3<f32>,

@@ -3,13 +3,7 @@
 // vertices are pushed sideways in screen space; each dot a square whose corners are pushed out
 // and whose fragments outside the inscribed disc are discarded.
 
-struct Globals {
-    view_proj: mat4x4<f32>,
-    light_dir: vec4<f32>,
-    viewport: vec4<f32>,
-};
-
-@group(0) @binding(0) var<uniform> g: Globals;
+// Globals and the binding `g`: globals.wgsl, prepended.
 
 struct VsIn {
     @location(0) pos: vec3<f32>,

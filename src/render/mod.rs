@@ -29,7 +29,7 @@ use mesh::{LitVertex, OverlayVertex};
 /// Default image size of `--frames` [px].
 pub const DEFAULT_SIZE: (u32, u32) = (1280, 720);
 
-/// The uniforms both shaders read (layout of `Globals` in `shaders/*.wgsl`).
+/// The uniforms both shaders read (layout of `Globals` in `shaders/globals.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 struct Globals {
@@ -184,8 +184,21 @@ impl Renderer {
                     source: wgpu::ShaderSource::Wgsl(src.into()),
                 })
         };
-        let lit = shader("lit", include_str!("../../shaders/lit.wgsl"));
-        let overlay = shader("overlay", include_str!("../../shaders/overlay.wgsl"));
+        // Both shaders read the same uniforms: one declaration, prepended (WGSL has no include).
+        let lit = shader(
+            "lit",
+            concat!(
+                include_str!("../../shaders/globals.wgsl"),
+                include_str!("../../shaders/lit.wgsl")
+            ),
+        );
+        let overlay = shader(
+            "overlay",
+            concat!(
+                include_str!("../../shaders/globals.wgsl"),
+                include_str!("../../shaders/overlay.wgsl")
+            ),
+        );
         let bgl = gpu
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
