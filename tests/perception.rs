@@ -27,15 +27,20 @@ fn blobs(
     pts
 }
 
-#[test]
-fn kmeans_recovers_separated_blobs_and_repeats() {
-    let mut rng = common::rng(31);
-    let centres = [
+/// Four well-separated blob centres [m].
+fn blob_centres() -> [Vector3<f64>; 4] {
+    [
         Vector3::new(0.2, 0.0, 0.1),
         Vector3::new(-0.2, 0.1, 0.2),
         Vector3::new(0.0, -0.25, 0.0),
         Vector3::new(0.0, 0.2, 0.35),
-    ];
+    ]
+}
+
+#[test]
+fn kmeans_recovers_separated_blobs_and_repeats() {
+    let mut rng = common::rng(31);
+    let centres = blob_centres();
     let pts = blobs(&mut rng, &centres, 100);
     let mut km = KMeans::default();
     let mut a = Clusters::default();
@@ -256,12 +261,7 @@ fn kmeans_labels_are_nearest_centroids_across_blocks() {
 #[test]
 fn one_warm_iteration_per_scan_converges_to_the_full_run() {
     let mut rng = common::rng(34);
-    let centres = [
-        Vector3::new(0.2, 0.0, 0.1),
-        Vector3::new(-0.2, 0.1, 0.2),
-        Vector3::new(0.0, -0.25, 0.0),
-        Vector3::new(0.0, 0.2, 0.35),
-    ];
+    let centres = blob_centres();
     let pts = blobs(&mut rng, &centres, 80);
     // A poor start: all four centroids near one blob.
     let init: Vec<Vector3<f64>> = (0..4)
