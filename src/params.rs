@@ -169,6 +169,22 @@ pub struct PlannerParams {
     /// slow: the planner then also tries the pointing directions over the sphere and keeps the
     /// fastest followable one [s]. Infinite: only when no orientation tried can be followed.
     pub slow_segment: f64,
+    /// Joint-space reconfiguration (`planner::reconfigure`): after this long without progress
+    /// towards the goal, look for a straight joint motion to a posture with the end effector
+    /// at the goal (or part of the way) that keeps every link clear of the perceived returns
+    /// [s]; 0 = at every plan, infinite = never (the thesis).
+    pub reconfigure_after: f64,
+    /// Seed postures of the reconfiguration's position-only IK.
+    pub reconfigure_seeds: usize,
+    /// Least time between two reconfiguration searches [s].
+    pub reconfigure_retry: f64,
+    /// Clearance of every link segment from the perceived returns along a reconfiguration, on
+    /// top of the loop's body margin [m].
+    pub reconfigure_clearance: f64,
+    /// Also try postures with the end effector ¾, ½ and ¼ of the way to the goal.
+    pub reconfigure_partial: bool,
+    /// Peak speed of any joint origin along a reconfiguration [m/s].
+    pub reconfigure_speed: f64,
     /// Vertex growth step d_step [m] (Algorithm 3.2).
     pub d_step: f64,
     /// Number of polytope vertices n_v (directions spread evenly over the sphere), chosen by
@@ -230,6 +246,12 @@ impl Default for PlannerParams {
             t_min: 0.2,
             limit_fraction: 0.8,
             slow_segment: f64::INFINITY,
+            reconfigure_after: f64::INFINITY,
+            reconfigure_seeds: 32,
+            reconfigure_retry: 1.0,
+            reconfigure_speed: 0.15,
+            reconfigure_clearance: 0.03,
+            reconfigure_partial: true,
             d_step: 0.005,
             n_vertices: 42,
             d_influence: 0.05,
@@ -361,6 +383,11 @@ pub struct MpcParams {
     /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
     /// as printed, which can leave the QP infeasible at rest.
     pub escape_share: f64,
+    /// Weight of the joint-space velocity residual when the reference is a joint motion
+    /// ([`crate::control::IkMpc::set_joint_reference`]; the planner's reconfigurations).
+    pub joint_w: f64,
+    /// Error gain of the joint-space reference (< 2/T_s).
+    pub joint_k: f64,
     /// When the QP is infeasible, relax each obstacle/self damper the braking sequence violates
     /// to the braking sequence's value and solve once more before falling back to braking.
     pub relax_dampers: bool,
@@ -404,6 +431,8 @@ impl Default for MpcParams {
             self_body_d_i: 0.035,
             self_body_d_s: 0.015,
             escape_share: 0.5,
+            joint_w: 1e14,
+            joint_k: 10.0,
             relax_dampers: false,
             relax_limits: false,
             viability_pieces: 3,
@@ -451,10 +480,18 @@ impl MpcParams {
             ("self_d_s", self.self_d_s),
             ("d_s", self.d_s),
             ("escape_share", self.escape_share),
+            ("joint_w", self.joint_w),
+            ("joint_k", self.joint_k),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} must be a finite number ≥ 0"));
             }
+        }
+        if self.joint_k * self.ts >= 2.0 {
+            return bad(
+                "joint_k",
+                format!("{} must be below 2/ts = {}", self.joint_k, 2.0 / self.ts),
+            );
         }
         if !(self.d_i.is_finite() && self.d_i > self.d_s) {
             return bad("d_i", format!("{} must exceed d_s", self.d_i));

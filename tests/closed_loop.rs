@@ -304,3 +304,22 @@ fn run_config_set_reaches_nested_fields_and_names_errors() {
         assert!(e.contains(needle) && e.contains(k), "{k}={v}: {e}");
     }
 }
+
+/// `planner.reconfigure_after = 0` (off by default): `cluttered` seed 23, which the local
+/// planner alone leaves stuck 0.14 m from the target with joints 1, 4 and 5 at their limits,
+/// reaches the target through a joint-space reconfiguration and returns, without contact.
+#[test]
+fn a_reconfiguration_frees_a_run_stuck_at_the_joint_limits() {
+    let sc = Scenario::resolve("cluttered").unwrap();
+    let mut cfg = RunConfig::default();
+    cfg.set_pair("planner.reconfigure_after=0").unwrap();
+    cfg.set_pair("planner.reconfigure_partial=false").unwrap();
+    let r = run(&sc, Some(23), &cfg, &mut |_| true).unwrap();
+    assert!(r.plans.iter().any(|p| p.reconfiguration));
+    let s = &r.summary;
+    assert!(s.reached_target && s.returned_home, "{:?}", s.failure);
+    assert_eq!(
+        (s.collisions, s.self_collisions, s.limit_violations),
+        (0, 0, 0)
+    );
+}

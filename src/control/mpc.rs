@@ -239,6 +239,9 @@ pub struct IkMpc {
     /// Body-fixed witness points of nearby non-adjacent body pairs, set before each step when
     /// `params.self_bodies` is on (see [`IkMpc::set_self_witnesses`]).
     self_witnesses: Vec<SelfWitness>,
+    /// Joint-space reference (q_d, q̇_d) over the horizon for the next step, empty for the pose
+    /// reference (see [`IkMpc::set_joint_reference`]).
+    joint_ref: Vec<(JointVector, JointVector)>,
     /// The thesis' self-collision pairs of joint-frame origins as body-fixed points.
     origin_pairs: [SelfWitness; SELF_COLLISION_PAIRS.len()],
     params: MpcParams,
@@ -331,6 +334,7 @@ impl IkMpc {
         Ok(IkMpc {
             chain,
             self_witnesses: Vec::with_capacity(16),
+            joint_ref: Vec::with_capacity(16),
             origin_pairs,
             qmin: JointVector::from_column_slice(&lo),
             qmax: JointVector::from_column_slice(&hi),
@@ -362,6 +366,17 @@ impl IkMpc {
     pub fn set_self_witnesses(&mut self, w: &[SelfWitness]) {
         self.self_witnesses.clear();
         self.self_witnesses.extend_from_slice(w);
+    }
+
+    /// A joint-space reference (q_d, q̇_d)(k+1), … for the next [`IkMpc::step`] instead of the
+    /// pose reference of its input (beyond the thesis: the planner's reconfigurations are joint
+    /// motions, whose pose reference passes near wrist singularities where tracking the pose
+    /// asks for joint rates without bound). The stage residual becomes
+    /// q̇ − (q̇_d + K_q (q_d − q̂)) with weight `joint_w`; the last entry is held when fewer than
+    /// M are given; an empty slice restores the pose reference.
+    pub fn set_joint_reference(&mut self, r: &[(JointVector, JointVector)]) {
+        self.joint_ref.clear();
+        self.joint_ref.extend_from_slice(r);
     }
 
     /// The parameters.
@@ -519,6 +534,18 @@ impl IkMpc {
             let xe = fk.ee_pose();
             let e = pose_error(&inp.x_d[idx], &xe);
             let r0 = inp.xd_d[idx] + kk.component_mul(&e);
+            if !self.joint_ref.is_empty() {
+                let (q_d, qd_d) = &self.joint_ref[(s - 1).min(self.joint_ref.len() - 1)];
+                let r0 = qd_d + (q_d - self.q_hat[s]) * p.joint_k;
+                let mut pm = Matrix6::identity() * p.joint_w;
+                for k in 0..6 {
+                    pm[(k, k)] += sv[k];
+                }
+                pm *= 2.0;
+                qp.stage_p.push(pm);
+                qp.stage_g.push(-2.0 * p.joint_w * r0);
+                continue;
+            }
             let (ja, wv) = match fk.analytical_jacobian() {
                 Some(ja) => (ja, w),
                 None => {

@@ -6,6 +6,7 @@
 pub mod map;
 pub mod polytope;
 pub mod printed;
+pub mod reconfigure;
 pub mod sphere;
 pub mod target;
 pub mod trajectory;
@@ -16,6 +17,7 @@ use nalgebra::{Vector3, Vector6};
 
 pub use map::FreeSpaceMap;
 pub use polytope::{NoFreeSpace, Polytope, PolytopeBuilder};
+pub use reconfigure::BodyCheck;
 pub use target::{explore_target, orientation_toward, temp_target, TempTarget};
 pub use trajectory::{JointPath, PoseSample, Segment};
 
@@ -139,6 +141,8 @@ pub struct Plan {
     /// Wall time of the polytope and of the whole call [s].
     pub polytope_time_s: f64,
     pub total_time_s: f64,
+    /// A joint-space reconfiguration ([`Planner::reconfigure`]) instead of Alg. 3.5's segment.
+    pub reconfiguration: bool,
 }
 
 /// The planner: parameters, the workspace, reused buffers, and the state Algorithm 3.5 carries
@@ -169,6 +173,9 @@ pub struct Planner {
     last_direct: bool,
     /// The goal being retraced to and the trail index of the last point aimed at.
     retrace_cursor: Option<(Vector3<f64>, usize)>,
+    /// Seed postures of the reconfiguration search and the time of its last try.
+    reconfigure_seeds: Vec<JointVector>,
+    last_reconfigure: f64,
 }
 
 impl Planner {
@@ -206,6 +213,19 @@ impl Planner {
                 ),
             ));
         }
+        for (what, v) in [
+            ("reconfigure_after", params.reconfigure_after),
+            ("reconfigure_retry", params.reconfigure_retry),
+            ("reconfigure_clearance", params.reconfigure_clearance),
+        ] {
+            if !(v >= 0.0) {
+                return Err(crate::Error::invalid(
+                    format!("planner.{what}"),
+                    format!("{v} must be zero or more (inf allowed)"),
+                ));
+            }
+        }
+        pos("reconfigure_speed", params.reconfigure_speed)?;
         for (what, v) in [("max_cos", params.max_cos), ("tol_sc", params.tol_sc)] {
             if !(-1.0..=1.0).contains(&v) {
                 return Err(crate::Error::invalid(
@@ -217,10 +237,8 @@ impl Planner {
         lidar.validate()?;
         let builder = PolytopeBuilder::new(params.n_vertices)?;
         Ok(Planner {
-            params,
             lidar,
             limits,
-            chain,
             workspace,
             builder,
             inflation: Vec::new(),
@@ -231,6 +249,10 @@ impl Planner {
             retrace_cursor: None,
             last_direct: false,
             orientation_candidates: crate::robot::workspace::fibonacci_sphere(32),
+            reconfigure_seeds: reconfigure::seed_postures(&chain, params.reconfigure_seeds),
+            last_reconfigure: f64::NEG_INFINITY,
+            chain,
+            params,
         })
     }
 
@@ -326,6 +348,74 @@ impl Planner {
         Some(self.trail[j])
     }
 
+    /// Joint-space reconfiguration (beyond the thesis, see [`reconfigure`]): when the end
+    /// effector has made no progress towards `goal` for `reconfigure_after`, the fastest
+    /// straight joint motion to a posture with the end effector at the goal, or ¾, ½ or ¼ of
+    /// the way there, along which every link keeps clear of the perceived returns (`check`).
+    /// `None` when it is not time to look or nothing was found: then plan with [`Planner::plan`].
+    pub fn reconfigure(
+        &mut self,
+        q: &JointVector,
+        goal: &Vector3<f64>,
+        t: f64,
+        check: &mut BodyCheck,
+    ) -> Option<Plan> {
+        let pp = &self.params;
+        let due = match &self.stall {
+            Some((g, _, since)) => (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after,
+            None => pp.reconfigure_after <= 0.0,
+        };
+        if !pp.reconfigure_after.is_finite()
+            || !due
+            || t - self.last_reconfigure < pp.reconfigure_retry
+        {
+            return None;
+        }
+        self.last_reconfigure = t;
+        let t_start = Instant::now();
+        let p_ee = self.chain.fk(q).ee_position();
+        let fractions: &[f64] = if pp.reconfigure_partial {
+            &[1.0, 0.75, 0.5, 0.25]
+        } else {
+            &[1.0]
+        };
+        let points: Vec<Vector3<f64>> = fractions
+            .iter()
+            .map(|f| p_ee + (goal - p_ee) * *f)
+            .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
+            .collect();
+        let found = reconfigure::search(
+            &self.chain,
+            q,
+            &points,
+            &self.reconfigure_seeds,
+            check,
+            &self.limits.qd_max,
+            &self.limits.qdd_max,
+            pp.limit_fraction,
+            0.03,
+            pp.reconfigure_speed,
+        )?;
+        let duration = found.duration.max(pp.t_min);
+        let segment = Segment::joint_space(&self.chain, t, duration, q, &found.q_goal, 0.01);
+        Some(Plan {
+            segment,
+            temp_target: found.p_goal,
+            target_inside: false,
+            visible: false,
+            polytope: None,
+            no_free_space: None,
+            d_influence: pp.d_influence - pp.relax_inside,
+            d_security: pp.d_security - pp.relax_inside,
+            max_cos: pp.max_cos,
+            time_law_s: duration,
+            ik_residual: 0.0,
+            polytope_time_s: 0.0,
+            total_time_s: t_start.elapsed().as_secs_f64(),
+            reconfiguration: true,
+        })
+    }
+
     /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards
     /// `p_target`, from `scan` alone.
     pub fn plan(&mut self, scan: &Scan, q: &JointVector, p_target: &Vector3<f64>, t: f64) -> Plan {
@@ -353,6 +443,7 @@ impl Planner {
                     ik_residual: 0.0,
                     polytope_time_s,
                     total_time_s: t_start.elapsed().as_secs_f64(),
+                    reconfiguration: false,
                 };
             }
         };
@@ -529,6 +620,7 @@ impl Planner {
             ik_residual: path.residual,
             polytope_time_s,
             total_time_s: t_start.elapsed().as_secs_f64(),
+            reconfiguration: false,
         }
     }
 }

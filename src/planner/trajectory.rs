@@ -27,12 +27,20 @@ pub const MIN_JERK_MAX_ACC: f64 = 5.773502691896258;
 /// A straight minimum-jerk segment in pose space [p; ZYZ] from `start` to `end`, starting at
 /// `t0` and lasting `duration`. The end angles are unwrapped to the nearest equivalent of the
 /// start's, so that the interpolation takes the short way round.
+///
+/// A segment may instead carry a table of samples `table_dt` apart (a joint-space motion,
+/// [`Segment::joint_space`]): then `start` and `end` are its end poses and [`Segment::sample`]
+/// interpolates the table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Segment {
     pub t0: f64,
     pub duration: f64,
     pub start: Vector6<f64>,
     pub end: Vector6<f64>,
+    pub table: Option<std::sync::Arc<[PoseSample]>>,
+    pub table_dt: f64,
+    /// The joint motion (q₀, q₁) of a [`Segment::joint_space`] segment.
+    pub joints: Option<(JointVector, JointVector)>,
 }
 
 /// One sample of a segment: pose, velocity and acceleration.
@@ -55,6 +63,70 @@ impl Segment {
             duration: duration.max(1e-9),
             start,
             end: e,
+            table: None,
+            table_dt: 0.0,
+            joints: None,
+        }
+    }
+
+    /// A minimum-jerk motion in joint space from `q0` to `q1` over `duration`, as the pose
+    /// reference it gives: x(t) = f₀(q(t)) (ZYZ angles unwrapped along the way) and
+    /// ẋ = J_A q̇, tabulated every `dt`, and the joint motion itself ([`Segment::sample_joints`]),
+    /// which the IK-MPC tracks in joint space (near a wrist singularity the pose reference of
+    /// a joint motion asks for joint rates without bound).
+    pub fn joint_space(
+        chain: &Chain,
+        t0: f64,
+        duration: f64,
+        q0: &JointVector,
+        q1: &JointVector,
+        dt: f64,
+    ) -> Segment {
+        let duration = duration.max(dt);
+        let n = (duration / dt).ceil() as usize;
+        let dt = duration / n as f64;
+        let dq = q1 - q0;
+        let mut fk = Fk::default();
+        let mut table: Vec<PoseSample> = Vec::with_capacity(n + 1);
+        let mut prev: Option<Vector6<f64>> = None;
+        for k in 0..=n {
+            let (s, ds, _) = min_jerk(k as f64 / n as f64);
+            let q = q0 + dq * s;
+            let qd = dq * (ds / duration);
+            chain.fk_into(&q, &mut fk);
+            let mut x = fk.ee_pose();
+            if let Some(p) = prev {
+                for i in 3..6 {
+                    x[i] = p[i] + wrap_angle(x[i] - p[i]);
+                }
+            }
+            // At the ZYZ singularity only the linear velocity has a representation.
+            let xd = match fk.analytical_jacobian() {
+                Some(ja) => ja * qd,
+                None => {
+                    let v = fk.jacobian() * qd;
+                    Vector6::new(v[0], v[1], v[2], 0.0, 0.0, 0.0)
+                }
+            };
+            table.push(PoseSample {
+                x,
+                xd,
+                xdd: Vector6::zeros(),
+            });
+            prev = Some(x);
+        }
+        for k in 0..=n {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
+            table[k].xdd = (table[b].xd - table[a].xd) / ((b - a) as f64 * dt);
+        }
+        Segment {
+            t0,
+            duration,
+            start: table[0].x,
+            end: table[n].x,
+            table: Some(table.into()),
+            table_dt: dt,
+            joints: Some((*q0, *q1)),
         }
     }
 
@@ -69,6 +141,27 @@ impl Segment {
 
     /// Pose, velocity and acceleration at absolute time `t` (clamped to the segment).
     pub fn sample(&self, t: f64) -> PoseSample {
+        if let Some(tab) = &self.table {
+            let n = tab.len() - 1;
+            let u = ((t - self.t0) / self.table_dt).clamp(0.0, n as f64);
+            let k = (u.floor() as usize).min(n.saturating_sub(1));
+            let w = u - k as f64;
+            let (a, b) = (&tab[k], &tab[(k + 1).min(n)]);
+            let inside = t >= self.t0 && t <= self.t_end();
+            return PoseSample {
+                x: a.x * (1.0 - w) + b.x * w,
+                xd: if inside {
+                    a.xd * (1.0 - w) + b.xd * w
+                } else {
+                    Vector6::zeros()
+                },
+                xdd: if inside {
+                    a.xdd * (1.0 - w) + b.xdd * w
+                } else {
+                    Vector6::zeros()
+                },
+            };
+        }
         let tau = (t - self.t0) / self.duration;
         let (s, ds, dds) = min_jerk(tau);
         let d = self.end - self.start;
@@ -86,6 +179,19 @@ impl Segment {
                 Vector6::zeros()
             },
         }
+    }
+
+    /// Joint position and velocity of a joint-space segment at absolute time `t` (clamped).
+    pub fn sample_joints(&self, t: f64) -> Option<(JointVector, JointVector)> {
+        let (q0, q1) = self.joints?;
+        let tau = (t - self.t0) / self.duration;
+        let (s, ds, _) = min_jerk(tau);
+        let qd = if (0.0..=1.0).contains(&tau) {
+            (q1 - q0) * (ds / self.duration)
+        } else {
+            JointVector::zeros()
+        };
+        Some((q0 + (q1 - q0) * s, qd))
     }
 
     /// Samples at t0, t0 + T_s, …, covering the whole segment (the last sample at its end).

@@ -19,7 +19,7 @@ use crate::params::{
     LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
 };
 use crate::perception::{ObstacleFinder, ObstaclePoints, Scan};
-use crate::planner::{Plan, Planner};
+use crate::planner::{BodyCheck, Plan, Planner};
 use crate::robot::{Chain, JointVector, Workspace, N_JOINTS};
 use crate::world::truth::TruthStep;
 use crate::world::{self, Lidar, PhysicsParams, Scenario, Task, Truth, TruthParams, World};
@@ -355,6 +355,10 @@ pub fn run(
         None
     };
     let mut witnesses: Vec<SelfWitness> = Vec::with_capacity(16);
+    // The planner's model of the arm's own body for its reconfiguration check.
+    let mut check_model = SelfModel::new(&chain)?;
+    let self_check_clearance = config.mpc.self_body_d_s + 0.005;
+    let body_check_clearance = config.planner.reconfigure_clearance + config.body_margin;
 
     let goals: Vec<Vector3<f64>> = match scenario.task {
         Task::ReachAndReturn => vec![scenario.target, scenario.p_init],
@@ -374,6 +378,7 @@ pub fn run(
     let mut x_d = vec![Vector6::zeros(); config.mpc.horizon];
     let mut xd_d = vec![Vector6::zeros(); config.mpc.horizon];
     let mut qdd_prev = JointVector::zeros();
+    let mut joint_ref: Vec<(JointVector, JointVector)> = Vec::with_capacity(config.mpc.horizon);
     let mut goal_idx = 0usize;
     let mut reached = vec![false; goals.len()];
     let mut plan: Option<Plan> = None;
@@ -473,7 +478,18 @@ pub fn run(
             }
         };
         if replan {
-            let p_new = planner.plan(&scan, &q, &goal, t);
+            let mut self_distance =
+                |f: &crate::robot::Fk| check_model.min_distance(&f.bodies, self_check_clearance);
+            let mut check = BodyCheck {
+                cloud: finder.cloud(),
+                clearance: body_check_clearance,
+                ground_clearance: config.body_margin,
+                self_clearance: self_check_clearance,
+                self_distance: &mut self_distance,
+            };
+            let p_new = planner
+                .reconfigure(&q, &goal, t, &mut check)
+                .unwrap_or_else(|| planner.plan(&scan, &q, &goal, t));
             stats.planner_ms.push(p_new.total_time_s * 1e3);
             plans.push(p_new.clone());
             plan = Some(p_new);
@@ -502,11 +518,17 @@ pub fn run(
         }
 
         // Reference over the horizon and the MPC step.
+        joint_ref.clear();
         for i in 0..config.mpc.horizon {
-            let s = cur.segment.sample(t + (i + 1) as f64 * ts);
+            let ti = t + (i + 1) as f64 * ts;
+            let s = cur.segment.sample(ti);
             x_d[i] = s.x;
             xd_d[i] = s.xd;
+            if let Some(r) = cur.segment.sample_joints(ti) {
+                joint_ref.push(r);
+            }
         }
+        mpc.set_joint_reference(&joint_ref);
         let input = MpcInput {
             q,
             qd,

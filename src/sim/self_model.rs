@@ -95,4 +95,24 @@ impl SelfModel {
         }
         out.extend(best.iter().flatten().map(|(_, w)| *w));
     }
+
+    /// Smallest distance between the primitives of non-adjacent bodies at the body poses
+    /// `bodies`, or infinity when no pair is nearer than `within`.
+    pub fn min_distance(&mut self, bodies: &[Iso; N_JOINTS + 1], within: f64) -> f64 {
+        self.arm.world_poses(bodies, &mut self.poses);
+        let mut best = f64::INFINITY;
+        for &(i, j) in &self.pairs {
+            let (a, b) = (&self.arm.shapes[i], &self.arm.shapes[j]);
+            let (pa, pb) = (&self.poses[i], &self.poses[j]);
+            let lb = (pa.translation - pb.translation).length() - a.radius - b.radius;
+            if lb > within.min(best) {
+                continue;
+            }
+            if let Ok(Some(c)) = query::contact(pa, a.shape.as_ref(), pb, b.shape.as_ref(), within)
+            {
+                best = best.min(c.dist);
+            }
+        }
+        best
+    }
 }
