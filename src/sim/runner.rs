@@ -67,7 +67,9 @@ pub struct RunConfig {
     /// The end effector has reached a goal within this distance [m].
     pub goal_tolerance: f64,
     /// Failure when the distance to the current goal has not improved by `stuck_progress` for
-    /// this long [s].
+    /// this long [s]. 20 s by measurement: with 8 s, 5 of `cluttered` 0..100 were called stuck
+    /// that resume progress and succeed within the time limit (70 → 75 successes, identical
+    /// runs up to the verdict; 30 s gives 76 at 1.5× the validation time).
     pub stuck_time: f64,
     pub stuck_progress: f64,
     /// Overrides the scenario's time limit [s].
@@ -100,7 +102,7 @@ impl Default for RunConfig {
             solver: SolverKind::ActiveSet,
             lidar_schedule: LidarSchedule::EveryStep,
             goal_tolerance: 0.01,
-            stuck_time: 8.0,
+            stuck_time: 20.0,
             stuck_progress: 0.002,
             time_limit: None,
             keep_rows: true,
