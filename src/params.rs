@@ -169,6 +169,13 @@ pub struct PlannerParams {
     /// slow: the planner then also tries the pointing directions over the sphere and keeps the
     /// fastest followable one [s]. Infinite: only when no orientation tried can be followed.
     pub slow_segment: f64,
+    /// Time a segment that the joint limits stretch by the phase-plane scaling of its joint path
+    /// (`JointPath::time_optimal`: slow only where the path needs it) instead of stretching its
+    /// minimum-jerk timing uniformly.
+    pub time_optimal: bool,
+    /// Fraction of the joint velocity and acceleration limits the phase-plane scaling may use
+    /// (it runs at that bound all along, where the minimum-jerk timing peaks once).
+    pub time_optimal_fraction: f64,
     /// Joint-space reconfiguration (`planner::reconfigure`): after this long without progress
     /// towards the goal, look for a straight joint motion to a posture with the end effector
     /// at the goal (or part of the way) that keeps every link clear of the perceived returns
@@ -246,6 +253,8 @@ impl Default for PlannerParams {
             t_min: 0.2,
             limit_fraction: 0.8,
             slow_segment: f64::INFINITY,
+            time_optimal: false,
+            time_optimal_fraction: 0.4,
             reconfigure_after: f64::INFINITY,
             reconfigure_seeds: 32,
             reconfigure_retry: 1.0,

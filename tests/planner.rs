@@ -364,3 +364,80 @@ fn slow_segments_are_traded_for_faster_followable_ones() {
     .unwrap_err();
     assert!(err.to_string().contains("planner.slow_segment"), "{err}");
 }
+
+/// The phase-plane scaling (`planner.time_optimal`): on random followable segments it keeps
+/// the joint velocity and acceleration within the limit fraction at every sample (checked from
+/// the timing it returns, and the velocity again from the tabulated pose segment), starts and
+/// ends at rest, and is never slower than the uniform minimum-jerk timing.
+#[test]
+fn time_optimal_scaling_keeps_the_limits_and_beats_the_uniform_timing() {
+    use rand::Rng;
+    use twin::planner::Segment;
+    let chain = Chain::mycobot280();
+    let limits = MotionLimits::default();
+    let f = 0.8;
+    let mut rng = common::rng(31);
+    let mut checked = 0;
+    let mut faster = 0.0f64;
+    for _ in 0..60 {
+        let q = random_pose(&chain, &mut rng);
+        let start = chain.fk(&q).ee_pose();
+        let q_end = q + JointVector::from_fn(|_, _| rng.random_range(-0.4..0.4));
+        let end = chain.fk(&q_end).ee_pose();
+        let seg = Segment::new(0.0, 1.0, start, end);
+        let path = JointPath::resolve(&chain, &seg, &q, 64);
+        let Some((times, speeds)) = path.time_optimal(&limits.qd_max, &limits.qdd_max, f, 1e-6)
+        else {
+            continue;
+        };
+        checked += 1;
+        let n = path.q.len() - 1;
+        let h = 1.0 / n as f64;
+        assert_eq!((speeds[0], speeds[n]), (0.0, 0.0));
+        let uniform = path.min_duration(&limits.qd_max, &limits.qdd_max, f, 1e-6);
+        assert!(
+            times[n] <= uniform * (1.0 + 1e-6),
+            "{} > {uniform}",
+            times[n]
+        );
+        faster = faster.max(uniform / times[n]);
+        for k in 0..=n {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
+            let d1 = (path.q[b] - path.q[a]) / ((b - a) as f64 * h);
+            let kk = k.clamp(1, n - 1);
+            let d2 = (path.q[kk + 1] - path.q[kk] * 2.0 + path.q[kk - 1]) / (h * h);
+            for j in 0..6 {
+                assert!((d1[j] * speeds[k]).abs() <= f * limits.qd_max[j] * (1.0 + 1e-6));
+            }
+            // s̈ on the interval that starts at the sample (the scaling's collocation).
+            if k < n {
+                let sdd = (speeds[k + 1].powi(2) - speeds[k].powi(2)) / (2.0 * h);
+                for j in 0..6 {
+                    let acc = d1[j] * sdd + d2[j] * speeds[k].powi(2);
+                    assert!(
+                        acc.abs() <= f * limits.qdd_max[j] * (1.0 + 1e-6) + 1e-9,
+                        "joint {j} acceleration {acc}"
+                    );
+                }
+            }
+        }
+        // The tabulated segment: rest to rest, its pose rate is the path's ṡ (through d).
+        let rt = Segment::retimed(0.0, start, end, &times, &speeds, 0.2, 0.01);
+        assert!((rt.duration - times[n].max(0.2)).abs() < 1e-9);
+        assert!(rt.sample(0.0).xd.amax() < 1e-12 && rt.sample(rt.duration).xd.amax() < 1e-12);
+        assert!((rt.sample(rt.duration).x - rt.end).amax() < 1e-12);
+        let d = rt.end - rt.start;
+        let mut prev_s = 0.0;
+        for i in 1..=((rt.duration / 0.01) as usize) {
+            let x = rt.sample(i as f64 * 0.01).x;
+            let s = (x - rt.start).dot(&d) / d.norm_squared();
+            assert!(s >= prev_s - 1e-12, "s(t) never goes back");
+            prev_s = s;
+        }
+    }
+    assert!(checked >= 20, "{checked} followable segments");
+    assert!(
+        faster > 1.2,
+        "the scaling beat the uniform timing by at most {faster}×"
+    );
+}

@@ -87,6 +87,10 @@ pub fn return_inflation(scan: &Scan, lidar: &LidarParams, out: &mut Vec<f64>) {
 /// without bound: such stretches are not timed (the MPC's limits take over there).
 const IK_TOLERANCE: f64 = 1e-6;
 
+/// Sample spacing of tabulated segments [s] (T_s of Table 4.3; `Segment::sample` interpolates
+/// between samples, so any control period can read them).
+const TABLE_DT: f64 = 0.01;
+
 /// A segment end the planner considered, with its resolved joint path and the duration that
 /// path needs within the joint limits.
 struct Candidate {
@@ -226,6 +230,7 @@ impl Planner {
             }
         }
         pos("reconfigure_speed", params.reconfigure_speed)?;
+        pos("time_optimal_fraction", params.time_optimal_fraction)?;
         for (what, v) in [("max_cos", params.max_cos), ("tol_sc", params.tol_sc)] {
             if !(-1.0..=1.0).contains(&v) {
                 return Err(crate::Error::invalid(
@@ -397,7 +402,7 @@ impl Planner {
             pp.reconfigure_speed,
         )?;
         let duration = found.duration.max(pp.t_min);
-        let segment = Segment::joint_space(&self.chain, t, duration, q, &found.q_goal, 0.01);
+        let segment = Segment::joint_space(&self.chain, t, duration, q, &found.q_goal, TABLE_DT);
         Some(Plan {
             segment,
             temp_target: found.p_goal,
@@ -603,8 +608,25 @@ impl Planner {
             }
         }
         let Candidate { end, path, need } = best.expect("two candidates were tried");
-        let duration = tau.max(pp.t_min).max(need);
-        let segment = Segment::new(t, duration, pose, end);
+        let base = tau.max(pp.t_min);
+        let duration = base.max(need);
+        let retimed = (pp.time_optimal && need > base)
+            .then(|| {
+                path.time_optimal(
+                    &self.limits.qd_max,
+                    &self.limits.qdd_max,
+                    pp.time_optimal_fraction,
+                    IK_TOLERANCE,
+                )
+            })
+            .flatten()
+            .filter(|(times, _)| times.last().is_some_and(|&tt| tt < need));
+        let segment = match retimed {
+            Some((times, speeds)) => {
+                Segment::retimed(t, pose, end, &times, &speeds, base, TABLE_DT)
+            }
+            None => Segment::new(t, duration, pose, end),
+        };
         self.map.add(poly.clone(), scan.time);
         Plan {
             segment,

@@ -181,6 +181,56 @@ impl Segment {
         }
     }
 
+    /// A straight pose segment from `start` to `end` timed by the phase-plane scaling
+    /// (`times`, `speeds` at s_k = k/n, from [`JointPath::time_optimal`]), stretched uniformly to
+    /// last at least `min_duration`, tabulated every `dt` (constant s̈ between samples).
+    pub fn retimed(
+        t0: f64,
+        start: Vector6<f64>,
+        end: Vector6<f64>,
+        times: &[f64],
+        speeds: &[f64],
+        min_duration: f64,
+        dt: f64,
+    ) -> Segment {
+        let n = times.len() - 1;
+        let h = 1.0 / n as f64;
+        let total = times[n];
+        let stretch = (min_duration / total).max(1.0);
+        let duration = total * stretch;
+        let base = Segment::new(t0, duration, start, end);
+        let d = base.end - base.start;
+        let m = (duration / dt).ceil() as usize;
+        let dt = duration / m as f64;
+        let mut table = Vec::with_capacity(m + 1);
+        let mut k = 0usize;
+        for i in 0..=m {
+            let tau = (i as f64 * dt / stretch).min(total);
+            while k + 1 < n && times[k + 1] <= tau {
+                k += 1;
+            }
+            let (sd0, sd1) = (speeds[k], speeds[k + 1]);
+            let sdd = (sd1 * sd1 - sd0 * sd0) / (2.0 * h);
+            let dtau = tau - times[k];
+            let s = (k as f64 * h + sd0 * dtau + 0.5 * sdd * dtau * dtau).clamp(0.0, 1.0);
+            let sd = ((sd0 + sdd * dtau).max(0.0)) / stretch;
+            table.push(PoseSample {
+                x: base.start + d * s,
+                xd: d * sd,
+                xdd: d * (sdd / (stretch * stretch)),
+            });
+        }
+        if let Some(last) = table.last_mut() {
+            last.x = base.end;
+            last.xd = Vector6::zeros();
+        }
+        Segment {
+            table: Some(table.into()),
+            table_dt: dt,
+            ..base
+        }
+    }
+
     /// Joint position and velocity of a joint-space segment at absolute time `t` (clamped).
     pub fn sample_joints(&self, t: f64) -> Option<(JointVector, JointVector)> {
         let (q0, q1) = self.joints?;
@@ -356,6 +406,136 @@ impl JointPath {
             }
         }
         t_req
+    }
+
+    /// Time-optimal scaling of this path (beyond the thesis' uniform minimum-jerk timing): the
+    /// fastest s(t) from rest to rest that keeps |q'(s) ṡ| ≤ f·q̇_max and
+    /// |q'(s) s̈ + q''(s) ṡ²| ≤ f·q̈_max at every sample, by the forward–backward integration of
+    /// the phase plane (Bobrow et al. 1985; Pham 2014, TOPP-RA's reachability sets reduce to
+    /// this for a box of joint limits on a sampled path). Near a singular configuration only
+    /// the stretch where q'(s) grows is slow; the minimum-jerk timing slows the whole segment
+    /// (a 1.8 cm segment of `cluttered` seed 3 took 22.4 s). Returns the times t_k and
+    /// speeds ṡ_k at the samples s_k = k/n, `None` when the path is not followable throughout
+    /// (residual above `tolerance`). Written by hand: no maintained Rust crate does this.
+    pub fn time_optimal(
+        &self,
+        qd_max: &[f64; N_JOINTS],
+        qdd_max: &[f64; N_JOINTS],
+        fraction: f64,
+        tolerance: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        if self.residuals.iter().any(|&r| !(r <= tolerance)) {
+            return None;
+        }
+        let n = self.q.len() - 1;
+        let h = 1.0 / n as f64;
+        let d1: Vec<JointVector> = (0..=n)
+            .map(|k| {
+                let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
+                (self.q[b] - self.q[a]) / ((b - a) as f64 * h)
+            })
+            .collect();
+        let d2: Vec<JointVector> = (0..=n)
+            .map(|k| {
+                let k = k.clamp(1, n - 1);
+                (self.q[k + 1] - self.q[k] * 2.0 + self.q[k - 1]) / (h * h)
+            })
+            .collect();
+        let v: Vec<f64> = qd_max.iter().map(|x| x * fraction).collect();
+        let a: Vec<f64> = qdd_max.iter().map(|x| x * fraction).collect();
+        // Bounds on s̈ at sample k and speed ṡ (empty when lo > hi).
+        let acc_bounds = |k: usize, sd: f64| -> (f64, f64) {
+            let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+            for j in 0..N_JOINTS {
+                let c = d2[k][j] * sd * sd;
+                let g = d1[k][j];
+                if g.abs() < 1e-12 {
+                    if c.abs() > a[j] {
+                        return (1.0, -1.0);
+                    }
+                    continue;
+                }
+                let (x, y) = ((-a[j] - c) / g, (a[j] - c) / g);
+                lo = lo.max(x.min(y));
+                hi = hi.min(x.max(y));
+            }
+            (lo, hi)
+        };
+        // Maximum velocity curve: the velocity limits, and the speeds at which the centripetal
+        // term leaves room for some s̈ (bisection on ṡ).
+        let mvc: Vec<f64> = (0..=n)
+            .map(|k| {
+                let mut top = f64::INFINITY;
+                for j in 0..N_JOINTS {
+                    if d1[k][j].abs() > 1e-12 {
+                        top = top.min(v[j] / d1[k][j].abs());
+                    }
+                }
+                let top = top.min(1e3);
+                let ok = |sd: f64| {
+                    let (lo, hi) = acc_bounds(k, sd);
+                    lo <= hi
+                };
+                if ok(top) {
+                    return top;
+                }
+                let (mut lo, mut hi) = (0.0, top);
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    if ok(mid) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                lo
+            })
+            .collect();
+        // In x = ṡ² with s̈ = u constant on [s_k, s_{k+1}] (x_{k+1} = x_k + 2h u) and the
+        // constraints of sample k on its interval (TOPP-RA's collocation, Pham & Pham 2018):
+        // backward, the largest x_k from which some admissible u reaches x_{k+1} ≤ K_{k+1}
+        // (bisection: the admissible x form an interval from 0); forward, the largest admissible
+        // u that stays within K.
+        let admissible = |k: usize, xk: f64, k_next: f64| {
+            let (lo, hi) = acc_bounds(k, xk.sqrt());
+            lo <= hi && xk + 2.0 * h * lo <= k_next && xk + 2.0 * h * hi >= 0.0
+        };
+        let mut kset = vec![0.0f64; n + 1];
+        for k in (0..n).rev() {
+            let top = mvc[k] * mvc[k];
+            kset[k] = if admissible(k, top, kset[k + 1]) {
+                top
+            } else {
+                let (mut lo, mut hi) = (0.0, top);
+                for _ in 0..50 {
+                    let mid = 0.5 * (lo + hi);
+                    if admissible(k, mid, kset[k + 1]) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                lo
+            };
+        }
+        let mut x = vec![0.0f64; n + 1];
+        for k in 0..n {
+            let (lo, hi) = acc_bounds(k, x[k].sqrt());
+            x[k + 1] = (x[k] + 2.0 * h * hi)
+                .min(kset[k + 1])
+                .max(x[k] + 2.0 * h * lo)
+                .max(0.0);
+        }
+        let sd: Vec<f64> = x.iter().map(|v| v.sqrt()).collect();
+        let mut t = vec![0.0f64; n + 1];
+        for k in 0..n {
+            let avg = 0.5 * (sd[k] + sd[k + 1]);
+            if !(avg > 1e-9) {
+                return None;
+            }
+            t[k + 1] = t[k] + h / avg;
+        }
+        t.iter().all(|x| x.is_finite()).then_some((t, sd))
     }
 
     /// Peak joint velocity and acceleration of the path timed over `duration` (for checks).
