@@ -21,8 +21,8 @@ fn main() {
     for p in &r.plans {
         let s = &p.segment;
         println!(
-            "t {:6.2} dur {:5.2} from ({:+.3},{:+.3},{:+.3}) temp ({:+.3},{:+.3},{:+.3}) inside {} vis {} maxcos {:.2} vol {:.2} l dmin {:.3} ik {:.1e} nofree {:?}",
-            s.t0, s.duration, s.start[0], s.start[1], s.start[2], p.temp_target.x, p.temp_target.y, p.temp_target.z,
+            "{}t {:6.2} dur {:5.2} from ({:+.3},{:+.3},{:+.3}) temp ({:+.3},{:+.3},{:+.3}) inside {} vis {} maxcos {:.2} vol {:.2} l dmin {:.3} ik {:.1e} nofree {:?}",
+            if p.reconfiguration { "R " } else { "  " }, s.t0, s.duration, s.start[0], s.start[1], s.start[2], p.temp_target.x, p.temp_target.y, p.temp_target.z,
             p.target_inside as u8, p.visible as u8, p.max_cos,
             p.polytope.as_ref().map_or(0.0, |q| q.volume() * 1e3), p.polytope.as_ref().map_or(0.0, |q| q.d_min), p.ik_residual, p.no_free_space
         );

@@ -188,6 +188,9 @@ pub struct PlannerParams {
     /// Clearance of every link segment from the perceived returns along a reconfiguration, on
     /// top of the loop's body margin [m].
     pub reconfigure_clearance: f64,
+    /// Iterations of the joint-space RRT-Connect when no straight motion is free (0 = straight
+    /// motions only).
+    pub reconfigure_rrt: usize,
     /// Also try postures with the end effector ¾, ½ and ¼ of the way to the goal.
     pub reconfigure_partial: bool,
     /// Peak speed of any joint origin along a reconfiguration [m/s].
@@ -261,6 +264,7 @@ impl Default for PlannerParams {
             reconfigure_speed: 0.15,
             reconfigure_clearance: 0.03,
             reconfigure_partial: true,
+            reconfigure_rrt: 0,
             d_step: 0.005,
             n_vertices: 42,
             d_influence: 0.05,
@@ -392,6 +396,9 @@ pub struct MpcParams {
     /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
     /// as printed, which can leave the QP infeasible at rest.
     pub escape_share: f64,
+    /// After a relaxation (`relax_dampers`), halve the share of it this many times while the
+    /// QP stays feasible (0 = the full relaxation to braking).
+    pub relax_bisections: u32,
     /// Weight of the joint-space velocity residual when the reference is a joint motion
     /// ([`crate::control::IkMpc::set_joint_reference`]; the planner's reconfigurations).
     pub joint_w: f64,
@@ -440,6 +447,7 @@ impl Default for MpcParams {
             self_body_d_i: 0.035,
             self_body_d_s: 0.015,
             escape_share: 0.5,
+            relax_bisections: 0,
             joint_w: 1e14,
             joint_k: 10.0,
             relax_dampers: false,

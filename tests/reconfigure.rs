@@ -12,7 +12,8 @@ use twin::control::mpc::double_integrator;
 use twin::control::{IkMpc, MpcInput, ObstaclePoints};
 use twin::params::{LidarParams, MotionLimits, MpcParams, PlannerParams};
 use twin::planner::reconfigure::{
-    joint_motion_duration, link_clearances, position_ik, search, seed_postures, BodyCheck,
+    joint_motion_duration, leg_duration, link_clearances, position_ik, search, seed_postures,
+    sweep_length, BodyCheck,
 };
 use twin::planner::trajectory::{MIN_JERK_MAX_ACC, MIN_JERK_MAX_VEL};
 use twin::planner::{Planner, Segment};
@@ -129,6 +130,7 @@ fn found_motions_keep_the_links_clear_of_the_cloud() {
     let seeds = seed_postures(&chain, 32);
     let mut rng = common::rng(5);
     let mut found = 0;
+    let mut routed = 0;
     for _ in 0..20 {
         let q = JointVector::new(1.4, 0.0, 0.39, 0.0, -1.57, 0.0);
         let goal = Vector3::new(
@@ -159,36 +161,53 @@ fn found_motions_keep_the_links_clear_of_the_cloud() {
             &[goal],
             &seeds,
             &mut check,
-            &limits.qd_max,
-            &limits.qdd_max,
+            (&limits.qd_max, &limits.qdd_max),
             0.8,
             0.03,
             0.15,
+            1500,
+            1,
         ) else {
             continue;
         };
         found += 1;
-        assert!((chain.fk(&r.q_goal).ee_position() - goal).norm() < 1e-4);
+        let last = *r.route.last().expect("a route has a goal posture");
+        assert!((chain.fk(&last).ee_position() - goal).norm() < 1e-4);
         let start = link_clearances(&chain.fk(&q), &cloud);
-        let dq = r.q_goal - q;
-        let n = ((dq.amax() / 0.003).ceil() as usize).max(1);
-        for i in 0..=n {
-            let fk = chain.fk(&(q + dq * (i as f64 / n as f64)));
-            let c = link_clearances(&fk, &cloud);
-            for k in 0..6 {
-                // Between checks 0.03 rad apart a link point moves up to ~1 cm.
-                assert!(
-                    c[k] >= 0.05f64.min(start[k]) - 0.012,
-                    "link {k} at {i}/{n}: {}",
-                    c[k]
-                );
+        let mut at = q;
+        for w in &r.route {
+            let dq = w - at;
+            let n = ((dq.amax() / 0.003).ceil() as usize).max(1);
+            for i in 0..=n {
+                let qi = at + dq * (i as f64 / n as f64);
+                let fk = chain.fk(&qi);
+                let c = link_clearances(&fk, &cloud);
+                let near = (qi - q).amax() < 0.15;
+                for k in 0..6 {
+                    // Between checks 0.03 rad apart a link point moves up to ~1 cm.
+                    let need = if near { 0.05f64.min(start[k]) } else { 0.05 };
+                    assert!(c[k] >= need - 0.012, "link {k} at {i}/{n}: {}", c[k]);
+                }
+                assert!((2..=6).all(|k| fk.frame_origin(k).z >= 0.03 - 0.012));
             }
-            assert!((2..=6).all(|k| fk.frame_origin(k).z >= 0.03 - 0.012));
+            // Slow enough: no joint origin faster than 0.15 m/s at the peak.
+            let d = leg_duration(
+                &chain,
+                &at,
+                &dq,
+                (&limits.qd_max, &limits.qdd_max),
+                0.8,
+                0.15,
+            );
+            assert!(d >= joint_motion_duration(&dq, &limits.qd_max, &limits.qdd_max, 0.8));
+            // (the leg samples its sweep every 0.03 rad: chords a little shorter than this)
+            assert!(d >= 0.97 * MIN_JERK_MAX_VEL * sweep_length(&chain, &at, &dq, n) / 0.15);
+            at = *w;
         }
-        // Slow enough: no joint origin faster than 0.15 m/s at the peak.
-        assert!(r.duration >= joint_motion_duration(&dq, &limits.qd_max, &limits.qdd_max, 0.8));
+        routed += (r.route.len() > 1) as usize;
     }
     assert!(found >= 5, "{found} of 20 found");
+    println!("{found} of 20 found, {routed} through the RRT");
     // A goal surrounded by returns has no clear configuration.
     let goal = Vector3::new(0.1, 0.1, 0.2);
     let cloud: Vec<Vector3<f64>> = twin::robot::workspace::fibonacci_sphere(200)
@@ -210,11 +229,12 @@ fn found_motions_keep_the_links_clear_of_the_cloud() {
         &[goal],
         &seeds,
         &mut check,
-        &limits.qd_max,
-        &limits.qdd_max,
+        (&limits.qd_max, &limits.qdd_max),
         0.8,
         0.03,
-        0.15
+        0.15,
+        1500,
+        1
     )
     .is_none());
 }

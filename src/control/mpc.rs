@@ -242,6 +242,11 @@ pub struct IkMpc {
     /// Joint-space reference (q_d, q̇_d) over the horizon for the next step, empty for the pose
     /// reference (see [`IkMpc::set_joint_reference`]).
     joint_ref: Vec<(JointVector, JointVector)>,
+    /// Rows the last relaxation raised and by how much, the share of it applied now, and the
+    /// best solution of the relaxation's bisection.
+    relaxed_rows: Vec<(usize, f64)>,
+    relax_level: f64,
+    u_best: Vec<f64>,
     /// The thesis' self-collision pairs of joint-frame origins as body-fixed points.
     origin_pairs: [SelfWitness; SELF_COLLISION_PAIRS.len()],
     params: MpcParams,
@@ -335,6 +340,9 @@ impl IkMpc {
             chain,
             self_witnesses: Vec::with_capacity(16),
             joint_ref: Vec::with_capacity(16),
+            relaxed_rows: Vec::with_capacity(1024),
+            relax_level: 1.0,
+            u_best: Vec::with_capacity(6 * params.horizon),
             origin_pairs,
             qmin: JointVector::from_column_slice(&lo),
             qmax: JointVector::from_column_slice(&hi),
@@ -833,6 +841,7 @@ impl IkMpc {
             v += u * ts;
         }
         let mut changed = false;
+        self.relaxed_rows.clear();
         for i in 0..self.qp.rows() {
             let kind = self.qp.tags[i].kind();
             let damper = kind == RowKind::Obstacle as u8 || kind == RowKind::SelfCollision as u8;
@@ -861,10 +870,24 @@ impl IkMpc {
                 if let Some(r) = self.qp.stage_rows.get_mut(i) {
                     r.rhs += d;
                 }
+                self.relaxed_rows.push((i, d));
                 changed = true;
             }
         }
         changed
+    }
+
+    /// Moves every relaxed row to its original bound plus `lambda` of its relaxation.
+    fn set_relaxation(&mut self, lambda: f64) {
+        for &(i, d) in &self.relaxed_rows {
+            let now = self.qp.b[i];
+            let delta = d * (lambda - self.relax_level);
+            self.qp.b[i] = now + delta;
+            if let Some(r) = self.qp.stage_rows.get_mut(i) {
+                r.rhs += delta;
+            }
+        }
+        self.relax_level = lambda;
     }
 
     /// One MPC step (Algorithm 3.7 lines 4–6): build the QP, solve it, return q̈(k) and the
@@ -881,9 +904,36 @@ impl IkMpc {
             // violated damper to what braking achieves, so the QP is feasible by construction,
             // and solve again. This is the thesis' "constraint violated for an instant".
             self.solver.reset();
+            self.relax_level = 1.0;
             stats = self.solver.solve(&self.qp, &mut self.u_sol);
             diag.relaxed = true;
             self.counters.relaxed += 1;
+            // Relax no more than needed: bisect on the share λ of every row's relaxation
+            // (`mpc.relax_bisections` halvings), keeping the tightest feasible solution. The
+            // full relaxation lets a link keep approaching as fast as braking would; squeezed
+            // between obstacles, `cluttered` runs sank 1.4 cm below d_s that way.
+            if self.accepts(&stats) && self.params.relax_bisections > 0 {
+                self.u_best.clear();
+                self.u_best.extend_from_slice(&self.u_sol);
+                let best_stats = stats;
+                let (mut lo, mut hi) = (0.0f64, 1.0f64);
+                for _ in 0..self.params.relax_bisections {
+                    let mid = 0.5 * (lo + hi);
+                    self.set_relaxation(mid);
+                    self.solver.reset();
+                    let st = self.solver.solve(&self.qp, &mut self.u_sol);
+                    if self.accepts(&st) {
+                        hi = mid;
+                        self.u_best.clear();
+                        self.u_best.extend_from_slice(&self.u_sol);
+                    } else {
+                        lo = mid;
+                    }
+                }
+                self.set_relaxation(hi);
+                self.u_sol.copy_from_slice(&self.u_best);
+                stats = best_stats;
+            }
         }
         let t2 = Instant::now();
         diag.iterations = stats.iterations;

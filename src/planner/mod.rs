@@ -180,6 +180,12 @@ pub struct Planner {
     /// Seed postures of the reconfiguration search and the time of its last try.
     reconfigure_seeds: Vec<JointVector>,
     last_reconfigure: f64,
+    /// The goal and the remaining waypoints of the route being driven, and the number of
+    /// searches so far (each RRT's seed).
+    route: Option<(Vector3<f64>, Vec<JointVector>)>,
+    searches: u64,
+    /// The configuration at the first plan.
+    first_q: Option<JointVector>,
 }
 
 impl Planner {
@@ -256,6 +262,9 @@ impl Planner {
             orientation_candidates: crate::robot::workspace::fibonacci_sphere(32),
             reconfigure_seeds: reconfigure::seed_postures(&chain, params.reconfigure_seeds),
             last_reconfigure: f64::NEG_INFINITY,
+            route: None,
+            searches: 0,
+            first_q: None,
             chain,
             params,
         })
@@ -365,53 +374,101 @@ impl Planner {
         t: f64,
         check: &mut BodyCheck,
     ) -> Option<Plan> {
-        let pp = &self.params;
-        let due = match &self.stall {
-            Some((g, _, since)) => (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after,
-            None => pp.reconfigure_after <= 0.0,
-        };
-        if !pp.reconfigure_after.is_finite()
-            || !due
-            || t - self.last_reconfigure < pp.reconfigure_retry
-        {
+        let t_start = Instant::now();
+        let pp = self.params.clone();
+        if !pp.reconfigure_after.is_finite() {
             return None;
         }
-        self.last_reconfigure = t;
-        let t_start = Instant::now();
-        let p_ee = self.chain.fk(q).ee_position();
-        let fractions: &[f64] = if pp.reconfigure_partial {
-            &[1.0, 0.75, 0.5, 0.25]
-        } else {
-            &[1.0]
-        };
-        let points: Vec<Vector3<f64>> = fractions
-            .iter()
-            .map(|f| p_ee + (goal - p_ee) * *f)
-            .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
-            .collect();
-        let found = reconfigure::search(
+        // The rest of a route found earlier, leg by leg, while its next leg is still free.
+        let mut leg = None;
+        if let Some((g, route)) = &mut self.route {
+            if (*g - goal).norm() < 1e-9 && !route.is_empty() {
+                let next = route[0];
+                let mut motions = reconfigure::Motions::new(&self.chain, check, q, 0.03);
+                if motions.edge_free(q, &next) {
+                    route.remove(0);
+                    leg = Some((next, self.chain.fk(&next).ee_position()));
+                }
+            }
+        }
+        if leg.is_none() {
+            self.route = None;
+            let due = match &self.stall {
+                Some((g, _, since)) => {
+                    (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after
+                }
+                None => pp.reconfigure_after <= 0.0,
+            };
+            if !due || t - self.last_reconfigure < pp.reconfigure_retry {
+                return None;
+            }
+            self.last_reconfigure = t;
+            let p_ee = self.chain.fk(q).ee_position();
+            let fractions: &[f64] = if pp.reconfigure_partial {
+                &[1.0, 0.75, 0.5, 0.25]
+            } else {
+                &[1.0]
+            };
+            let points: Vec<Vector3<f64>> = fractions
+                .iter()
+                .map(|f| p_ee + (goal - p_ee) * *f)
+                .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
+                .collect();
+            self.searches += 1;
+            // The first configuration the planner saw seeds the IK too: it is a posture the
+            // arm held, with the end effector at p_init.
+            let seeds: Vec<JointVector> = self
+                .first_q
+                .iter()
+                .chain(self.reconfigure_seeds.iter())
+                .copied()
+                .collect();
+            let found = reconfigure::search(
+                &self.chain,
+                q,
+                &points,
+                &seeds,
+                check,
+                (&self.limits.qd_max, &self.limits.qdd_max),
+                pp.limit_fraction,
+                0.03,
+                pp.reconfigure_speed,
+                pp.reconfigure_rrt,
+                self.searches,
+            )?;
+            let mut route = found.route;
+            let first = route.remove(0);
+            leg = Some((first, found.p_goal));
+            self.route = Some((*goal, route));
+        }
+        let (next, p_next) = leg?;
+        // The trail's consecutive poses are joined by pose segments inside polytopes; a joint
+        // motion breaks that chain, so retracing must not jump across it (`cluttered` seed 80
+        // retraced straight from the target to p_init after a route and drove link 3 into
+        // link 1). The way back is found like the way out.
+        self.trail.clear();
+        self.retrace_cursor = None;
+        let duration = reconfigure::leg_duration(
             &self.chain,
             q,
-            &points,
-            &self.reconfigure_seeds,
-            check,
-            &self.limits.qd_max,
-            &self.limits.qdd_max,
+            &(next - q),
+            (&self.limits.qd_max, &self.limits.qdd_max),
             pp.limit_fraction,
-            0.03,
             pp.reconfigure_speed,
-        )?;
-        let duration = found.duration.max(pp.t_min);
-        let segment = Segment::joint_space(&self.chain, t, duration, q, &found.q_goal, TABLE_DT);
+        )
+        .max(pp.t_min);
+        let segment = Segment::joint_space(&self.chain, t, duration, q, &next, TABLE_DT);
+        let d_s = (pp.d_security - pp.relax_inside).min(pp.reconfigure_clearance - 0.002);
         Some(Plan {
             segment,
-            temp_target: found.p_goal,
+            temp_target: p_next,
             target_inside: false,
             visible: false,
             polytope: None,
             no_free_space: None,
-            d_influence: pp.d_influence - pp.relax_inside,
-            d_security: pp.d_security - pp.relax_inside,
+            // The dampers must let the arm keep the clearance the route was checked with.
+            d_influence: d_s + (pp.d_influence - pp.d_security),
+            d_security: d_s,
             max_cos: pp.max_cos,
             time_law_s: duration,
             ik_residual: 0.0,
@@ -425,6 +482,7 @@ impl Planner {
     /// `p_target`, from `scan` alone.
     pub fn plan(&mut self, scan: &Scan, q: &JointVector, p_target: &Vector3<f64>, t: f64) -> Plan {
         let t_start = Instant::now();
+        self.first_q.get_or_insert(*q);
         let fk = self.chain.fk(q);
         let p_ee = fk.ee_position();
         let pose = fk.ee_pose();

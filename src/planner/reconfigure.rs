@@ -152,20 +152,115 @@ pub fn sweep_length(chain: &Chain, q: &JointVector, dq: &JointVector, n: usize) 
     len.iter().copied().fold(0.0, f64::max)
 }
 
-/// A reconfiguration found: the goal configuration and the duration of the motion there.
+/// A reconfiguration found: the joint waypoints to drive through in turn (the last has the
+/// end effector at `p_goal`).
 #[derive(Clone, Debug)]
 pub struct Reconfiguration {
-    pub q_goal: JointVector,
-    pub duration: f64,
+    pub route: Vec<JointVector>,
     /// The end-effector position it reaches.
     pub p_goal: Vector3<f64>,
 }
 
-/// Searches, for each of `points` in turn (the first that works wins), the seed postures for
-/// a configuration with the end effector there such that the straight joint motion from `q`
-/// keeps every link clear (`check`), joint steps of at most `max_step` between checks, and
-/// returns the fastest. The clearance a link must keep is `check.clearance`, or its clearance
-/// at `q` when that is smaller already (the arm starts where the dampers hold it).
+/// Joint motions the arm may make: every link segment `check.clearance` from the cloud, the
+/// arm `check.self_clearance` from itself and the frame origins `check.ground_clearance` above
+/// the ground. Within `NEAR_START` of the start configuration the requirements are lowered to
+/// what the start has (less 2 mm): the arm starts where the dampers hold it.
+pub struct Motions<'a, 'b> {
+    chain: &'a Chain,
+    check: &'a mut BodyCheck<'b>,
+    start: JointVector,
+    near: ([f64; N_JOINTS], f64, f64),
+    fk: Fk,
+    /// Largest joint step between two checked configurations [rad].
+    pub resolution: f64,
+}
+
+/// See [`Motions`] [rad].
+const NEAR_START: f64 = 0.15;
+
+impl<'a, 'b> Motions<'a, 'b> {
+    pub fn new(
+        chain: &'a Chain,
+        check: &'a mut BodyCheck<'b>,
+        start: &JointVector,
+        resolution: f64,
+    ) -> Self {
+        let mut fk = Fk::default();
+        chain.fk_into(start, &mut fk);
+        let now = link_clearances(&fk, check.cloud);
+        let links = std::array::from_fn(|k| check.clearance.min(now[k] - 0.002).max(0.0));
+        let own = check
+            .self_clearance
+            .min((check.self_distance)(&fk) - 0.002)
+            .max(0.0);
+        let ground = check.ground_clearance.min(
+            (2..=N_JOINTS)
+                .map(|k| fk.frame_origin(k).z)
+                .fold(f64::INFINITY, f64::min)
+                - 0.002,
+        );
+        Motions {
+            chain,
+            check,
+            start: *start,
+            near: (links, own, ground),
+            fk,
+            resolution,
+        }
+    }
+
+    /// Whether the arm may be at `q`.
+    pub fn free(&mut self, q: &JointVector) -> bool {
+        let (lo, hi) = self.chain.position_limits();
+        if (0..N_JOINTS).any(|i| q[i] < lo[i] || q[i] > hi[i]) {
+            return false;
+        }
+        let (links, own, ground) = if (q - self.start).amax() < NEAR_START {
+            self.near
+        } else {
+            (
+                [self.check.clearance; N_JOINTS],
+                self.check.self_clearance,
+                self.check.ground_clearance,
+            )
+        };
+        self.chain.fk_into(q, &mut self.fk);
+        (2..=N_JOINTS).all(|k| self.fk.frame_origin(k).z >= ground)
+            && (self.check.self_distance)(&self.fk) >= own
+            && links_clear(&self.fk, self.check.cloud, &links)
+    }
+
+    /// Whether the straight joint motion a → b is free (checked from b back to a).
+    pub fn edge_free(&mut self, a: &JointVector, b: &JointVector) -> bool {
+        let n = (((b - a).amax() / self.resolution).ceil() as usize).max(1);
+        (1..=n)
+            .rev()
+            .all(|i| self.free(&(a + (b - a) * (i as f64 / n as f64))))
+    }
+}
+
+/// Duration of the straight joint motion q → q + dq: within `fraction` of the joint limits and
+/// with no joint origin faster than `max_speed` at the minimum-jerk peak (the links cross space
+/// the LiDAR may not have seen, and the dampers must be able to stop them when a scan shows an
+/// obstacle).
+pub fn leg_duration(
+    chain: &Chain,
+    q: &JointVector,
+    dq: &JointVector,
+    limits: (&[f64; N_JOINTS], &[f64; N_JOINTS]),
+    fraction: f64,
+    max_speed: f64,
+) -> f64 {
+    let n = ((dq.amax() / 0.03).ceil() as usize).max(1);
+    joint_motion_duration(dq, limits.0, limits.1, fraction)
+        .max(MIN_JERK_MAX_VEL * sweep_length(chain, q, dq, n) / max_speed)
+}
+
+/// Searches, for each of `points` in turn (the first that works wins), postures with the end
+/// effector there (position-only IK from `q` and the seed postures) that [`Motions`] allows,
+/// and a way to one of them: the fastest straight joint motion, or else (with `rrt_iterations`
+/// > 0) a joint-space RRT-Connect (Kuffner & LaValle 2000) from `q` to any of them, its
+/// waypoints shortcut greedily.
 #[allow(clippy::too_many_arguments)]
 pub fn search(
     chain: &Chain,
@@ -173,70 +268,147 @@ pub fn search(
     points: &[Vector3<f64>],
     seeds: &[JointVector],
     check: &mut BodyCheck,
-    qd_max: &[f64; N_JOINTS],
-    qdd_max: &[f64; N_JOINTS],
+    limits: (&[f64; N_JOINTS], &[f64; N_JOINTS]),
     fraction: f64,
     max_step: f64,
     max_speed: f64,
+    rrt_iterations: usize,
+    rng_seed: u64,
 ) -> Option<Reconfiguration> {
-    let mut fk = Fk::default();
-    chain.fk_into(q, &mut fk);
-    let now = link_clearances(&fk, check.cloud);
-    let required: [f64; N_JOINTS] =
-        std::array::from_fn(|k| check.clearance.min(now[k] - 0.002).max(0.0));
-    let self_required = check
-        .self_clearance
-        .min((check.self_distance)(&fk) - 0.002)
-        .max(0.0);
-    let ground = check.ground_clearance.min(
-        (2..=N_JOINTS)
-            .map(|k| fk.frame_origin(k).z)
-            .fold(f64::INFINITY, f64::min)
-            - 0.002,
-    );
-    let ground_ok = |fk: &Fk| (2..=N_JOINTS).all(|k| fk.frame_origin(k).z >= ground);
-    let mut tried: Vec<JointVector> = Vec::new();
+    let mut motions = Motions::new(chain, check, q, max_step);
     for p in points {
-        let mut best: Option<Reconfiguration> = None;
-        tried.clear();
+        let mut goals: Vec<JointVector> = Vec::new();
         for seed in std::iter::once(q).chain(seeds.iter()) {
             let Some(qg) = position_ik(chain, p, seed) else {
                 continue;
             };
             // Seeds that converge to the same posture need one check.
-            if tried.iter().any(|t| (t - qg).amax() < 1e-3) {
+            if goals.iter().any(|t| (t - qg).amax() < 1e-3) || !motions.free(&qg) {
                 continue;
             }
-            tried.push(qg);
-            let dq = qg - q;
-            let n = ((dq.amax() / max_step).ceil() as usize).max(1);
-            // No point of the arm faster than `max_speed` at the minimum-jerk peak: the links
-            // cross space the LiDAR may not have seen, and the dampers must be able to stop
-            // them when a new scan shows an obstacle.
-            let duration = joint_motion_duration(&dq, qd_max, qdd_max, fraction)
-                .max(MIN_JERK_MAX_VEL * sweep_length(chain, q, &dq, n) / max_speed);
-            if best.as_ref().is_some_and(|b| b.duration <= duration) {
+            goals.push(qg);
+        }
+        let mut best: Option<(f64, JointVector)> = None;
+        for g in &goals {
+            let d = leg_duration(chain, q, &(g - q), limits, fraction, max_speed);
+            if best.is_some_and(|(b, _)| b <= d) {
                 continue;
             }
-            // The goal first (most candidates fail there), then the way.
-            let ok = (1..=n).rev().all(|i| {
-                let qi = q + dq * (i as f64 / n as f64);
-                chain.fk_into(&qi, &mut fk);
-                ground_ok(&fk)
-                    && (check.self_distance)(&fk) >= self_required
-                    && links_clear(&fk, check.cloud, &required)
+            if motions.edge_free(q, g) {
+                best = Some((d, *g));
+            }
+        }
+        if let Some((_, g)) = best {
+            return Some(Reconfiguration {
+                route: vec![g],
+                p_goal: *p,
             });
-            if ok {
-                best = Some(Reconfiguration {
-                    q_goal: qg,
-                    duration,
+        }
+        if rrt_iterations > 0 && !goals.is_empty() {
+            let mut rng = ChaCha8Rng::seed_from_u64(rng_seed);
+            if let Some(path) = rrt_connect(&mut motions, q, &goals, rrt_iterations, &mut rng) {
+                return Some(Reconfiguration {
+                    route: shortcut(&mut motions, &path),
                     p_goal: *p,
                 });
             }
         }
-        if best.is_some() {
-            return best;
-        }
     }
     None
+}
+
+/// RRT-Connect from `start` to any of `goals` (every goal a root of the second tree), steps of
+/// at most 0.15 rad; the path from `start` (excluded) to the goal reached.
+pub fn rrt_connect(
+    motions: &mut Motions,
+    start: &JointVector,
+    goals: &[JointVector],
+    iterations: usize,
+    rng: &mut ChaCha8Rng,
+) -> Option<Vec<JointVector>> {
+    const STEP: f64 = 0.15;
+    let (lo, hi) = motions.chain.position_limits();
+    // Nodes (configuration, parent); a root is its own parent.
+    let mut trees: [Vec<(JointVector, usize)>; 2] = [
+        vec![(*start, 0)],
+        goals.iter().enumerate().map(|(i, g)| (*g, i)).collect(),
+    ];
+    let nearest = |t: &[(JointVector, usize)], p: &JointVector| -> usize {
+        (0..t.len())
+            .min_by(|&i, &j| {
+                (t[i].0 - p)
+                    .norm_squared()
+                    .total_cmp(&(t[j].0 - p).norm_squared())
+            })
+            .unwrap_or(0)
+    };
+    let steer = |a: &JointVector, b: &JointVector| -> JointVector {
+        let d = b - a;
+        let n = d.amax();
+        if n <= STEP {
+            *b
+        } else {
+            a + d * (STEP / n)
+        }
+    };
+    let branch = |t: &[(JointVector, usize)], mut i: usize| -> Vec<JointVector> {
+        let mut out = vec![t[i].0];
+        while t[i].1 != i {
+            i = t[i].1;
+            out.push(t[i].0);
+        }
+        out
+    };
+    let mut a = 0usize; // the tree that extends this iteration
+    for _ in 0..iterations {
+        let r = JointVector::from_fn(|i, _| rng.random_range(lo[i]..=hi[i]));
+        let ia = nearest(&trees[a], &r);
+        let qa = steer(&trees[a][ia].0, &r);
+        let from = trees[a][ia].0;
+        if motions.edge_free(&from, &qa) {
+            trees[a].push((qa, ia));
+            let na = trees[a].len() - 1;
+            // Greedy connection of the other tree towards qa.
+            let b = 1 - a;
+            let mut ib = nearest(&trees[b], &qa);
+            loop {
+                let from = trees[b][ib].0;
+                let qb = steer(&from, &qa);
+                if !motions.edge_free(&from, &qb) {
+                    break;
+                }
+                trees[b].push((qb, ib));
+                ib = trees[b].len() - 1;
+                if (qb - qa).amax() < 1e-12 {
+                    let (ws, wg) = if a == 0 { (na, ib) } else { (ib, na) };
+                    let mut path = branch(&trees[0], ws);
+                    path.reverse();
+                    path.pop(); // the node where the trees met is in both branches
+                    path.extend(branch(&trees[1], wg));
+                    path.remove(0); // start
+                    return Some(path);
+                }
+            }
+        }
+        a = 1 - a;
+    }
+    None
+}
+
+/// Greedy shortcut: from each kept waypoint, jump to the farthest later one in free line of
+/// motion.
+fn shortcut(motions: &mut Motions, path: &[JointVector]) -> Vec<JointVector> {
+    let mut out = Vec::new();
+    let mut at = motions.start;
+    let mut i = 0;
+    while i < path.len() {
+        let j = (i..path.len())
+            .rev()
+            .find(|&j| motions.edge_free(&at, &path[j]))
+            .unwrap_or(i);
+        out.push(path[j]);
+        at = path[j];
+        i = j + 1;
+    }
+    out
 }

@@ -206,6 +206,15 @@ impl RunSummary {
                 truth.self_collisions,
                 stats.first_contact.as_deref().unwrap_or("?")
             ));
+        } else if truth.limit_violations > 0 {
+            // The task asks for the limits kept as much as for contact-free motion.
+            reason = Some(format!(
+                "limit violation in {} steps (position {}, velocity {}, acceleration {})",
+                truth.limit_violations,
+                truth.position_violations,
+                truth.velocity_violations,
+                truth.acceleration_violations
+            ));
         } else if done {
             reason = None;
         } else if reason.is_none() {

@@ -117,9 +117,16 @@ impl Default for RunConfig {
             // the thesis' 1 cm: the loop's 3 cm body margin sits on top of them, and at 1 cm
             // 8 of 100 `cluttered` runs stopped 2–9 cm short of the target (seeds 33, 69, 73
             // reach it at 2 cm; at 2.5 cm seed 73 touches an obstacle).
+            // Joint-space reconfiguration after 3 s without progress: a straight joint motion,
+            // else an RRT-Connect route over the perceived returns, to a posture with the end
+            // effector at the goal (cluttered 0..100: 75 → 95 successes).
             planner: PlannerParams {
                 retrace: true,
                 relax_inside: 0.02,
+                reconfigure_after: 3.0,
+                reconfigure_partial: false,
+                reconfigure_rrt: 1500,
+                reconfigure_clearance: 0.015,
                 ..PlannerParams::default()
             },
             // Remember returns for 5 s (the LiDAR rides on the end effector and loses sight of
@@ -572,6 +579,38 @@ pub fn run(
         };
         world.set_time(t + ts);
         let step = truth.record(t + ts, &q1, &qd1, &bodies, &world.geometry, &contacts);
+        if (step.collision || std::env::var("TRACE_DEBUG").is_ok())
+            && std::env::var("CONTACT_DEBUG").is_ok()
+        {
+            let segs: Vec<String> = (0..N_JOINTS)
+                .map(|i| {
+                    let (a, b) = (fk.frame_origin(i), fk.frame_origin(i + 1));
+                    let d = obs.per_link[i]
+                        .iter()
+                        .map(|p| {
+                            (p - crate::perception::closest::closest_on_segment(&a, &b, p)).norm()
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    let dc = finder
+                        .cloud()
+                        .iter()
+                        .map(|p| {
+                            (p - crate::perception::closest::closest_on_segment(&a, &b, p)).norm()
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    format!("L{}: mpc {:.3} cloud {:.3}", i + 1, d, dc)
+                })
+                .collect();
+            eprintln!(
+                "t {:.2} contact body {} with {:?}: {} | d_s {:.3} relaxed {}",
+                t,
+                step.closest.0,
+                step.closest.1,
+                segs.join(", "),
+                cur.d_security + config.body_margin,
+                out.diag.relaxed
+            );
+        }
         if stats.first_contact.is_none() && (step.collision || step.self_collision) {
             stats.first_contact = Some(if step.collision {
                 format!("body {} with {:?}", step.closest.0, step.closest.1)
