@@ -152,6 +152,11 @@ impl Default for RunConfig {
                 // fallback steps). cluttered 0..100: fallback steps 901 → 0, 70 succeeded
                 // (71 without: the spread of a chaotic loop), no contact, no limit violation.
                 relax_limits: true,
+                // Relax no more than needed (four halvings of the relaxation's share): with the
+                // full relaxation to braking, links squeezed between obstacles sank 1.4 cm past
+                // d_s (cluttered 0..100 with the reconfiguration: seed 68, 14 contact steps);
+                // with the bisection 92 succeeded, 0 contacts, min clearance 2.0 mm.
+                relax_bisections: 4,
                 // Self-collision dampers between link points kept 6 cm apart (influence 7 cm):
                 // the thesis' 4 cm is between points, our links are 2.2–2.4 cm bodies with
                 // housings. cluttered 0..20: self-collision steps 599 → 1, successes 8 → 8.
@@ -579,38 +584,6 @@ pub fn run(
         };
         world.set_time(t + ts);
         let step = truth.record(t + ts, &q1, &qd1, &bodies, &world.geometry, &contacts);
-        if (step.collision || std::env::var("TRACE_DEBUG").is_ok())
-            && std::env::var("CONTACT_DEBUG").is_ok()
-        {
-            let segs: Vec<String> = (0..N_JOINTS)
-                .map(|i| {
-                    let (a, b) = (fk.frame_origin(i), fk.frame_origin(i + 1));
-                    let d = obs.per_link[i]
-                        .iter()
-                        .map(|p| {
-                            (p - crate::perception::closest::closest_on_segment(&a, &b, p)).norm()
-                        })
-                        .fold(f64::INFINITY, f64::min);
-                    let dc = finder
-                        .cloud()
-                        .iter()
-                        .map(|p| {
-                            (p - crate::perception::closest::closest_on_segment(&a, &b, p)).norm()
-                        })
-                        .fold(f64::INFINITY, f64::min);
-                    format!("L{}: mpc {:.3} cloud {:.3}", i + 1, d, dc)
-                })
-                .collect();
-            eprintln!(
-                "t {:.2} contact body {} with {:?}: {} | d_s {:.3} relaxed {}",
-                t,
-                step.closest.0,
-                step.closest.1,
-                segs.join(", "),
-                cur.d_security + config.body_margin,
-                out.diag.relaxed
-            );
-        }
         if stats.first_contact.is_none() && (step.collision || step.self_collision) {
             stats.first_contact = Some(if step.collision {
                 format!("body {} with {:?}", step.closest.0, step.closest.1)
