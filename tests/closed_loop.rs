@@ -259,6 +259,10 @@ fn a_joint_left_just_past_its_limit_does_not_freeze_the_arm() {
             ..RunConfig::default()
         };
         cfg.mpc.relax_limits = relax;
+        // The configuration the deadlock was found with: no reconfiguration, the full
+        // relaxation of the dampers (later defaults drive seed 68 elsewhere).
+        cfg.planner.reconfigure_after = f64::INFINITY;
+        cfg.mpc.relax_bisections = 0;
         let r = run(&sc, Some(68), &cfg, &mut |_| true).unwrap();
         assert_eq!(r.summary.collisions, 0);
         assert_eq!(r.summary.limit_violations, 0);
