@@ -217,7 +217,7 @@ fn cli_validate_reports_json() {
 /// `cluttered` over seeds 0..9 (the loop is chaotic: which seeds get stuck changes with any
 /// change of the controller, so the claim is a rate, as `twin validate` measures it): no run
 /// may touch an obstacle, the ground or itself or leave a joint limit, and most must succeed
-/// (0..100 with the defaults: 75 of 100, every failure stuck or out of time; README).
+/// (0..100 with the defaults: 92 of 100, every failure stuck or out of time; README).
 #[test]
 fn cluttered_seeds_never_collide_and_mostly_succeed() {
     let sc = Scenario::resolve("cluttered").unwrap();
@@ -228,7 +228,7 @@ fn cluttered_seeds_never_collide_and_mostly_succeed() {
     assert_eq!(r.limit_violations, 0, "{:?}", r.failures);
     assert!(r.min_clearance_m > 0.0, "{}", r.min_clearance_m);
     assert!(
-        r.succeeded >= 5,
+        r.succeeded >= 7,
         "{} of 9 succeeded: {:?}",
         r.succeeded,
         r.failures
