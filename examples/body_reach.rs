@@ -27,9 +27,9 @@ fn main() {
                 continue;
             }
             let (a, b) = (fk.frame_origin(s.body - 1), fk.frame_origin(s.body));
-            for i in 0..400 {
+            for _ in 0..400 {
                 let z = 2.0 * next() - 1.0;
-                let phi = 6.283185 * next();
+                let phi = std::f64::consts::TAU * next();
                 let r = (1.0 - z * z).sqrt();
                 let d = Vector::new(r * phi.cos(), r * phi.sin(), z);
                 let local_dir = pose.rotation.inverse() * d;
@@ -42,14 +42,13 @@ fn main() {
                 let w = vec_from_glam(*pose * sp);
                 let c = closest_on_segment(&a, &b, &w);
                 worst[s.body] = worst[s.body].max((w - c).norm());
-                let _ = i;
             }
         }
     }
-    for k in 1..7 {
+    for (k, w) in worst.iter().enumerate().skip(1) {
         println!(
             "body {k}: primitives reach {:.1} mm beyond its segment",
-            worst[k] * 1e3
+            w * 1e3
         );
     }
 }

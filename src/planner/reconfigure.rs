@@ -258,9 +258,9 @@ pub fn leg_duration(
 
 /// Searches, for each of `points` in turn (the first that works wins), postures with the end
 /// effector there (position-only IK from `q` and the seed postures) that [`Motions`] allows,
-/// and a way to one of them: the fastest straight joint motion, or else (with `rrt_iterations`
-/// > 0) a joint-space RRT-Connect (Kuffner & LaValle 2000) from `q` to any of them, its
-/// waypoints shortcut greedily.
+/// and a way to one of them: the fastest straight joint motion, or else (when `rrt_iterations`
+/// is positive) a joint-space RRT-Connect (Kuffner & LaValle 2000) from `q` to any of them,
+/// its waypoints shortcut greedily.
 #[allow(clippy::too_many_arguments)]
 pub fn search(
     chain: &Chain,
