@@ -121,6 +121,39 @@ fn joint_motion_timing_meets_the_limits_with_one_tight() {
     }
 }
 
+/// The reconfiguration search towards `goal` around `cloud`, for an arm that never comes near
+/// itself, with 5 cm link clearance, 3 cm above the ground, 80 % of the limits, 0.15 m/s.
+fn search_free_arm(
+    chain: &Chain,
+    q: &JointVector,
+    goal: &Vector3<f64>,
+    cloud: &[Vector3<f64>],
+    seeds: &[JointVector],
+) -> Option<twin::planner::reconfigure::Reconfiguration> {
+    let limits = MotionLimits::default();
+    let mut self_distance = |_: &Fk| f64::INFINITY;
+    let mut check = BodyCheck {
+        cloud,
+        clearance: 0.05,
+        ground_clearance: 0.03,
+        self_clearance: 0.02,
+        self_distance: &mut self_distance,
+    };
+    search(
+        chain,
+        q,
+        &[*goal],
+        seeds,
+        &mut check,
+        (&limits.qd_max, &limits.qdd_max),
+        0.8,
+        0.03,
+        0.15,
+        1500,
+        1,
+    )
+}
+
 /// Every configuration along a found motion, re-checked 10× more densely than the search
 /// checks it, keeps its links within a few millimetres of the promised clearance.
 #[test]
@@ -147,27 +180,7 @@ fn found_motions_keep_the_links_clear_of_the_cloud() {
         let cloud: Vec<Vector3<f64>> = (0..300)
             .map(|_| c + Vector3::from_fn(|_, _| rng.random_range(-0.03..0.03)))
             .collect();
-        let mut self_distance = |_: &Fk| f64::INFINITY;
-        let mut check = BodyCheck {
-            cloud: &cloud,
-            clearance: 0.05,
-            ground_clearance: 0.03,
-            self_clearance: 0.02,
-            self_distance: &mut self_distance,
-        };
-        let Some(r) = search(
-            &chain,
-            &q,
-            &[goal],
-            &seeds,
-            &mut check,
-            (&limits.qd_max, &limits.qdd_max),
-            0.8,
-            0.03,
-            0.15,
-            1500,
-            1,
-        ) else {
+        let Some(r) = search_free_arm(&chain, &q, &goal, &cloud, &seeds) else {
             continue;
         };
         found += 1;
@@ -214,29 +227,8 @@ fn found_motions_keep_the_links_clear_of_the_cloud() {
         .iter()
         .map(|u| goal + u * 0.03)
         .collect();
-    let mut self_distance = |_: &Fk| f64::INFINITY;
-    let mut check = BodyCheck {
-        cloud: &cloud,
-        clearance: 0.05,
-        ground_clearance: 0.03,
-        self_clearance: 0.02,
-        self_distance: &mut self_distance,
-    };
     let q = JointVector::new(1.4, 0.0, 0.39, 0.0, -1.57, 0.0);
-    assert!(search(
-        &chain,
-        &q,
-        &[goal],
-        &seeds,
-        &mut check,
-        (&limits.qd_max, &limits.qdd_max),
-        0.8,
-        0.03,
-        0.15,
-        1500,
-        1
-    )
-    .is_none());
+    assert!(search_free_arm(&chain, &q, &goal, &cloud, &seeds).is_none());
 }
 
 /// With a joint-space reference the IK-MPC tracks the joint motion on the ideal plant, pose
