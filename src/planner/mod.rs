@@ -362,6 +362,12 @@ impl Planner {
         Some(self.trail[j])
     }
 
+    /// Whether the straight joint motion from `q` to `q_end` (the rest of a reconfiguration
+    /// leg) is free by the same checks its route passed, against the returns of `check`.
+    pub fn leg_free(&self, q: &JointVector, q_end: &JointVector, check: &mut BodyCheck) -> bool {
+        reconfigure::Motions::new(&self.chain, check, q, 0.03).edge_free(q, q_end)
+    }
+
     /// Joint-space reconfiguration (beyond the thesis, see [`reconfigure`]): when the end
     /// effector has made no progress towards `goal` for `reconfigure_after`, the fastest
     /// straight joint motion to a posture with the end effector at the goal, or ¾, ½ or ¼ of

@@ -71,6 +71,11 @@ pub struct RunConfig {
     /// that resume progress and succeed within the time limit (70 → 75 successes, identical
     /// runs up to the verdict; 30 s gives 76 at 1.5× the validation time).
     pub stuck_time: f64,
+    /// Every this many control steps, check that the rest of a joint-space leg (the planner's
+    /// reconfiguration) is still free of the returns seen since it was planned; re-plan if not
+    /// (0 = only at its end). Off by measurement: every 10 steps, cluttered 0..100 gave 86
+    /// against 92 (a leg that a new return blocks in part still makes progress).
+    pub leg_check_every: usize,
     pub stuck_progress: f64,
     /// Overrides the scenario's time limit [s].
     pub time_limit: Option<f64>,
@@ -103,6 +108,7 @@ impl Default for RunConfig {
             lidar_schedule: LidarSchedule::EveryStep,
             goal_tolerance: 0.01,
             stuck_time: 20.0,
+            leg_check_every: 0,
             stuck_progress: 0.002,
             time_limit: None,
             keep_rows: true,
@@ -489,6 +495,23 @@ pub fn run(
                         && p.polytope
                             .as_ref()
                             .is_some_and(|poly| scan.returns().any(|r| poly.contains(r, 0.0))))
+                    // A joint-space leg whose rest the returns seen since block: re-plan
+                    // (checked every `leg_check_every` steps).
+                    || (config.leg_check_every > 0
+                        && k % config.leg_check_every == 0
+                        && p.segment.joints.is_some_and(|(_, q_end)| {
+                            let mut self_distance = |f: &crate::robot::Fk| {
+                                check_model.min_distance(&f.bodies, self_check_clearance)
+                            };
+                            let mut check = BodyCheck {
+                                cloud: finder.cloud(),
+                                clearance: body_check_clearance,
+                                ground_clearance: config.body_margin,
+                                self_clearance: self_check_clearance,
+                                self_distance: &mut self_distance,
+                            };
+                            !planner.leg_free(&q, &q_end, &mut check)
+                        }))
             }
         };
         if replan {
