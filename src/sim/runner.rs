@@ -326,6 +326,32 @@ pub struct RunResult {
     pub truth_steps: Vec<TruthStep>,
 }
 
+/// What the planner's reconfiguration may know of the arm's body: its own self-collision model
+/// and the clearances its routes keep (the perceived cloud comes with each check).
+struct BodyView {
+    model: SelfModel,
+    clearance: f64,
+    ground_clearance: f64,
+    self_clearance: f64,
+}
+
+impl BodyView {
+    /// Runs `f` with a [`BodyCheck`] over `cloud`.
+    fn with_check<R>(&mut self, cloud: &[Vector3<f64>], f: impl FnOnce(&mut BodyCheck) -> R) -> R {
+        let within = self.self_clearance;
+        let model = &mut self.model;
+        let mut self_distance = |fk: &crate::robot::Fk| model.min_distance(&fk.bodies, within);
+        let mut check = BodyCheck {
+            cloud,
+            clearance: self.clearance,
+            ground_clearance: self.ground_clearance,
+            self_clearance: self.self_clearance,
+            self_distance: &mut self_distance,
+        };
+        f(&mut check)
+    }
+}
+
 enum AnyPlant {
     Physics(Box<world::Plant>),
     Ideal(IdealPlant),
@@ -375,10 +401,12 @@ pub fn run(
         None
     };
     let mut witnesses: Vec<SelfWitness> = Vec::with_capacity(16);
-    // The planner's model of the arm's own body for its reconfiguration check.
-    let mut check_model = SelfModel::new(&chain)?;
-    let self_check_clearance = config.mpc.self_body_d_s + 0.005;
-    let body_check_clearance = config.planner.reconfigure_clearance + config.body_margin;
+    let mut body_view = BodyView {
+        model: SelfModel::new(&chain)?,
+        clearance: config.planner.reconfigure_clearance + config.body_margin,
+        ground_clearance: config.body_margin,
+        self_clearance: config.mpc.self_body_d_s + 0.005,
+    };
 
     let goals: Vec<Vector3<f64>> = match scenario.task {
         Task::ReachAndReturn => vec![scenario.target, scenario.p_init],
@@ -500,32 +528,17 @@ pub fn run(
                     || (config.leg_check_every > 0
                         && k % config.leg_check_every == 0
                         && p.segment.joints.is_some_and(|(_, q_end)| {
-                            let mut self_distance = |f: &crate::robot::Fk| {
-                                check_model.min_distance(&f.bodies, self_check_clearance)
-                            };
-                            let mut check = BodyCheck {
-                                cloud: finder.cloud(),
-                                clearance: body_check_clearance,
-                                ground_clearance: config.body_margin,
-                                self_clearance: self_check_clearance,
-                                self_distance: &mut self_distance,
-                            };
-                            !planner.leg_free(&q, &q_end, &mut check)
+                            !body_view.with_check(finder.cloud(), |check| {
+                                planner.leg_free(&q, &q_end, check)
+                            })
                         }))
             }
         };
         if replan {
-            let mut self_distance =
-                |f: &crate::robot::Fk| check_model.min_distance(&f.bodies, self_check_clearance);
-            let mut check = BodyCheck {
-                cloud: finder.cloud(),
-                clearance: body_check_clearance,
-                ground_clearance: config.body_margin,
-                self_clearance: self_check_clearance,
-                self_distance: &mut self_distance,
-            };
-            let p_new = planner
-                .reconfigure(&q, &goal, t, &mut check)
+            let p_new = body_view
+                .with_check(finder.cloud(), |check| {
+                    planner.reconfigure(&q, &goal, t, check)
+                })
                 .unwrap_or_else(|| planner.plan(&scan, &q, &goal, t));
             stats.planner_ms.push(p_new.total_time_s * 1e3);
             plans.push(p_new.clone());
