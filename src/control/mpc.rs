@@ -537,11 +537,6 @@ impl IkMpc {
         let kk = Vector6::from_column_slice(&p.k);
         let sv = Vector6::from_column_slice(&p.s);
         for s in 1..=m {
-            let idx = (s - 1).min(inp.x_d.len() - 1);
-            let fk = &self.fk[s];
-            let xe = fk.ee_pose();
-            let e = pose_error(&inp.x_d[idx], &xe);
-            let r0 = inp.xd_d[idx] + kk.component_mul(&e);
             if !self.joint_ref.is_empty() {
                 let (q_d, qd_d) = &self.joint_ref[(s - 1).min(self.joint_ref.len() - 1)];
                 let r0 = qd_d + (q_d - self.q_hat[s]) * p.joint_k;
@@ -554,6 +549,11 @@ impl IkMpc {
                 qp.stage_g.push(-2.0 * p.joint_w * r0);
                 continue;
             }
+            let idx = (s - 1).min(inp.x_d.len() - 1);
+            let fk = &self.fk[s];
+            let xe = fk.ee_pose();
+            let e = pose_error(&inp.x_d[idx], &xe);
+            let r0 = inp.xd_d[idx] + kk.component_mul(&e);
             let (ja, wv) = match fk.analytical_jacobian() {
                 Some(ja) => (ja, w),
                 None => {

@@ -1,6 +1,7 @@
 //! Joint-space reconfiguration (beyond the thesis): when the local planner has made no
-//! progress for a while, look for a configuration with the end effector nearer the goal that a
-//! straight joint-space motion reaches with every link clear of what the LiDAR has seen.
+//! progress for a while, look for a configuration with the end effector at the goal and a way
+//! there in joint space (a straight motion, else an RRT-Connect route) with every link clear of
+//! what the LiDAR has seen.
 //!
 //! The local planner moves the end effector along straight pose segments and leaves the rest of
 //! the arm to the IK-MPC, which only ever takes the locally shortest joint motion. In
@@ -35,7 +36,9 @@ pub struct BodyCheck<'a> {
     pub self_distance: &'a mut dyn FnMut(&Fk) -> f64,
 }
 
-/// Squared distance from `p` to the segment [a, a + ab] (|ab|² = l2).
+/// Squared distance from `p` to the segment [a, a + ab] (|ab|² = l2): the arithmetic of
+/// `perception::closest::closest_on_segment` with the segment's terms computed once per link,
+/// since the route checks run it for every return at every configuration they test.
 #[inline]
 fn seg_dist2(a: &Vector3<f64>, ab: &Vector3<f64>, l2: f64, p: &Vector3<f64>) -> f64 {
     let ap = p - a;
