@@ -191,6 +191,9 @@ pub struct PlannerParams {
     /// Iterations of the joint-space RRT-Connect when no straight motion is free (0 = straight
     /// motions only).
     pub reconfigure_rrt: usize,
+    /// How many times a failed RRT-Connect is retried at once with twice the iterations
+    /// (at most 8).
+    pub reconfigure_rrt_doublings: u32,
     /// Also try postures with the end effector ¾, ½ and ¼ of the way to the goal.
     pub reconfigure_partial: bool,
     /// Peak speed of any joint origin along a reconfiguration [m/s].
@@ -265,6 +268,7 @@ impl Default for PlannerParams {
             reconfigure_clearance: 0.03,
             reconfigure_partial: true,
             reconfigure_rrt: 0,
+            reconfigure_rrt_doublings: 0,
             d_step: 0.005,
             n_vertices: 42,
             d_influence: 0.05,

@@ -19,8 +19,9 @@ fn run_ok(name: &str, seed: Option<u64>, plant: PlantKind) -> twin::sim::RunResu
 
 /// Scenarios that the default configuration completes in the physics plant: target reached,
 /// home reached, the truth saw no contact with obstacles, ground or itself, and no joint left
-/// its limits. (`table` gets stuck above the table top and `dynamic` is hit by its moving
-/// obstacle today; see the README's closed-loop table. `cluttered` is random: its seeds are checked as a batch below.)
+/// its limits. `table` and `cluttered` at their own seeds (more `cluttered` seeds are checked
+/// as a batch below). (`dynamic` is hit by its moving obstacle today; see the README's
+/// closed-loop table.)
 #[test]
 fn scenarios_reach_and_return_without_true_collisions() {
     for (name, seed) in [
@@ -28,6 +29,8 @@ fn scenarios_reach_and_return_without_true_collisions() {
         ("test2", None),
         ("test1", None),
         ("sphere", None),
+        ("table", None),
+        ("cluttered", None),
     ] {
         let r = run_ok(name, seed, PlantKind::Physics);
         let s = &r.summary;

@@ -3,6 +3,7 @@
 //! minimum-jerk segment, lengthened to fit the joint limits. It sees only the [`Scan`] and the
 //! robot's own state.
 
+pub mod cloud_grid;
 pub mod map;
 pub mod polytope;
 pub mod printed;
@@ -149,6 +150,15 @@ pub struct Plan {
     pub reconfiguration: bool,
 }
 
+/// The rest of a reconfiguration route (see [`Planner::reconfigure`]).
+#[derive(Clone, Debug)]
+struct Route {
+    /// The goal position it was found for.
+    goal: Vector3<f64>,
+    /// Waypoints still to go, the goal posture last.
+    legs: Vec<JointVector>,
+}
+
 /// The planner: parameters, the workspace, reused buffers, and the state Algorithm 3.5 carries
 /// between calls (flag₁) plus the free-space map.
 #[derive(Clone, Debug)]
@@ -182,7 +192,7 @@ pub struct Planner {
     last_reconfigure: f64,
     /// The goal and the remaining waypoints of the route being driven, and the number of
     /// searches so far (each RRT's seed).
-    route: Option<(Vector3<f64>, Vec<JointVector>)>,
+    route: Option<Route>,
     searches: u64,
     /// The configuration at the first plan.
     first_q: Option<JointVector>,
@@ -387,12 +397,12 @@ impl Planner {
         }
         // The rest of a route found earlier, leg by leg, while its next leg is still free.
         let mut leg = None;
-        if let Some((g, route)) = &mut self.route {
-            if (*g - goal).norm() < 1e-9 && !route.is_empty() {
-                let next = route[0];
+        if let Some(route) = &mut self.route {
+            if (route.goal - goal).norm() < 1e-9 && !route.legs.is_empty() {
+                let next = route.legs[0];
                 let mut motions = reconfigure::Motions::new(&self.chain, check, q, 0.03);
                 if motions.edge_free(q, &next) {
-                    route.remove(0);
+                    route.legs.remove(0);
                     leg = Some((next, self.chain.fk(&next).ee_position()));
                 }
             }
@@ -420,7 +430,6 @@ impl Planner {
                 .map(|f| p_ee + (goal - p_ee) * *f)
                 .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
                 .collect();
-            self.searches += 1;
             // The first configuration the planner saw seeds the IK too: it is a posture the
             // arm held, with the end effector at p_init.
             let seeds: Vec<JointVector> = self
@@ -429,23 +438,29 @@ impl Planner {
                 .chain(self.reconfigure_seeds.iter())
                 .copied()
                 .collect();
-            let found = reconfigure::search(
-                &self.chain,
-                q,
-                &points,
-                &seeds,
-                check,
-                (&self.limits.qd_max, &self.limits.qdd_max),
-                pp.limit_fraction,
-                0.03,
-                pp.reconfigure_speed,
-                pp.reconfigure_rrt,
-                self.searches,
-            )?;
-            let mut route = found.route;
-            let first = route.remove(0);
+            // A failed RRT is tried again with twice the iterations (and another seed), up to
+            // `reconfigure_rrt_doublings` times: a stuck arm has nothing better to do.
+            let found = (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| {
+                self.searches += 1;
+                reconfigure::search(
+                    &self.chain,
+                    q,
+                    &points,
+                    &seeds,
+                    check,
+                    (&self.limits.qd_max, &self.limits.qdd_max),
+                    pp.limit_fraction,
+                    0.03,
+                    pp.reconfigure_speed,
+                    pp.reconfigure_rrt << k,
+                    self.searches,
+                )
+            });
+            let found = found?;
+            let mut legs = found.route;
+            let first = legs.remove(0);
             leg = Some((first, found.p_goal));
-            self.route = Some((*goal, route));
+            self.route = Some(Route { goal: *goal, legs });
         }
         let (next, p_next) = leg?;
         // The trail's consecutive poses are joined by pose segments inside polytopes; a joint

@@ -17,6 +17,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::cloud_grid::{seg_dist2, CloudGrid};
 use super::trajectory::{MIN_JERK_MAX_ACC, MIN_JERK_MAX_VEL};
 use crate::robot::{Chain, Fk, JointVector, N_JOINTS};
 
@@ -37,19 +38,6 @@ pub struct BodyCheck<'a> {
 }
 
 /// Squared distance from `p` to the segment [a, a + ab] (|ab|² = l2): the arithmetic of
-/// `perception::closest::closest_on_segment` with the segment's terms computed once per link,
-/// since the route checks run it for every return at every configuration they test.
-#[inline]
-fn seg_dist2(a: &Vector3<f64>, ab: &Vector3<f64>, l2: f64, p: &Vector3<f64>) -> f64 {
-    let ap = p - a;
-    let t = if l2 > 1e-24 {
-        (ap.dot(ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (ap - ab * t).norm_squared()
-}
-
 /// Smallest distance of each link segment (frames k → k+1, k = 0..6) to the cloud.
 pub fn link_clearances(fk: &Fk, cloud: &[Vector3<f64>]) -> [f64; N_JOINTS] {
     let mut out = [f64::INFINITY; N_JOINTS];
@@ -67,17 +55,10 @@ pub fn link_clearances(fk: &Fk, cloud: &[Vector3<f64>]) -> [f64; N_JOINTS] {
 }
 
 /// Whether every link segment keeps `required[k]` from the cloud (early exit).
-fn links_clear(fk: &Fk, cloud: &[Vector3<f64>], required: &[f64; N_JOINTS]) -> bool {
-    for (k, r) in required.iter().enumerate() {
-        let a = fk.frame_origin(k);
-        let ab = fk.frame_origin(k + 1) - a;
-        let l2 = ab.norm_squared();
-        let r2 = r * r;
-        if cloud.iter().any(|p| seg_dist2(&a, &ab, l2, p) < r2) {
-            return false;
-        }
-    }
-    true
+fn links_clear(fk: &Fk, cloud: &CloudGrid, required: &[f64; N_JOINTS]) -> bool {
+    (0..N_JOINTS).all(|k| {
+        !cloud.any_within_segment(&fk.frame_origin(k), &fk.frame_origin(k + 1), required[k])
+    })
 }
 
 /// Shortest duration of a minimum-jerk joint motion by `dq` within `fraction` of the limits.
@@ -174,6 +155,8 @@ pub struct Motions<'a, 'b> {
     start: JointVector,
     near: ([f64; N_JOINTS], f64, f64),
     fk: Fk,
+    /// The check's cloud sorted into a grid for the link queries.
+    grid: CloudGrid,
     /// Largest joint step between two checked configurations [rad].
     pub resolution: f64,
 }
@@ -202,12 +185,14 @@ impl<'a, 'b> Motions<'a, 'b> {
                 .fold(f64::INFINITY, f64::min)
                 - 0.002,
         );
+        let grid = CloudGrid::new(check.cloud, check.clearance.max(0.01));
         Motions {
             chain,
             check,
             start: *start,
             near: (links, own, ground),
             fk,
+            grid,
             resolution,
         }
     }
@@ -230,7 +215,7 @@ impl<'a, 'b> Motions<'a, 'b> {
         self.chain.fk_into(q, &mut self.fk);
         (2..=N_JOINTS).all(|k| self.fk.frame_origin(k).z >= ground)
             && (self.check.self_distance)(&self.fk) >= own
-            && links_clear(&self.fk, self.check.cloud, &links)
+            && links_clear(&self.fk, &self.grid, &links)
     }
 
     /// Whether the straight joint motion a → b is free (checked from b back to a).

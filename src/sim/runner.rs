@@ -71,6 +71,9 @@ pub struct RunConfig {
     /// that resume progress and succeed within the time limit (70 → 75 successes, identical
     /// runs up to the verdict; 30 s gives 76 at 1.5× the validation time).
     pub stuck_time: f64,
+    /// Whether time spent driving a reconfiguration leg (the planner's route in joint space,
+    /// along which the end effector may move away from the goal) leaves the stuck clock still.
+    pub stuck_pause_on_routes: bool,
     /// Every this many control steps, check that the rest of a joint-space leg (the planner's
     /// reconfiguration) is still free of the returns seen since it was planned; re-plan if not
     /// (0 = only at its end). Off by measurement: every 10 steps, cluttered 0..100 gave 86
@@ -108,6 +111,9 @@ impl Default for RunConfig {
             lidar_schedule: LidarSchedule::EveryStep,
             goal_tolerance: 0.01,
             stuck_time: 20.0,
+            // A route may lead the end effector away from the goal for many seconds (`table`:
+            // legs of 7–9 s around the table's legs); the time limit still bounds the run.
+            stuck_pause_on_routes: true,
             leg_check_every: 0,
             stuck_progress: 0.002,
             time_limit: None,
@@ -125,13 +131,17 @@ impl Default for RunConfig {
             // reach it at 2 cm; at 2.5 cm seed 73 touches an obstacle).
             // Joint-space reconfiguration after 3 s without progress: a straight joint motion,
             // else an RRT-Connect route over the perceived returns, to a posture with the end
-            // effector at the goal (cluttered 0..100: 75 → 95 successes).
+            // effector at the goal (cluttered 0..100: 75 → 95 successes). A failed RRT is
+            // retried at once with 3000 and 6000 iterations: `table` found no way under the
+            // table top in 1500 once its legs were seen (with the paused stuck clock,
+            // cluttered 0..100: 92 → 96 successes, and `table` succeeds).
             planner: PlannerParams {
                 retrace: true,
                 relax_inside: 0.02,
                 reconfigure_after: 3.0,
                 reconfigure_partial: false,
                 reconfigure_rrt: 1500,
+                reconfigure_rrt_doublings: 2,
                 reconfigure_clearance: 0.015,
                 ..PlannerParams::default()
             },
@@ -500,6 +510,9 @@ pub fn run(
         }
         let goal = goals[goal_idx];
         let dist = (p_ee - goal).norm();
+        if config.stuck_pause_on_routes && plan.as_ref().is_some_and(|p| p.reconfiguration) {
+            best_t += ts;
+        }
         if dist < best_dist - config.stuck_progress {
             best_dist = dist;
             best_t = t;
