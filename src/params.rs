@@ -315,6 +315,14 @@ pub struct PerceptionParams {
     pub memory_voxel: f64,
     /// The memory takes in a scan (and carves what it shows free) at most this often [s].
     pub memory_period: f64,
+    /// Moving-obstacle detection (`perception::motion`): compare each scan with the one this
+    /// long before [s] (0 = off, the thesis' static world).
+    pub motion_lag: f64,
+    /// A return counts as moved in when every reference ray around it read this much beyond
+    /// it [m] (more than d_res, which the readings are quantised to).
+    pub motion_slack: f64,
+    /// Fewer moved-in returns than this in a scan count as none.
+    pub motion_min_returns: usize,
 }
 
 impl Default for PerceptionParams {
@@ -328,6 +336,9 @@ impl Default for PerceptionParams {
             memory_time: 0.0,
             memory_voxel: 0.015,
             memory_period: 0.1,
+            motion_lag: 0.0,
+            motion_slack: 0.025,
+            motion_min_returns: 3,
         }
     }
 }
@@ -392,6 +403,9 @@ pub struct MpcParams {
     /// by predicted step s and keeps approaching at that speed, as speed-and-separation
     /// monitoring bounds a moving obstacle without measuring it.
     pub obstacle_speed: f64,
+    /// Speed at which the returns the perception saw move in (`perception.motion_lag`) are
+    /// assumed to approach [m/s].
+    pub moving_obstacle_speed: f64,
     /// Influence distance of the body self-collision dampers [m].
     pub self_body_d_i: f64,
     /// Security distance of the body self-collision dampers [m].
@@ -448,6 +462,7 @@ impl Default for MpcParams {
             link_model: LinkModel::JointOrigins,
             self_bodies: false,
             obstacle_speed: 0.0,
+            moving_obstacle_speed: 0.1,
             self_body_d_i: 0.035,
             self_body_d_s: 0.015,
             escape_share: 0.5,
@@ -503,6 +518,8 @@ impl MpcParams {
             ("escape_share", self.escape_share),
             ("joint_w", self.joint_w),
             ("joint_k", self.joint_k),
+            ("obstacle_speed", self.obstacle_speed),
+            ("moving_obstacle_speed", self.moving_obstacle_speed),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} must be a finite number ≥ 0"));

@@ -20,8 +20,7 @@ fn run_ok(name: &str, seed: Option<u64>, plant: PlantKind) -> twin::sim::RunResu
 /// Scenarios that the default configuration completes in the physics plant: target reached,
 /// home reached, the truth saw no contact with obstacles, ground or itself, and no joint left
 /// its limits. `table` and `cluttered` at their own seeds (more `cluttered` seeds are checked
-/// as a batch below). (`dynamic` is hit by its moving obstacle today; see the README's
-/// closed-loop table.)
+/// as a batch below), and `dynamic`, whose box the motion detection sees move in.
 #[test]
 fn scenarios_reach_and_return_without_true_collisions() {
     for (name, seed) in [
@@ -31,6 +30,7 @@ fn scenarios_reach_and_return_without_true_collisions() {
         ("sphere", None),
         ("table", None),
         ("cluttered", None),
+        ("dynamic", None),
     ] {
         let r = run_ok(name, seed, PlantKind::Physics);
         let s = &r.summary;
@@ -220,7 +220,7 @@ fn cli_validate_reports_json() {
 /// `cluttered` over seeds 0..9 (the loop is chaotic: which seeds get stuck changes with any
 /// change of the controller, so the claim is a rate, as `twin validate` measures it): no run
 /// may touch an obstacle, the ground or itself or leave a joint limit, and most must succeed
-/// (0..100 with the defaults: 92 of 100, every failure stuck or out of time; README).
+/// (0..100 with the defaults: 96 of 100, every failure stuck or out of time; README).
 #[test]
 fn cluttered_seeds_never_collide_and_mostly_succeed() {
     let sc = Scenario::resolve("cluttered").unwrap();
@@ -328,5 +328,40 @@ fn a_reconfiguration_frees_a_run_stuck_at_the_joint_limits() {
     assert_eq!(
         (s.collisions, s.self_collisions, s.limit_violations),
         (0, 0, 0)
+    );
+}
+
+/// Regression (`dynamic`, box at 6 cm/s and faster): the dampers took every obstacle as
+/// static, the LiDAR's 1 cm quantisation hid the approach, and the box pushed into the flange
+/// (9–181 contact steps for 0.06–0.2 m/s). With the motion detection and escapes that grow
+/// from the current velocity, boxes from 3 to 20 cm/s pass without contact; without the
+/// detection the faster ones still hit.
+#[test]
+fn a_moving_box_is_outrun_at_several_speeds() {
+    let base = Scenario::resolve("dynamic").unwrap();
+    let text = include_str!("../scenarios/dynamic.toml");
+    for speed in ["0.03", "0.12", "0.2"] {
+        let sc = Scenario::from_toml(
+            &text.replace("speed = 0.06", &format!("speed = {speed}")),
+            "dynamic",
+        )
+        .unwrap();
+        assert_ne!(sc.obstacles, base.obstacles);
+        let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
+        let s = &r.summary;
+        assert!(s.success, "box at {speed} m/s: {:?}", s.failure);
+        assert_eq!(
+            (s.collisions, s.self_collisions, s.limit_violations),
+            (0, 0, 0)
+        );
+    }
+    // Without the detection the box at 12 cm/s reaches the flange.
+    let sc = Scenario::from_toml(&text.replace("speed = 0.06", "speed = 0.12"), "dynamic").unwrap();
+    let mut cfg = RunConfig::default();
+    cfg.set_pair("perception.motion_lag=0").unwrap();
+    let r = run(&sc, None, &cfg, &mut |_| true).unwrap();
+    assert!(
+        r.summary.collisions > 0,
+        "the box at 12 cm/s missed the arm anyway"
     );
 }

@@ -991,3 +991,33 @@ fn mpc_params_default_to_the_thesis_and_read_from_json() {
     let mpc = IkMpc::new(Chain::mycobot280(), partial).unwrap();
     assert_eq!(mpc.solver_kind(), SolverKind::Clarabel);
 }
+
+/// The escape bound for moving obstacles starts from the current joint velocity: from rest it
+/// equals the bound from rest; moving away it asks for more escape (a lower bound on βᵀq̇),
+/// moving towards it allows braking first; and `share` = 0 leaves eq. 3.15 as printed.
+#[test]
+fn escape_bound_from_the_current_velocity() {
+    let chain = Chain::mycobot280();
+    let q = JointVector::from_row_slice(&[0.3, -0.5, 0.8, 0.2, -1.0, 0.0]);
+    let fk = chain.fk(&q);
+    let o = fk.frame_origin(6) + Vector3::new(0.0, 0.0, 0.01);
+    let (p, jac) = link_point(&fk, 6, &o, true);
+    // Deep inside d_s: eq. 3.15 demands more escape than any acceleration gives.
+    let vd = VelocityDamper::new(&p, &o, &jac, 0.5, 0.08, 0.07).unwrap();
+    let amax = Vector6::repeat(10.0);
+    let reach: f64 = vd.beta.iter().map(|b| b.abs() * 10.0).sum();
+    let (s, ts, share) = (3, 0.01, 0.5);
+    let rest = vd.escape_limited(s, ts, &amax, share);
+    let from_rest = vd.escape_limited_from(s, ts, &amax, share, &Vector6::zeros());
+    assert_eq!(rest.rhs, from_rest.rhs);
+    assert!((rest.rhs + share * s as f64 * ts * reach).abs() < 1e-12);
+    // A velocity along −β (escaping) lowers the bound by βᵀq̇; along β (approaching) raises it.
+    let away = -vd.beta / vd.beta.norm_squared() * 0.02; // βᵀq̇ = −0.02
+    assert!(
+        (vd.escape_limited_from(s, ts, &amax, share, &away).rhs - (rest.rhs - 0.02)).abs() < 1e-12
+    );
+    assert!(
+        (vd.escape_limited_from(s, ts, &amax, share, &-away).rhs - (rest.rhs + 0.02)).abs() < 1e-12
+    );
+    assert_eq!(vd.escape_limited_from(s, ts, &amax, 0.0, &away).rhs, vd.rhs);
+}

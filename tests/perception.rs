@@ -283,3 +283,66 @@ fn one_warm_iteration_per_scan_converges_to_the_full_run() {
         assert!((a - b).norm() < 1e-12);
     }
 }
+
+/// The motion detector flags returns where the scan `motion_lag` before saw free space: a box
+/// that moved 3 cm towards and across the sensor is flagged, the same boxes at rest are not,
+/// seen from a sensor that moved 2 cm between the scans (over a floor at grazing rays).
+#[test]
+fn motion_detector_flags_what_moved_in_and_not_what_stayed() {
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
+    let lidar_p = LidarParams::default();
+    let params = PerceptionParams {
+        motion_lag: 0.3,
+        ..PerceptionParams::default()
+    };
+    let boxes = |dx: f64| {
+        SceneGeometry::new(
+            &[
+                Obstacle::cuboid(
+                    "moving",
+                    Vector3::new(0.15 - dx, dx, 0.2),
+                    Vector3::new(0.04, 0.04, 0.04),
+                ),
+                Obstacle::sphere("still", Vector3::new(-0.1, 0.15, 0.15), 0.03),
+            ],
+            0.0,
+        )
+    };
+    let origin = |t: f64| Vector3::new(0.0, 0.02 * t / 0.3, 0.2);
+    let run = |moving: bool| {
+        let mut finder = ObstacleFinder::with_memory(params.clone(), &lidar_p).unwrap();
+        let mut lidar = Lidar::new(&lidar_p).unwrap();
+        let mut last = Vec::new();
+        for k in 0..=30 {
+            let t = k as f64 * 0.01;
+            let dx = if moving { 0.1 * t } else { 0.0 };
+            finder.cluster(&lidar.scan(&boxes(dx), &origin(t), t));
+            last = finder.motion.as_ref().unwrap().moved.clone();
+        }
+        last
+    };
+    let moved = run(true);
+    assert!(moved.len() >= 5, "{} returns flagged", moved.len());
+    // Every flagged return lies on the moving box's faces (its centre is at (0.12, 0.03, 0.2)).
+    for p in &moved {
+        let c = Vector3::new(0.12, 0.03, 0.2);
+        assert!(
+            (p - c).amax() < 0.02 + 0.011,
+            "{p:?} is not on the moving box"
+        );
+    }
+    assert!(run(false).is_empty(), "static returns flagged");
+    // Off by default, and bad settings are refused by name.
+    let finder = ObstacleFinder::with_memory(PerceptionParams::default(), &lidar_p).unwrap();
+    assert!(finder.motion.is_none());
+    for k in ["motion_lag", "motion_slack"] {
+        let mut p = PerceptionParams::default();
+        if k == "motion_lag" {
+            p.motion_lag = -1.0;
+        } else {
+            p.motion_slack = f64::NAN;
+        }
+        let e = ObstacleFinder::new(p).unwrap_err().to_string();
+        assert!(e.contains(k), "{e}");
+    }
+}

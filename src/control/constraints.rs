@@ -85,6 +85,33 @@ impl VelocityDamper {
         }
         self
     }
+
+    /// [`Self::escape_limited`] from the current joint velocity `qd` instead of from rest: the
+    /// right-hand side is raised to at least βᵀq̇ − `share`·s·T_s·Σ|β_k|·q̈_max,k, what `share`
+    /// of the acceleration limits reaches from there in s steps. For an obstacle that
+    /// approaches, the escape must grow step after step until it outruns it; from rest the
+    /// demand would restart at every control step and stay at one step's worth.
+    pub fn escape_limited_from(
+        mut self,
+        s: usize,
+        ts: f64,
+        qdd_max: &Vector6<f64>,
+        share: f64,
+        qd: &Vector6<f64>,
+    ) -> Self {
+        if share > 0.0 {
+            let reach: f64 = self
+                .beta
+                .iter()
+                .zip(qdd_max.iter())
+                .map(|(b, a)| b.abs() * a)
+                .sum();
+            self.rhs = self
+                .rhs
+                .max(self.beta.dot(qd) - share * s as f64 * ts * reach);
+        }
+        self
+    }
 }
 
 /// The point of segment [a, b] closest to p.

@@ -28,6 +28,8 @@ pub const MAX_OBSTACLE_POINTS: usize = 8;
 #[derive(Clone, Copy, Debug)]
 pub struct ObstaclePoints {
     points: [[Vector3<f64>; MAX_OBSTACLE_POINTS]; N_JOINTS],
+    /// Speed at which each point may approach [m/s] (0: static; see `push_moving`).
+    speeds: [[f64; MAX_OBSTACLE_POINTS]; N_JOINTS],
     counts: [usize; N_JOINTS],
 }
 
@@ -35,6 +37,7 @@ impl Default for ObstaclePoints {
     fn default() -> Self {
         ObstaclePoints {
             points: [[Vector3::zeros(); MAX_OBSTACLE_POINTS]; N_JOINTS],
+            speeds: [[0.0; MAX_OBSTACLE_POINTS]; N_JOINTS],
             counts: [0; N_JOINTS],
         }
     }
@@ -51,6 +54,17 @@ impl ObstaclePoints {
     }
     /// Adds an obstacle point for link `link` (1…6).
     pub fn push(&mut self, link: usize, p: Vector3<f64>) -> Result<()> {
+        self.push_moving(link, p, 0.0)
+    }
+    /// Adds an obstacle point for link `link` (1…6) that may approach at up to `speed` [m/s]
+    /// (its dampers assume so, like `MpcParams::obstacle_speed` for every point).
+    pub fn push_moving(&mut self, link: usize, p: Vector3<f64>, speed: f64) -> Result<()> {
+        if !(speed.is_finite() && speed >= 0.0) {
+            return Err(Error::invalid(
+                "obstacle speed",
+                format!("{speed} must be a finite speed ≥ 0"),
+            ));
+        }
         if !(1..=N_JOINTS).contains(&link) {
             return Err(Error::invalid(
                 "obstacle link",
@@ -71,12 +85,21 @@ impl ObstaclePoints {
             ));
         }
         self.points[link - 1][*c] = p;
+        self.speeds[link - 1][*c] = speed;
         *c += 1;
         Ok(())
     }
     /// The points of link `link` (1…6).
     pub fn get(&self, link: usize) -> &[Vector3<f64>] {
         &self.points[link - 1][..self.counts[link - 1]]
+    }
+    /// The approach speeds of the points of link `link` (1…6), in the order of [`Self::get`].
+    pub fn speeds(&self, link: usize) -> &[f64] {
+        &self.speeds[link - 1][..self.counts[link - 1]]
+    }
+    /// Whether link `link` (1…6) has room for another point.
+    pub fn has_room(&self, link: usize) -> bool {
+        (1..=N_JOINTS).contains(&link) && self.counts[link - 1] < MAX_OBSTACLE_POINTS
     }
     /// Total number of points.
     pub fn len(&self) -> usize {
@@ -780,14 +803,20 @@ impl IkMpc {
                 // Obstacles that may move (speed-and-separation style): by predicted step s an
                 // obstacle point may have come `grow` closer, and it may keep approaching at
                 // `obstacle_speed`, which the link must outrun.
-                let grow = p.obstacle_speed * s as f64 * ts;
+                let speeds = inp.obstacles.speeds(link);
                 for (j, o) in inp.obstacles.get(link).iter().enumerate() {
+                    let speed = p.obstacle_speed.max(speeds[j]);
+                    let grow = speed * s as f64 * ts;
                     let (pt, jac) = link_point(fk, link, o, segments);
                     if let Some(mut vd) =
                         VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i + grow, inp.d_s + grow)
                     {
-                        vd.rhs -= p.obstacle_speed;
-                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
+                        vd.rhs -= speed;
+                        let vd = if speeds[j] > 0.0 {
+                            vd.escape_limited_from(s, ts, &self.amax, p.escape_share, &inp.qd)
+                        } else {
+                            vd.escape_limited(s, ts, &self.amax, p.escape_share)
+                        };
                         let tag = RowTag::new(RowKind::Obstacle, link, j, s);
                         diag.obstacle_rows +=
                             push_damper(qp, &mut rb, &self.amax, s, &vd, tag, &mut diag);

@@ -23,7 +23,7 @@ use crate::params::{LidarParams, PerceptionParams};
 
 /// The ray grid of the LiDAR (Table 3.1), to find the ray that covers a direction.
 #[derive(Clone, Debug)]
-struct RayGrid {
+pub(crate) struct RayGrid {
     az_step: f64,
     el_step: f64,
     el_half: f64,
@@ -32,7 +32,7 @@ struct RayGrid {
 }
 
 impl RayGrid {
-    fn new(l: &LidarParams) -> RayGrid {
+    pub(crate) fn new(l: &LidarParams) -> RayGrid {
         RayGrid {
             az_step: l.azimuth_step_deg,
             el_step: l.elevation_step_deg,
@@ -59,6 +59,40 @@ impl RayGrid {
             return None;
         }
         Some(e as usize * self.n_az + a)
+    }
+
+    /// Whether every ray of the 3 × 3 block around unit direction `u` that the field covers
+    /// reads more than `beyond`.
+    pub(crate) fn block_reads_beyond(
+        &self,
+        u: &Vector3<f64>,
+        distances: &[f64],
+        beyond: f64,
+    ) -> bool {
+        let Some(i) = self.ray_of(u) else {
+            return false;
+        };
+        let (e0, a0) = ((i / self.n_az) as i64, (i % self.n_az) as i64);
+        let full = (self.n_az as f64 * self.az_step - 360.0).abs() < 1e-9;
+        for de in -1..=1 {
+            let e = e0 + de;
+            if e < 0 || e >= self.n_el as i64 {
+                continue;
+            }
+            for da in -1..=1 {
+                let mut a = a0 + da;
+                if full {
+                    a = a.rem_euclid(self.n_az as i64);
+                } else if a < 0 || a >= self.n_az as i64 {
+                    continue;
+                }
+                let j = e as usize * self.n_az + a as usize;
+                if j >= distances.len() || distances[j] <= beyond {
+                    return false;
+                }
+            }
+        }
+        true
     }
 }
 

@@ -5,11 +5,13 @@
 pub mod closest;
 pub mod cluster;
 pub mod memory;
+pub mod motion;
 pub mod scan;
 
 pub use closest::{closest_on_segment, closest_to_points, closest_to_segments, ObstaclePoints};
 pub use cluster::{Clusters, KMeans};
 pub use memory::ReturnMemory;
+pub use motion::MotionDetector;
 pub use scan::Scan;
 
 use nalgebra::Vector3;
@@ -30,6 +32,8 @@ pub struct ObstacleFinder {
     last_memory_update: f64,
     /// The last clusters' centroids, the warm start of the next k-means.
     prev_centroids: Vec<Vector3<f64>>,
+    /// Moving-obstacle detection (when `params.motion_lag` > 0 and a LiDAR grid was given).
+    pub motion: Option<MotionDetector>,
 }
 
 impl ObstacleFinder {
@@ -56,6 +60,12 @@ impl ObstacleFinder {
         if !(params.memory_period.is_finite() && params.memory_period >= 0.0) {
             return Err(bad("memory_period", params.memory_period));
         }
+        if !(params.motion_lag.is_finite() && params.motion_lag >= 0.0) {
+            return Err(bad("motion_lag", params.motion_lag));
+        }
+        if !(params.motion_slack.is_finite() && params.motion_slack >= 0.0) {
+            return Err(bad("motion_slack", params.motion_slack));
+        }
         Ok(ObstacleFinder {
             params,
             last_memory_update: f64::NEG_INFINITY,
@@ -70,6 +80,7 @@ impl ObstacleFinder {
         if f.params.memory_time > 0.0 {
             f.memory = Some(ReturnMemory::new(&f.params, lidar));
         }
+        f.motion = MotionDetector::new(&f.params, lidar);
         Ok(f)
     }
 
@@ -78,6 +89,9 @@ impl ObstacleFinder {
     pub fn cluster(&mut self, scan: &Scan) {
         self.cloud.clear();
         self.cloud.extend(scan.returns().copied());
+        if let Some(m) = &mut self.motion {
+            m.update(scan);
+        }
         if let Some(m) = &mut self.memory {
             if scan.time - self.last_memory_update >= self.params.memory_period - 1e-9 {
                 m.update(scan);

@@ -151,10 +151,15 @@ impl Default for RunConfig {
             // step, and fresh k-means++ seeding took half the loop's time with the memory.
             // One Lloyd iteration per scan (online k-means): cluttered 0..100 gave the same
             // failures as iterating to convergence, with Lloyd 13.5 % → 5 % of the loop.
+            // Moving-obstacle detection against the scan 0.3 s before, its returns assumed to
+            // approach at `mpc.moving_obstacle_speed` = 0.1 m/s: `dynamic` succeeds with boxes
+            // of 0.03–0.2 m/s (without it, 0.06 m/s and faster hit the flange), and cluttered
+            // 0..100 gives the same 96 successes.
             perception: PerceptionParams {
                 memory_time: 5.0,
                 kmeans_warm_start: true,
                 kmeans_warm_iter: 1,
+                motion_lag: 0.3,
                 ..PerceptionParams::default()
             },
             // Link bodies, not joint origins: measured in the closed loop (README).
@@ -577,6 +582,26 @@ pub fn run(
             for p in list.iter().take(crate::control::mpc::MAX_OBSTACLE_POINTS) {
                 mpc_obs.push(i + 1, *p)?;
                 perceived = perceived.min((p - fk.frame_origin(i + 1)).norm());
+            }
+        }
+        // Returns that moved into space seen free (`perception.motion_lag`): each link's
+        // nearest one, assumed to approach at `mpc.moving_obstacle_speed`.
+        if let Some(motion) = finder.motion.as_ref().filter(|m| !m.moved.is_empty()) {
+            let segs: [(Vector3<f64>, Vector3<f64>); N_JOINTS] = match config.mpc.link_model {
+                LinkModel::JointOrigins => {
+                    std::array::from_fn(|i| (fk.frame_origin(i + 1), fk.frame_origin(i + 1)))
+                }
+                LinkModel::Segments => {
+                    std::array::from_fn(|i| (fk.frame_origin(i), fk.frame_origin(i + 1)))
+                }
+            };
+
+            for (i, p) in motion.closest_to_segments(&segs).iter().enumerate() {
+                if let Some(p) = p {
+                    if mpc_obs.has_room(i + 1) {
+                        mpc_obs.push_moving(i + 1, *p, config.mpc.moving_obstacle_speed)?;
+                    }
+                }
             }
         }
 

@@ -80,6 +80,21 @@ impl Obstacle {
         }
     }
 
+    /// A static axis-aligned box of edge lengths `size` centred at `center`.
+    pub fn cuboid(name: impl Into<String>, center: Vector3<f64>, size: Vector3<f64>) -> Obstacle {
+        Obstacle {
+            name: name.into(),
+            pose: Iso::translation(center.x, center.y, center.z),
+            parts: vec![Part {
+                pose: Iso::identity(),
+                primitive: Primitive::Box {
+                    half_extents: size * 0.5,
+                },
+            }],
+            motion: Motion::Static,
+        }
+    }
+
     /// Displacement of the obstacle frame at time `t` [s] relative to its initial position.
     pub fn displacement_at(&self, t: f64) -> Vector3<f64> {
         match &self.motion {
