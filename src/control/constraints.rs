@@ -75,15 +75,18 @@ impl VelocityDamper {
     /// QP failing step after step (`share` ≤ 0 leaves eq. 3.15 as printed).
     pub fn escape_limited(mut self, s: usize, ts: f64, qdd_max: &Vector6<f64>, share: f64) -> Self {
         if share > 0.0 {
-            let reach: f64 = self
-                .beta
-                .iter()
-                .zip(qdd_max.iter())
-                .map(|(b, a)| b.abs() * a)
-                .sum();
-            self.rhs = self.rhs.max(-share * s as f64 * ts * reach);
+            self.rhs = self.rhs.max(-share * s as f64 * ts * self.reach(qdd_max));
         }
         self
+    }
+
+    /// Σ|β_k|·q̈_max,k: how fast the row's βᵀq̇ can change [m/s²].
+    fn reach(&self, qdd_max: &Vector6<f64>) -> f64 {
+        self.beta
+            .iter()
+            .zip(qdd_max.iter())
+            .map(|(b, a)| b.abs() * a)
+            .sum()
     }
 
     /// [`Self::escape_limited`] from the current joint velocity `qd` instead of from rest: the
@@ -100,15 +103,9 @@ impl VelocityDamper {
         qd: &Vector6<f64>,
     ) -> Self {
         if share > 0.0 {
-            let reach: f64 = self
-                .beta
-                .iter()
-                .zip(qdd_max.iter())
-                .map(|(b, a)| b.abs() * a)
-                .sum();
             self.rhs = self
                 .rhs
-                .max(self.beta.dot(qd) - share * s as f64 * ts * reach);
+                .max(self.beta.dot(qd) - share * s as f64 * ts * self.reach(qdd_max));
         }
         self
     }
