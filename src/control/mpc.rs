@@ -812,6 +812,9 @@ impl IkMpc {
                         VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i + grow, inp.d_s + grow)
                     {
                         vd.rhs -= speed;
+                        // Escapes from moving points build up from the current velocity; for
+                        // static ones the bound from rest stays (from the velocity for every
+                        // point, cluttered 0..100 gave 92 with 18 contact steps against 96, 0).
                         let vd = if speeds[j] > 0.0 {
                             vd.escape_limited_from(s, ts, &self.amax, p.escape_share, &inp.qd)
                         } else {
