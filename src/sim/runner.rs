@@ -564,18 +564,18 @@ pub fn run(
         }
         let cur = plan.as_ref().expect("a plan exists after re-planning");
 
-        // Obstacle points of the latest clusters at the current configuration (Alg. 3.6).
-        match config.mpc.link_model {
+        // Obstacle points of the latest clusters at the current configuration (Alg. 3.6): to
+        // the link segments, or to the joint origins as segments of zero length (which is what
+        // `closest_to_points` computes).
+        let segs: [(Vector3<f64>, Vector3<f64>); N_JOINTS] = match config.mpc.link_model {
             LinkModel::JointOrigins => {
-                let pts: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| fk.frame_origin(i + 1));
-                finder.closest_to_points(&pts, &mut obs);
+                std::array::from_fn(|i| (fk.frame_origin(i + 1), fk.frame_origin(i + 1)))
             }
             LinkModel::Segments => {
-                let segs: [(Vector3<f64>, Vector3<f64>); N_JOINTS] =
-                    std::array::from_fn(|i| (fk.frame_origin(i), fk.frame_origin(i + 1)));
-                finder.closest_to_segments(&segs, &mut obs);
+                std::array::from_fn(|i| (fk.frame_origin(i), fk.frame_origin(i + 1)))
             }
-        }
+        };
+        finder.closest_to_segments(&segs, &mut obs);
         mpc_obs.clear();
         let mut perceived = f64::INFINITY;
         for (i, list) in obs.per_link.iter().enumerate() {
@@ -587,15 +587,6 @@ pub fn run(
         // Returns that moved into space seen free (`perception.motion_lag`): each link's
         // nearest one, assumed to approach at `mpc.moving_obstacle_speed`.
         if let Some(motion) = finder.motion.as_ref().filter(|m| !m.moved.is_empty()) {
-            let segs: [(Vector3<f64>, Vector3<f64>); N_JOINTS] = match config.mpc.link_model {
-                LinkModel::JointOrigins => {
-                    std::array::from_fn(|i| (fk.frame_origin(i + 1), fk.frame_origin(i + 1)))
-                }
-                LinkModel::Segments => {
-                    std::array::from_fn(|i| (fk.frame_origin(i), fk.frame_origin(i + 1)))
-                }
-            };
-
             for (i, p) in motion.closest_to_segments(&segs).iter().enumerate() {
                 if let Some(p) = p {
                     if mpc_obs.has_room(i + 1) {
