@@ -73,6 +73,49 @@ fn runs_repeat_exactly() {
     }
 }
 
+/// The evaluator records each step's truth at the start of the next one, beside the scan: every
+/// trajectory row still carries the clearances of its own step, the last one included.
+#[test]
+fn every_row_carries_the_truth_of_its_step() {
+    let r = run_ok("sphere", None, PlantKind::Physics);
+    assert_eq!(r.rows.len(), r.truth_steps.len());
+    for (row, step) in r.rows.iter().zip(&r.truth_steps) {
+        assert!(row.clearance_m.is_finite() && row.self_clearance_m.is_finite());
+        assert_eq!(row.clearance_m, step.clearance, "t = {}", row.t);
+        assert_eq!(row.self_clearance_m, step.self_clearance, "t = {}", row.t);
+    }
+}
+
+/// `pipeline_perception` scans while the controller and the plant run and uses the scan one
+/// step later: the runs differ from the sequential ones, repeat exactly however the threads
+/// are scheduled, and still complete without contact.
+#[test]
+fn pipelined_perception_repeats_exactly() {
+    let sc = Scenario::resolve("test2").expect("built-in");
+    let cfg = RunConfig {
+        pipeline_perception: true,
+        ..RunConfig::default()
+    };
+    let a = run(&sc, None, &cfg, &mut |_| true).expect("runs");
+    let b = run(&sc, None, &cfg, &mut |_| true).expect("runs");
+    assert_eq!(
+        a.summary.deterministic_json(),
+        b.summary.deterministic_json()
+    );
+    let seq = run_ok("test2", None, PlantKind::Physics);
+    assert_ne!(
+        a.rows.iter().map(|r| r.q).collect::<Vec<_>>(),
+        seq.rows.iter().map(|r| r.q).collect::<Vec<_>>(),
+        "the one-step sensing latency changes the run"
+    );
+    let s = &a.summary;
+    assert!(s.success, "{:?}", s.failure);
+    assert_eq!(
+        (s.collisions, s.self_collisions, s.limit_violations),
+        (0, 0, 0)
+    );
+}
+
 #[test]
 fn seed_ranges_and_shards() {
     assert_eq!(parse_seeds("0..100").unwrap(), 0..100);

@@ -19,6 +19,35 @@ use nalgebra::Vector3;
 use crate::params::{LidarParams, PerceptionParams};
 use crate::robot::N_JOINTS;
 
+/// What perception hands the controller from one scan ([`ObstacleFinder::publish`]).
+#[derive(Clone, Debug, Default)]
+pub struct Percept {
+    /// The returns clustered: the scan's own, then the remembered ones it did not see.
+    pub cloud: Vec<Vector3<f64>>,
+    pub clusters: Clusters,
+    /// Returns that moved into space an earlier scan saw free (empty without motion detection).
+    pub moved: Vec<Vector3<f64>>,
+}
+
+impl Percept {
+    /// Closest return of each cluster to each link segment (frame i−1 → frame i origins).
+    pub fn closest_to_segments(
+        &self,
+        links: &[(Vector3<f64>, Vector3<f64>); N_JOINTS],
+        out: &mut ObstaclePoints,
+    ) {
+        closest_to_segments(&self.cloud, &self.clusters, links, out);
+    }
+
+    /// The moved-in return nearest to each link segment, if any.
+    pub fn moved_closest_to_segments(
+        &self,
+        links: &[(Vector3<f64>, Vector3<f64>); N_JOINTS],
+    ) -> [Option<Vector3<f64>>; N_JOINTS] {
+        motion::nearest_to_segments(&self.moved, links)
+    }
+}
+
 /// Algorithm 3.6 as one object with its buffers: cluster a scan's returns, then find each link's
 /// closest return in each cluster.
 #[derive(Clone, Debug, Default)]
@@ -101,7 +130,6 @@ impl ObstacleFinder {
         }
         let p = &self.params;
         if p.kmeans_warm_start {
-            self.prev_centroids.clone_from(&self.clusters.centroids);
             self.kmeans.run_from(
                 &self.cloud,
                 &self.prev_centroids,
@@ -121,6 +149,20 @@ impl ObstacleFinder {
                 p.kmeans_max_iter,
                 &mut self.clusters,
             );
+        }
+        // Kept apart from `clusters`, which [`ObstacleFinder::publish`] hands away.
+        self.prev_centroids.clone_from(&self.clusters.centroids);
+    }
+
+    /// Moves the last [`ObstacleFinder::cluster`]'s results (cloud, clusters, moved-in returns)
+    /// into `out`, taking `out`'s old buffers as workspace: the loop double-buffers them, so
+    /// the controller can use one scan's results while the next scan is clustered.
+    pub fn publish(&mut self, out: &mut Percept) {
+        std::mem::swap(&mut self.cloud, &mut out.cloud);
+        std::mem::swap(&mut self.clusters, &mut out.clusters);
+        match &mut self.motion {
+            Some(m) => std::mem::swap(&mut m.moved, &mut out.moved),
+            None => out.moved.clear(),
         }
     }
 

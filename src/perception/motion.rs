@@ -94,13 +94,21 @@ impl MotionDetector {
         &self,
         links: &[(Vector3<f64>, Vector3<f64>); N_JOINTS],
     ) -> [Option<Vector3<f64>>; N_JOINTS] {
-        std::array::from_fn(|i| {
-            let (a, b) = links[i];
-            self.moved
-                .iter()
-                .map(|p| ((p - closest_on_segment(&a, &b, p)).norm_squared(), *p))
-                .min_by(|x, y| x.0.total_cmp(&y.0))
-                .map(|(_, p)| p)
-        })
+        nearest_to_segments(&self.moved, links)
     }
+}
+
+/// The point of `points` nearest to each link segment (frame origins i − 1 → i), if any.
+pub fn nearest_to_segments(
+    points: &[Vector3<f64>],
+    links: &[(Vector3<f64>, Vector3<f64>); N_JOINTS],
+) -> [Option<Vector3<f64>>; N_JOINTS] {
+    std::array::from_fn(|i| {
+        let (a, b) = links[i];
+        points
+            .iter()
+            .map(|p| ((p - closest_on_segment(&a, &b, p)).norm_squared(), *p))
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .map(|(_, p)| p)
+    })
 }

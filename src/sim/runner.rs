@@ -18,10 +18,12 @@ use crate::control::{
 use crate::params::{
     LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
 };
-use crate::perception::{ObstacleFinder, ObstaclePoints, Scan};
+use crate::perception::{ObstacleFinder, ObstaclePoints, Percept, Scan};
 use crate::planner::{BodyCheck, Plan, Planner};
-use crate::robot::{Chain, JointVector, Workspace, N_JOINTS};
+use crate::robot::{Chain, Iso, JointVector, Workspace, N_JOINTS};
+use crate::world::physics::Contact;
 use crate::world::truth::TruthStep;
+use crate::world::SceneGeometry;
 use crate::world::{self, Lidar, PhysicsParams, Scenario, Task, Truth, TruthParams, World};
 use crate::{Error, Result};
 
@@ -64,6 +66,10 @@ pub struct RunConfig {
     pub plant: PlantKind,
     pub solver: SolverKind,
     pub lidar_schedule: LidarSchedule,
+    /// Take each step's scan while the controller and the plant run, on a second core, and use
+    /// it from the next step on (a sensing latency of one control step, 10 ms, as a real
+    /// LiDAR's processing has); off: scan, cluster, then control, one after the other.
+    pub pipeline_perception: bool,
     /// The end effector has reached a goal within this distance [m].
     pub goal_tolerance: f64,
     /// Failure when the distance to the current goal has not improved by `stuck_progress` for
@@ -109,6 +115,7 @@ impl Default for RunConfig {
             plant: PlantKind::Physics,
             solver: SolverKind::ActiveSet,
             lidar_schedule: LidarSchedule::EveryStep,
+            pipeline_perception: false,
             goal_tolerance: 0.01,
             stuck_time: 20.0,
             // A route may lead the end effector away from the goal for many seconds (`table`:
@@ -433,11 +440,21 @@ pub fn run(
     let mut stats = Stats::default();
     let mut rows: Vec<StepRow> = Vec::new();
     let mut plans: Vec<Plan> = Vec::new();
-    let mut scan = Scan::default();
+    // Double buffers: the scan and its clustered results the controller uses (`front`,
+    // `percept`), and the scan being taken (`back_scan`; with `pipeline_perception` while the
+    // controller works on the front one).
+    let mut front_scan = Scan::default();
+    let mut back_scan = Scan::default();
+    let mut percept = Percept::default();
+    let mut percept_fresh = false;
     let mut last_scan_t = f64::NEG_INFINITY;
     let mut obs = ObstaclePoints::default();
     let mut mpc_obs = MpcObstacles::new();
     let mut contacts = Vec::new();
+    let mut spare_contacts = Vec::new();
+    // The truth of the state a step ended in is recorded at the start of the next one, beside
+    // the scan (it reads the same world at the same time and the plant does not move between).
+    let mut pending: Option<PendingTruth> = None;
     let mut x_d = vec![Vector6::zeros(); config.mpc.horizon];
     let mut xd_d = vec![Vector6::zeros(); config.mpc.horizon];
     let mut qdd_prev = JointVector::zeros();
@@ -471,19 +488,37 @@ pub fn run(
         }
         let p_ee = fk.ee_position();
 
-        // Sensor.
+        // Sensor: scan now, for this step's controller (the first step always), or, pipelined,
+        // while the controller and the plant run (its results serve from the next step on).
         let due = match config.lidar_schedule {
             LidarSchedule::EveryStep => true,
             LidarSchedule::Period(p) => t - last_scan_t >= p - 1e-9,
         };
-        let mut new_scan = false;
-        if due {
-            let t0 = Instant::now();
-            lidar.scan_into(&world.geometry, &p_ee, t, &mut scan);
-            stats.lidar_us.push(t0.elapsed().as_secs_f64() * 1e6);
-            finder.cluster(&scan);
-            last_scan_t = t;
-            new_scan = true;
+        let pipelined = config.pipeline_perception && k > 0;
+        if !pipelined {
+            let pend = pending.take();
+            let mut scan_now =
+                || due.then(|| sense(&mut lidar, &mut finder, &world, &p_ee, t, &mut back_scan));
+            let lidar_us = match &pend {
+                Some(pd) if due => {
+                    in_parallel(|| pd.record(&mut truth, &world.geometry), scan_now).1
+                }
+                Some(pd) => {
+                    pd.record(&mut truth, &world.geometry);
+                    None
+                }
+                None => scan_now(),
+            };
+            if let Some(pd) = pend {
+                spare_contacts = pd.finish(&truth, &mut stats, &mut rows);
+            }
+            if let Some(us) = lidar_us {
+                stats.lidar_us.push(us);
+                std::mem::swap(&mut front_scan, &mut back_scan);
+                finder.publish(&mut percept);
+                last_scan_t = t;
+                percept_fresh = true;
+            }
         }
 
         // Goal bookkeeping.
@@ -504,7 +539,7 @@ pub fn run(
                     n_max,
                     t,
                     q: &q,
-                    scan: &scan,
+                    scan: &front_scan,
                     plan: plans.last(),
                     world: &world,
                     done: true,
@@ -532,41 +567,8 @@ pub fn run(
             break;
         }
 
-        // Planner: when the segment is over, or a new scan finds a return inside its polytope.
-        let replan = match &plan {
-            None => true,
-            Some(p) => {
-                t >= p.segment.t_end() - 1e-9
-                    || (new_scan
-                        && p.polytope
-                            .as_ref()
-                            .is_some_and(|poly| scan.returns().any(|r| poly.contains(r, 0.0))))
-                    // A joint-space leg whose rest the returns seen since block: re-plan
-                    // (checked every `leg_check_every` steps).
-                    || (config.leg_check_every > 0
-                        && k % config.leg_check_every == 0
-                        && p.segment.joints.is_some_and(|(_, q_end)| {
-                            !body_view.with_check(finder.cloud(), |check| {
-                                planner.leg_free(&q, &q_end, check)
-                            })
-                        }))
-            }
-        };
-        if replan {
-            let p_new = body_view
-                .with_check(finder.cloud(), |check| {
-                    planner.reconfigure(&q, &goal, t, check)
-                })
-                .unwrap_or_else(|| planner.plan(&scan, &q, &goal, t));
-            stats.planner_ms.push(p_new.total_time_s * 1e3);
-            plans.push(p_new.clone());
-            plan = Some(p_new);
-        }
-        let cur = plan.as_ref().expect("a plan exists after re-planning");
-
-        // Obstacle points of the latest clusters at the current configuration (Alg. 3.6): to
-        // the link segments, or to the joint origins as segments of zero length (which is what
-        // `closest_to_points` computes).
+        // The links as the obstacle points are found for (Alg. 3.6): the link segments, or the
+        // joint origins as segments of zero length (which is what `closest_to_points` computes).
         let segs: [(Vector3<f64>, Vector3<f64>); N_JOINTS] = match config.mpc.link_model {
             LinkModel::JointOrigins => {
                 std::array::from_fn(|i| (fk.frame_origin(i + 1), fk.frame_origin(i + 1)))
@@ -575,92 +577,164 @@ pub fn run(
                 std::array::from_fn(|i| (fk.frame_origin(i), fk.frame_origin(i + 1)))
             }
         };
-        finder.closest_to_segments(&segs, &mut obs);
-        mpc_obs.clear();
-        let mut perceived = f64::INFINITY;
-        for (i, list) in obs.per_link.iter().enumerate() {
-            for p in list.iter().take(crate::control::mpc::MAX_OBSTACLE_POINTS) {
-                mpc_obs.push(i + 1, *p)?;
-                perceived = perceived.min((p - fk.frame_origin(i + 1)).norm());
+
+        // The controller's side of the step, from the front scan and its clusters alone:
+        // re-plan, obstacle points, MPC, then the plant.
+        let mut control = || -> Result<ControlStep> {
+            // Planner: when the segment is over, or a new scan finds a return inside its polytope.
+            let replan = match &plan {
+                None => true,
+                Some(p) => {
+                    t >= p.segment.t_end() - 1e-9
+                        || (percept_fresh
+                            && p.polytope.as_ref().is_some_and(|poly| {
+                                front_scan.returns().any(|r| poly.contains(r, 0.0))
+                            }))
+                        // A joint-space leg whose rest the returns seen since block: re-plan
+                        // (checked every `leg_check_every` steps).
+                        || (config.leg_check_every > 0
+                            && k % config.leg_check_every == 0
+                            && p.segment.joints.is_some_and(|(_, q_end)| {
+                                !body_view.with_check(&percept.cloud, |check| {
+                                    planner.leg_free(&q, &q_end, check)
+                                })
+                            }))
+                }
+            };
+            if replan {
+                let p_new = body_view
+                    .with_check(&percept.cloud, |check| {
+                        planner.reconfigure(&q, &goal, t, check)
+                    })
+                    .unwrap_or_else(|| planner.plan(&front_scan, &q, &goal, t));
+                stats.planner_ms.push(p_new.total_time_s * 1e3);
+                plans.push(p_new.clone());
+                plan = Some(p_new);
             }
-        }
-        // Returns that moved into space seen free (`perception.motion_lag`): each link's
-        // nearest one, assumed to approach at `mpc.moving_obstacle_speed`.
-        if let Some(motion) = finder.motion.as_ref().filter(|m| !m.moved.is_empty()) {
-            for (i, p) in motion.closest_to_segments(&segs).iter().enumerate() {
-                if let Some(p) = p {
-                    if mpc_obs.has_room(i + 1) {
-                        mpc_obs.push_moving(i + 1, *p, config.mpc.moving_obstacle_speed)?;
+            let cur = plan.as_ref().expect("a plan exists after re-planning");
+
+            // Obstacle points of the latest clusters at the current configuration (Alg. 3.6).
+            percept.closest_to_segments(&segs, &mut obs);
+            mpc_obs.clear();
+            let mut perceived = f64::INFINITY;
+            for (i, list) in obs.per_link.iter().enumerate() {
+                for p in list.iter().take(crate::control::mpc::MAX_OBSTACLE_POINTS) {
+                    mpc_obs.push(i + 1, *p)?;
+                    perceived = perceived.min((p - fk.frame_origin(i + 1)).norm());
+                }
+            }
+            // Returns that moved into space seen free (`perception.motion_lag`): each link's
+            // nearest one, assumed to approach at `mpc.moving_obstacle_speed`.
+            if !percept.moved.is_empty() {
+                for (i, p) in percept.moved_closest_to_segments(&segs).iter().enumerate() {
+                    if let Some(p) = p {
+                        if mpc_obs.has_room(i + 1) {
+                            mpc_obs.push_moving(i + 1, *p, config.mpc.moving_obstacle_speed)?;
+                        }
                     }
                 }
             }
-        }
 
-        // Reference over the horizon and the MPC step.
-        joint_ref.clear();
-        for i in 0..config.mpc.horizon {
-            let ti = t + (i + 1) as f64 * ts;
-            let s = cur.segment.sample(ti);
-            x_d[i] = s.x;
-            xd_d[i] = s.xd;
-            if let Some(r) = cur.segment.sample_joints(ti) {
-                joint_ref.push(r);
+            // Reference over the horizon and the MPC step.
+            joint_ref.clear();
+            for i in 0..config.mpc.horizon {
+                let ti = t + (i + 1) as f64 * ts;
+                let s = cur.segment.sample(ti);
+                x_d[i] = s.x;
+                xd_d[i] = s.xd;
+                if let Some(r) = cur.segment.sample_joints(ti) {
+                    joint_ref.push(r);
+                }
             }
-        }
-        mpc.set_joint_reference(&joint_ref);
-        let input = MpcInput {
-            q,
-            qd,
-            qdd_prev,
-            x_d: &x_d,
-            xd_d: &xd_d,
-            obstacles: &mpc_obs,
-            d_i: cur.d_influence + config.body_margin,
-            d_s: cur.d_security + config.body_margin,
-        };
-        if let Some(sm) = &mut self_model {
-            sm.witnesses(&fk.bodies, config.mpc.self_body_d_i, &mut witnesses);
-            mpc.set_self_witnesses(&witnesses);
-        }
-        let out = mpc.step(&input)?;
-        stats.mpc_us.push(out.diag.step_us);
-        qdd_prev = out.qdd;
+            mpc.set_joint_reference(&joint_ref);
+            let input = MpcInput {
+                q,
+                qd,
+                qdd_prev,
+                x_d: &x_d,
+                xd_d: &xd_d,
+                obstacles: &mpc_obs,
+                d_i: cur.d_influence + config.body_margin,
+                d_s: cur.d_security + config.body_margin,
+            };
+            if let Some(sm) = &mut self_model {
+                sm.witnesses(&fk.bodies, config.mpc.self_body_d_i, &mut witnesses);
+                mpc.set_self_witnesses(&witnesses);
+            }
+            let out = mpc.step(&input)?;
+            stats.mpc_us.push(out.diag.step_us);
+            qdd_prev = out.qdd;
 
-        // Plant.
-        match &mut plant {
-            AnyPlant::Physics(p) => {
-                p.set_setpoint(&out.q_next, &out.qd_next);
-                p.step();
-                p.contacts(config.truth.contact_distance, &mut contacts);
+            // Plant.
+            match &mut plant {
+                AnyPlant::Physics(p) => {
+                    p.set_setpoint(&out.q_next, &out.qd_next);
+                    p.step();
+                    p.contacts(config.truth.contact_distance, &mut contacts);
+                }
+                AnyPlant::Ideal(p) => {
+                    p.apply(&out, ts);
+                    contacts.clear();
+                }
             }
-            AnyPlant::Ideal(p) => {
-                p.apply(&out, ts);
-                contacts.clear();
+            let (q1, qd1) = match &plant {
+                AnyPlant::Physics(p) => p.joint_state(),
+                AnyPlant::Ideal(p) => p.measure(),
+            };
+            chain.fk_into(&q1, &mut fk_next);
+            let bodies = match &plant {
+                AnyPlant::Physics(p) => p.link_poses(),
+                AnyPlant::Ideal(_) => fk_next.bodies,
+            };
+            Ok(ControlStep {
+                out,
+                q1,
+                qd1,
+                bodies,
+                perceived,
+            })
+        };
+        let step = if pipelined {
+            let pend = pending.take();
+            let (lidar_us, step) = in_parallel(
+                || {
+                    if let Some(pd) = &pend {
+                        pd.record(&mut truth, &world.geometry);
+                    }
+                    due.then(|| sense(&mut lidar, &mut finder, &world, &p_ee, t, &mut back_scan))
+                },
+                &mut control,
+            );
+            if let Some(pd) = pend {
+                spare_contacts = pd.finish(&truth, &mut stats, &mut rows);
             }
-        }
-        let (q1, qd1) = match &plant {
-            AnyPlant::Physics(p) => p.joint_state(),
-            AnyPlant::Ideal(p) => p.measure(),
+            percept_fresh = false;
+            if let Some(us) = lidar_us {
+                stats.lidar_us.push(us);
+                std::mem::swap(&mut front_scan, &mut back_scan);
+                finder.publish(&mut percept);
+                last_scan_t = t;
+                percept_fresh = true;
+            }
+            step?
+        } else {
+            let step = control()?;
+            percept_fresh = false;
+            step
         };
-        chain.fk_into(&q1, &mut fk_next);
-        let bodies = match &plant {
-            AnyPlant::Physics(p) => p.link_poses(),
-            AnyPlant::Ideal(_) => fk_next.bodies,
-        };
+        let ControlStep {
+            out,
+            q1,
+            qd1,
+            bodies,
+            perceived,
+        } = step;
+        let cur = plan.as_ref().expect("a plan exists after re-planning");
         world.set_time(t + ts);
-        let step = truth.record(t + ts, &q1, &qd1, &bodies, &world.geometry, &contacts);
-        if stats.first_contact.is_none() && (step.collision || step.self_collision) {
-            stats.first_contact = Some(if step.collision {
-                format!("body {} with {:?}", step.closest.0, step.closest.1)
-            } else {
-                format!("bodies {} and {}", step.self_pair.0, step.self_pair.1)
-            });
-        }
-        stats.sim_time = t + ts;
-        if config.keep_rows {
+        let row = config.keep_rows.then(|| {
             let ee = fk_next.ee_pose();
             let r = cur.segment.sample(t + ts).x;
-            rows.push(StepRow {
+            StepRow {
                 t: t + ts,
                 q: q1,
                 qd: qd1,
@@ -668,19 +742,31 @@ pub fn run(
                 ee,
                 reference: r,
                 perceived_m: perceived,
-                clearance_m: step.clearance,
-                self_clearance_m: step.self_clearance,
+                clearance_m: f64::NAN,
+                self_clearance_m: f64::NAN,
                 mpc_us: out.diag.step_us,
                 fallback: out.diag.fallback,
                 d_security_m: cur.d_security,
-            });
-        }
+            }
+        });
+        debug_assert!(pending.is_none(), "the last step's truth is recorded");
+        let mut step_contacts = std::mem::take(&mut spare_contacts);
+        std::mem::swap(&mut step_contacts, &mut contacts);
+        pending = Some(PendingTruth {
+            time: t + ts,
+            q: q1,
+            qd: qd1,
+            bodies,
+            contacts: step_contacts,
+            row,
+        });
+        stats.sim_time = t + ts;
         if !on_step(&StepView {
             k,
             n_max,
             t: t + ts,
             q: &q1,
-            scan: &scan,
+            scan: &front_scan,
             plan: Some(cur),
             world: &world,
             done: false,
@@ -703,6 +789,11 @@ pub fn run(
                 }
             ));
         }
+    }
+    if let Some(pd) = pending.take() {
+        world.set_time(pd.time);
+        pd.record(&mut truth, &world.geometry);
+        pd.finish(&truth, &mut stats, &mut rows);
     }
     let (qf, _) = match &plant {
         AnyPlant::Physics(p) => p.joint_state(),
@@ -731,6 +822,91 @@ pub fn run(
         world: world0,
         truth_steps: truth.into_steps(),
     })
+}
+
+/// The state a step ended in, waiting for the evaluator (and its trajectory row for the
+/// clearances).
+struct PendingTruth {
+    time: f64,
+    q: JointVector,
+    qd: JointVector,
+    bodies: [Iso; N_JOINTS + 1],
+    contacts: Vec<Contact>,
+    row: Option<StepRow>,
+}
+
+impl PendingTruth {
+    fn record(&self, truth: &mut Truth, scene: &SceneGeometry) {
+        truth.record(
+            self.time,
+            &self.q,
+            &self.qd,
+            &self.bodies,
+            scene,
+            &self.contacts,
+        );
+    }
+
+    /// Books the recorded step (first contact, the row's clearances); gives back the contact
+    /// buffer for reuse.
+    fn finish(self, truth: &Truth, stats: &mut Stats, rows: &mut Vec<StepRow>) -> Vec<Contact> {
+        let step = truth.last().expect("recorded just before");
+        if stats.first_contact.is_none() && (step.collision || step.self_collision) {
+            stats.first_contact = Some(if step.collision {
+                format!("body {} with {:?}", step.closest.0, step.closest.1)
+            } else {
+                format!("bodies {} and {}", step.self_pair.0, step.self_pair.1)
+            });
+        }
+        if let Some(mut row) = self.row {
+            row.clearance_m = step.clearance;
+            row.self_clearance_m = step.self_clearance;
+            rows.push(row);
+        }
+        self.contacts
+    }
+}
+
+/// What the controller's side of a step hands back.
+struct ControlStep {
+    out: crate::control::MpcOutput,
+    q1: JointVector,
+    qd1: JointVector,
+    bodies: [Iso; N_JOINTS + 1],
+    perceived: f64,
+}
+
+/// Scans at `origin` into `scan` and clusters it; the scan's wall time [µs].
+fn sense(
+    lidar: &mut Lidar,
+    finder: &mut ObstacleFinder,
+    world: &World,
+    origin: &Vector3<f64>,
+    t: f64,
+    scan: &mut Scan,
+) -> f64 {
+    let t0 = Instant::now();
+    lidar.scan_into(&world.geometry, origin, t, scan);
+    let us = t0.elapsed().as_secs_f64() * 1e6;
+    finder.cluster(scan);
+    us
+}
+
+/// Runs `a` on another thread of the rayon pool when one is free (on this one otherwise) while
+/// `b` runs here; both results. Neither sees the other's data, so the outcome does not depend
+/// on the scheduling.
+fn in_parallel<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    RA: Send,
+    B: FnOnce() -> RB,
+{
+    let mut ra = None;
+    let rb = rayon::in_place_scope(|s| {
+        s.spawn(|_| ra = Some(a()));
+        b()
+    });
+    (ra.expect("the scope waits for its spawn"), rb)
 }
 
 /// What a step observer sees.

@@ -312,12 +312,20 @@ impl Plant {
             &mut world.bodies,
         );
 
-        // Obstacles: kinematic bodies.
+        // Obstacles: kinematic bodies when they move, fixed ones otherwise. Rapier keeps every
+        // kinematic body active, moving its colliders and refreshing their bounding boxes in
+        // every substep even when it stands still (cluttered's 16 obstacles: a sixth of the
+        // physics step); contacts with a fixed body are the same as with a kinematic one at rest.
         let mut obstacle_bodies = Vec::with_capacity(obstacles.len());
         for (i, o) in obstacles.iter().enumerate() {
-            let h = world.bodies.insert(
-                RigidBodyBuilder::kinematic_position_based().pose(iso_to_pose(&o.pose_at(0.0))),
-            );
+            let builder = if o.is_moving() {
+                RigidBodyBuilder::kinematic_position_based()
+            } else {
+                RigidBodyBuilder::fixed()
+            };
+            let h = world
+                .bodies
+                .insert(builder.pose(iso_to_pose(&o.pose_at(0.0))));
             for p in &o.parts {
                 let (shape, fix) = primitive_shape(&p.primitive);
                 world.colliders.insert_with_parent(

@@ -372,6 +372,11 @@ impl Truth {
         self.steps.last().expect("just pushed")
     }
 
+    /// The last recorded step.
+    pub fn last(&self) -> Option<&TruthStep> {
+        self.steps.last()
+    }
+
     /// Every recorded step.
     pub fn steps(&self) -> &[TruthStep] {
         &self.steps
