@@ -410,6 +410,14 @@ pub struct MpcParams {
     pub self_body_d_i: f64,
     /// Security distance of the body self-collision dampers [m].
     pub self_body_d_s: f64,
+    /// Braking bound on the body self-collision dampers: a pair of bodies may approach at no
+    /// more than √(2·a·(d − d_s)), a = this share of the deceleration the joints can give
+    /// along the pair's normal, so that it can always stop before d_s (0 = off: eq. 3.15's
+    /// linear damper alone, which from d_i allows approach speeds the joints cannot brake).
+    pub self_brake_share: f64,
+    /// Pairs of bodies closer than this [m] carry the braking bound (beyond `self_body_d_i`,
+    /// where the linear damper is off, the bound alone).
+    pub self_brake_range: f64,
     /// Inside d_s, a damper asks at most this share of the escape speed the acceleration
     /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
     /// as printed, which can leave the QP infeasible at rest.
@@ -465,6 +473,8 @@ impl Default for MpcParams {
             moving_obstacle_speed: 0.1,
             self_body_d_i: 0.035,
             self_body_d_s: 0.015,
+            self_brake_share: 0.0,
+            self_brake_range: 0.035,
             escape_share: 0.5,
             relax_bisections: 0,
             joint_w: 1e14,
@@ -520,6 +530,8 @@ impl MpcParams {
             ("joint_k", self.joint_k),
             ("obstacle_speed", self.obstacle_speed),
             ("moving_obstacle_speed", self.moving_obstacle_speed),
+            ("self_brake_share", self.self_brake_share),
+            ("self_brake_range", self.self_brake_range),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} must be a finite number ≥ 0"));

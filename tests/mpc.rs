@@ -1021,3 +1021,50 @@ fn escape_bound_from_the_current_velocity() {
     );
     assert_eq!(vd.escape_limited_from(s, ts, &amax, 0.0, &away).rhs, vd.rhs);
 }
+
+/// The braking bound: √(2·a·(d − d_s)) with a the share of Σ|β_k|·q̈_max,k; it lowers eq.
+/// 3.15's linear bound only where that allows more, leaves the escape demand inside d_s alone,
+/// stands alone between d_i and its range, and is what a constant deceleration a needs to stop
+/// exactly at d_s (v² = 2·a·(d − d_s)).
+#[test]
+fn braking_bound_stops_a_pair_before_the_security_distance() {
+    let chain = Chain::mycobot280();
+    let q = JointVector::from_row_slice(&[0.3, -0.5, 0.8, 0.2, -1.0, 0.0]);
+    let fk = chain.fk(&q);
+    let amax = Vector6::repeat(10.0);
+    let (d_i, d_s, share) = (0.035, 0.015, 0.3);
+    for d in [0.005, 0.016, 0.02, 0.03, 0.034] {
+        let o = fk.frame_origin(6) + Vector3::new(0.0, 0.0, d);
+        let (p, jac) = link_point(&fk, 6, &o, true);
+        let vd = VelocityDamper::new(&p, &o, &jac, 0.5, d_i, d_s).unwrap();
+        let b = vd.braking_limited(d_s, &amax, share);
+        let a = share * vd.reach(&amax);
+        if vd.distance <= d_s {
+            assert_eq!(b.rhs, vd.rhs, "inside d_s the escape demand stays");
+        } else {
+            let v = (2.0 * a * (vd.distance - d_s)).sqrt();
+            assert!((b.rhs - vd.rhs.min(v)).abs() < 1e-15);
+            assert!(b.rhs <= vd.rhs);
+            // Braking at a from the allowed speed stops within d − d_s.
+            assert!(b.rhs * b.rhs / (2.0 * a) <= vd.distance - d_s + 1e-15);
+        }
+        assert_eq!(
+            vd.braking_limited(d_s, &amax, 0.0).rhs,
+            vd.rhs,
+            "share 0: off"
+        );
+    }
+    // Far from d_s the linear damper allows more than braking can take back.
+    let o = fk.frame_origin(6) + Vector3::new(0.0, 0.0, 0.034);
+    let (p, jac) = link_point(&fk, 6, &o, true);
+    let vd = VelocityDamper::new(&p, &o, &jac, 0.5, d_i, d_s).unwrap();
+    assert!(vd.braking_limited(d_s, &amax, share).rhs < vd.rhs);
+    // Beyond d_i: the bound alone, within its range only.
+    let o = fk.frame_origin(6) + Vector3::new(0.0, 0.0, 0.05);
+    let (p, jac) = link_point(&fk, 6, &o, true);
+    assert!(VelocityDamper::new(&p, &o, &jac, 0.5, d_i, d_s).is_none());
+    let b = VelocityDamper::braking(&p, &o, &jac, d_s, 0.06, &amax, share).unwrap();
+    assert!((b.rhs - (2.0 * share * b.reach(&amax) * (0.05 - d_s)).sqrt()).abs() < 1e-12);
+    assert!(VelocityDamper::braking(&p, &o, &jac, d_s, 0.045, &amax, share).is_none());
+    assert!(VelocityDamper::braking(&p, &o, &jac, d_s, 0.06, &amax, 0.0).is_none());
+}

@@ -80,8 +80,50 @@ impl VelocityDamper {
         self
     }
 
+    /// The braking bound of a pair that may approach no faster than it can stop before d_s:
+    /// −ḋ ≤ √(2·a·(d − d_s)) with a = `share`·Σ|β_k|·q̈_max,k, the deceleration the joints give
+    /// along the normal (a share of it: the other rows compete for the same joints). Lowers the
+    /// right-hand side to that bound where eq. 3.15's linear one allows more (far from d_s the
+    /// linear damper permits speeds from which no braking stops in time); inside d_s it leaves
+    /// the escape demand as it is.
+    pub fn braking_limited(mut self, d_s: f64, qdd_max: &Vector6<f64>, share: f64) -> Self {
+        if share > 0.0 && self.distance > d_s {
+            let a = share * self.reach(qdd_max);
+            self.rhs = self.rhs.min((2.0 * a * (self.distance - d_s)).sqrt());
+        }
+        self
+    }
+
+    /// The braking bound alone ([`Self::braking_limited`]) for a pair beyond the influence
+    /// distance of the linear damper, within `range`; `None` outside it or for coinciding
+    /// points.
+    pub fn braking(
+        p: &Vector3<f64>,
+        o: &Vector3<f64>,
+        jac: &Jacobian3,
+        d_s: f64,
+        range: f64,
+        qdd_max: &Vector6<f64>,
+        share: f64,
+    ) -> Option<Self> {
+        let diff = p - o;
+        let d = diff.norm();
+        if d.is_nan() || d >= range || d < 1e-9 || share <= 0.0 {
+            return None;
+        }
+        let normal = diff / d;
+        let beta = -(jac.transpose() * normal);
+        let vd = VelocityDamper {
+            distance: d,
+            normal,
+            beta,
+            rhs: f64::INFINITY,
+        };
+        Some(vd.braking_limited(d_s, qdd_max, share))
+    }
+
     /// Σ|β_k|·q̈_max,k: how fast the row's βᵀq̇ can change [m/s²].
-    fn reach(&self, qdd_max: &Vector6<f64>) -> f64 {
+    pub fn reach(&self, qdd_max: &Vector6<f64>) -> f64 {
         self.beta
             .iter()
             .zip(qdd_max.iter())

@@ -840,7 +840,29 @@ impl IkMpc {
                     let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
                     let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
                     let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
-                    if let Some(vd) = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s) {
+                    let brake = if p.self_bodies {
+                        p.self_brake_share
+                    } else {
+                        0.0
+                    };
+                    let vd = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s)
+                        .map(|vd| vd.braking_limited(d_s, &self.amax, brake))
+                        .or_else(|| {
+                            VelocityDamper::braking(
+                                &pa,
+                                &pb,
+                                &jac,
+                                d_s,
+                                p.self_brake_range,
+                                &self.amax,
+                                brake,
+                            )
+                            // Only where it can bind within s steps.
+                            .filter(|vd| {
+                                vd.rhs < vd.beta.dot(&inp.qd) + s as f64 * ts * vd.reach(&self.amax)
+                            })
+                        });
+                    if let Some(vd) = vd {
                         let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                         let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
                         diag.self_rows +=

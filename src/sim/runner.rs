@@ -194,6 +194,13 @@ impl Default for RunConfig {
                 // non-adjacent pair): with the return memory, cluttered 0..30 self-collision
                 // steps 605 → 0 (and collision steps 12 → 0).
                 self_bodies: true,
+                // The braking bound on them (a fifth of the deceleration the joints give along
+                // each pair's normal, pairs within 6 cm): cluttered seed 153 drove link 2 into
+                // the base at 0.23 m/s from inside d_i, where eq. 3.15 still allowed that speed
+                // (3 self-contact steps). cluttered 0..100: 96 → 96, 100..200: 83 → 85 with 0
+                // self-contact steps; a share of 0.3 gave 93 and 86, 0.5 let contacts back.
+                self_brake_share: 0.2,
+                self_brake_range: 0.06,
                 ..MpcParams::default()
             },
             physics: PhysicsParams::default(),
@@ -658,7 +665,12 @@ pub fn run(
                 d_s: cur.d_security + config.body_margin,
             };
             if let Some(sm) = &mut self_model {
-                sm.witnesses(&fk.bodies, config.mpc.self_body_d_i, &mut witnesses);
+                let within = if config.mpc.self_brake_share > 0.0 {
+                    config.mpc.self_body_d_i.max(config.mpc.self_brake_range)
+                } else {
+                    config.mpc.self_body_d_i
+                };
+                sm.witnesses(&fk.bodies, within, &mut witnesses);
                 mpc.set_self_witnesses(&witnesses);
             }
             let out = mpc.step(&input)?;
