@@ -410,10 +410,11 @@ pub struct MpcParams {
     pub self_body_d_i: f64,
     /// Security distance of the body self-collision dampers [m].
     pub self_body_d_s: f64,
-    /// Braking bound on the body self-collision dampers: a pair of bodies may approach at no
-    /// more than √(2·a·(d − d_s)), a = this share of the deceleration the joints can give
-    /// along the pair's normal, so that it can always stop before d_s (0 = off: eq. 3.15's
-    /// linear damper alone, which from d_i allows approach speeds the joints cannot brake).
+    /// Braking bound on the body self-collision dampers, on the last predicted step: a pair of
+    /// bodies may then approach at no more than √(2·a·(d − d_s)), a = this share of the
+    /// deceleration the joints can give along the pair's normal, so that it can still stop
+    /// before d_s (0 = off: eq. 3.15's linear damper alone, which from d_i allows approach
+    /// speeds the joints cannot brake).
     pub self_brake_share: f64,
     /// Pairs of bodies closer than this [m] carry the braking bound (beyond `self_body_d_i`,
     /// where the linear damper is off, the bound alone).

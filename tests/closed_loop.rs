@@ -309,6 +309,7 @@ fn a_joint_left_just_past_its_limit_does_not_freeze_the_arm() {
         // relaxation of the dampers (later defaults drive seed 68 elsewhere).
         cfg.planner.reconfigure_after = f64::INFINITY;
         cfg.mpc.relax_bisections = 0;
+        cfg.mpc.self_brake_share = 0.0;
         let r = run(&sc, Some(68), &cfg, &mut |_| true).unwrap();
         assert_eq!(r.summary.collisions, 0);
         assert_eq!(r.summary.limit_violations, 0);

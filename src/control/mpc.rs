@@ -840,7 +840,10 @@ impl IkMpc {
                     let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
                     let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
                     let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
-                    let brake = if p.self_bodies {
+                    // The braking bound as a terminal constraint: the last predicted step must
+                    // leave each pair able to stop before d_s (on every step, the bound made
+                    // the QP chatter, and the `dynamic` box at 0.2 m/s hit the flange).
+                    let brake = if p.self_bodies && s == m {
                         p.self_brake_share
                     } else {
                         0.0

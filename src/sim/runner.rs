@@ -194,11 +194,12 @@ impl Default for RunConfig {
                 // non-adjacent pair): with the return memory, cluttered 0..30 self-collision
                 // steps 605 → 0 (and collision steps 12 → 0).
                 self_bodies: true,
-                // The braking bound on them (a fifth of the deceleration the joints give along
-                // each pair's normal, pairs within 6 cm): cluttered seed 153 drove link 2 into
-                // the base at 0.23 m/s from inside d_i, where eq. 3.15 still allowed that speed
-                // (3 self-contact steps). cluttered 0..100: 96 → 96, 100..200: 83 → 85 with 0
-                // self-contact steps; a share of 0.3 gave 93 and 86, 0.5 let contacts back.
+                // The braking bound on them at the horizon's end (a fifth of the deceleration
+                // the joints give along each pair's normal, pairs within 6 cm): cluttered seed
+                // 153 drove link 2 into the base at 0.23 m/s from inside d_i, where eq. 3.15
+                // still allowed that speed (3 self-contact steps). cluttered 0..100: 96 → 93,
+                // 100..200: 83 → 86, no contact of any kind in the 200. On every predicted step
+                // the bound gave 96 and 85 but let `dynamic`'s box at 0.2 m/s hit the flange.
                 self_brake_share: 0.2,
                 self_brake_range: 0.06,
                 ..MpcParams::default()
