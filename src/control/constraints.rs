@@ -53,18 +53,25 @@ impl VelocityDamper {
         d_i: f64,
         d_s: f64,
     ) -> Option<Self> {
+        let mut vd = Self::unbounded(p, o, jac, d_i)?;
+        vd.rhs = velocity_damper_rhs(zeta, vd.distance, d_i, d_s);
+        Some(vd)
+    }
+
+    /// The row of robot point `p` against `o` (eq. 3.16–3.18) with no bound yet (rhs = ∞);
+    /// `None` at or beyond `within`, or for coinciding points.
+    fn unbounded(p: &Vector3<f64>, o: &Vector3<f64>, jac: &Jacobian3, within: f64) -> Option<Self> {
         let diff = p - o;
         let d = diff.norm();
-        if d.is_nan() || d >= d_i || d < 1e-9 {
+        if d.is_nan() || d >= within || d < 1e-9 {
             return None;
         }
         let normal = diff / d;
-        let beta = -(jac.transpose() * normal);
         Some(VelocityDamper {
             distance: d,
             normal,
-            beta,
-            rhs: velocity_damper_rhs(zeta, d, d_i, d_s),
+            beta: -(jac.transpose() * normal),
+            rhs: f64::INFINITY,
         })
     }
 
@@ -106,20 +113,10 @@ impl VelocityDamper {
         qdd_max: &Vector6<f64>,
         share: f64,
     ) -> Option<Self> {
-        let diff = p - o;
-        let d = diff.norm();
-        if d.is_nan() || d >= range || d < 1e-9 || share <= 0.0 {
+        if share <= 0.0 {
             return None;
         }
-        let normal = diff / d;
-        let beta = -(jac.transpose() * normal);
-        let vd = VelocityDamper {
-            distance: d,
-            normal,
-            beta,
-            rhs: f64::INFINITY,
-        };
-        Some(vd.braking_limited(d_s, qdd_max, share))
+        Some(Self::unbounded(p, o, jac, range)?.braking_limited(d_s, qdd_max, share))
     }
 
     /// Σ|β_k|·q̈_max,k: how fast the row's βᵀq̇ can change [m/s²].

@@ -522,8 +522,7 @@ pub fn run(
             }
             if let Some(us) = lidar_us {
                 stats.lidar_us.push(us);
-                std::mem::swap(&mut front_scan, &mut back_scan);
-                finder.publish(&mut percept);
+                publish(&mut finder, &mut front_scan, &mut back_scan, &mut percept);
                 last_scan_t = t;
                 percept_fresh = true;
             }
@@ -724,8 +723,7 @@ pub fn run(
             percept_fresh = false;
             if let Some(us) = lidar_us {
                 stats.lidar_us.push(us);
-                std::mem::swap(&mut front_scan, &mut back_scan);
-                finder.publish(&mut percept);
+                publish(&mut finder, &mut front_scan, &mut back_scan, &mut percept);
                 last_scan_t = t;
                 percept_fresh = true;
             }
@@ -887,6 +885,13 @@ struct ControlStep {
     qd1: JointVector,
     bodies: [Iso; N_JOINTS + 1],
     perceived: f64,
+}
+
+/// Hands the scan just taken (`back`) and its clusters to the controller's side (`front`,
+/// `percept`); the old buffers become the workspace of the next scan.
+fn publish(finder: &mut ObstacleFinder, front: &mut Scan, back: &mut Scan, percept: &mut Percept) {
+    std::mem::swap(front, back);
+    finder.publish(percept);
 }
 
 /// Scans at `origin` into `scan` and clusters it; the scan's wall time [µs].
