@@ -85,6 +85,9 @@ pub struct RunConfig {
     /// (0 = only at its end). Off by measurement: every 10 steps, cluttered 0..100 gave 86
     /// against 92 (a leg that a new return blocks in part still makes progress).
     pub leg_check_every: usize,
+    /// Re-plan a local segment that has run this long without progress towards the goal
+    /// (`stuck_progress`) [s]; the planner may then reconfigure (0 = only at its end).
+    pub replan_stalled_after: f64,
     pub stuck_progress: f64,
     /// Overrides the scenario's time limit [s].
     pub time_limit: Option<f64>,
@@ -122,6 +125,12 @@ impl Default for RunConfig {
             // legs of 7–9 s around the table's legs); the time limit still bounds the run.
             stuck_pause_on_routes: true,
             leg_check_every: 0,
+            // A slow segment (near a singularity a 1 cm segment was timed at 17 s) held the
+            // planner, and with it the reconfiguration, off until the stuck verdict: re-plan
+            // after 5 s without progress. cluttered 0..100 93 → 94, 100..200 86 → 88, table
+            // 0..30 20 → 25, no contact; after 3 s, table gave 26 but cluttered seed 2 touched
+            // an obstacle (15 steps).
+            replan_stalled_after: 5.0,
             stuck_progress: 0.002,
             time_limit: None,
             keep_rows: true,
@@ -261,6 +270,12 @@ impl RunConfig {
         }
         pos("stuck time", self.stuck_time)?;
         pos("stuck progress", self.stuck_progress)?;
+        if !(self.replan_stalled_after.is_finite() && self.replan_stalled_after >= 0.0) {
+            return Err(Error::invalid(
+                "replan_stalled_after",
+                format!("{} must be a number ≥ 0", self.replan_stalled_after),
+            ));
+        }
         if let Some(t) = self.time_limit {
             pos("time limit", t)?;
         }
@@ -597,6 +612,12 @@ pub fn run(
                             && p.polytope.as_ref().is_some_and(|poly| {
                                 front_scan.returns().any(|r| poly.contains(r, 0.0))
                             }))
+                        // A local segment that has made no progress for a while (a slow one
+                        // near a singularity can last 17 s): re-plan, which may reconfigure.
+                        || (config.replan_stalled_after > 0.0
+                            && !p.reconfiguration
+                            && t - p.segment.t0 >= config.replan_stalled_after
+                            && t - best_t >= config.replan_stalled_after)
                         // A joint-space leg whose rest the returns seen since block: re-plan
                         // (checked every `leg_check_every` steps).
                         || (config.leg_check_every > 0
