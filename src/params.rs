@@ -491,6 +491,16 @@ impl Default for MpcParams {
 }
 
 impl MpcParams {
+    /// How far apart two bodies may be for the body self-collision dampers to want their
+    /// closest points: the influence distance, or the braking bound's range when that is on.
+    pub fn self_witness_range(&self) -> f64 {
+        if self.self_brake_share > 0.0 {
+            self.self_body_d_i.max(self.self_brake_range)
+        } else {
+            self.self_body_d_i
+        }
+    }
+
     /// Checks every field; names the first bad one.
     pub fn validate(&self) -> crate::Result<()> {
         let bad = |what: &str, msg: String| Err(crate::Error::invalid(format!("mpc.{what}"), msg));

@@ -839,7 +839,6 @@ impl IkMpc {
                 for (pi, w) in pairs.iter().enumerate() {
                     let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
                     let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
-                    let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
                     // The braking bound as a terminal constraint: the last predicted step must
                     // leave each pair able to stop before d_s (on every step, the bound made
                     // the QP chatter, and the `dynamic` box at 0.2 m/s hit the flange).
@@ -848,6 +847,16 @@ impl IkMpc {
                     } else {
                         0.0
                     };
+                    // Pairs witnessed only for the bound need no row before the last step.
+                    let reach_d = if brake > 0.0 {
+                        p.self_witness_range()
+                    } else {
+                        d_i
+                    };
+                    if (pa - pb).norm() >= reach_d {
+                        continue;
+                    }
+                    let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
                     let vd = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s)
                         .map(|vd| vd.braking_limited(d_s, &self.amax, brake))
                         .or_else(|| {

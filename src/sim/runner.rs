@@ -686,12 +686,7 @@ pub fn run(
                 d_s: cur.d_security + config.body_margin,
             };
             if let Some(sm) = &mut self_model {
-                let within = if config.mpc.self_brake_share > 0.0 {
-                    config.mpc.self_body_d_i.max(config.mpc.self_brake_range)
-                } else {
-                    config.mpc.self_body_d_i
-                };
-                sm.witnesses(&fk.bodies, within, &mut witnesses);
+                sm.witnesses(&fk.bodies, config.mpc.self_witness_range(), &mut witnesses);
                 mpc.set_self_witnesses(&witnesses);
             }
             let out = mpc.step(&input)?;
