@@ -306,10 +306,12 @@ fn a_joint_left_just_past_its_limit_does_not_freeze_the_arm() {
         };
         cfg.mpc.relax_limits = relax;
         // The configuration the deadlock was found with: no reconfiguration, the full
-        // relaxation of the dampers (later defaults drive seed 68 elsewhere).
+        // relaxation of the dampers, the servo scheme whose overshoot left the joints past
+        // their limits (later defaults drive seed 68 elsewhere).
         cfg.planner.reconfigure_after = f64::INFINITY;
         cfg.mpc.relax_bisections = 0;
         cfg.mpc.self_brake_share = 0.0;
+        cfg.physics = twin::world::PhysicsParams::midpoint_scheme();
         let r = run(&sc, Some(68), &cfg, &mut |_| true).unwrap();
         assert_eq!(r.summary.collisions, 0);
         assert_eq!(r.summary.limit_violations, 0);

@@ -285,9 +285,15 @@ fn physics_parameters_read_from_config_with_defaults() {
     );
     let d = PhysicsParams::default();
     assert_eq!(
-        (d.substeps, d.solver_iterations, d.control_period),
-        (10, 2, 0.01)
+        (
+            d.substeps,
+            d.solver_iterations,
+            d.pgs_iterations,
+            d.control_period
+        ),
+        (5, 1, 30, 0.01)
     );
+    assert!(d.setpoint_mean_velocity && d.velocity_second_order && d.setpoint_phase == 0.0);
     assert_eq!((d.motor_stiffness, d.motor_damping), (1e5, 300.0));
     assert!(d.max_torque.is_none(), "URDF efforts by default");
 }
@@ -314,4 +320,40 @@ fn the_same_inputs_give_the_same_simulation() {
         trace
     };
     assert_eq!(run(), run());
+}
+
+/// Regression (the servo velocity ratchet): the loop plans every set-point from the measured
+/// state, so any bias of the measured velocity re-enters each step. With the set-point read
+/// mid-substep and the velocity over the last substep, a commanded 12.75 rad/s² held from rest
+/// to 3 rad/s was measured at up to 13.8 rad/s² (10 substeps) and 22 (5 substeps), the error
+/// growing with the velocity. With the defaults every joint's measured acceleration stays
+/// within 2 % of the command at every step.
+#[test]
+fn a_constant_acceleration_planned_from_the_measured_state_is_measured_back() {
+    let chain = Chain::mycobot280();
+    let q0 = JointVector::new(0.4, 0.0, 0.4, 0.0, -1.2, 0.0);
+    let worst_error = |params: &PhysicsParams| {
+        let mut plant = Plant::new(&chain, &[], GROUND, params, &q0).unwrap();
+        let ts = params.control_period;
+        let a = JointVector::from_element(12.75);
+        let (_, mut qd_prev) = plant.joint_state();
+        let mut worst: f64 = 0.0;
+        for _ in 0..24 {
+            let (q, qd) = plant.joint_state();
+            plant.set_setpoint(&(q + qd * ts + a * (0.5 * ts * ts)), &(qd + a * ts));
+            plant.step();
+            let (_, qd1) = plant.joint_state();
+            worst = worst.max(((qd1 - qd_prev) / ts - a).amax() / 12.75);
+            qd_prev = qd1;
+        }
+        let (_, qd) = plant.joint_state();
+        assert!(qd.min() > 2.8, "reached about 3 rad/s: {:?}", qd.as_slice());
+        worst
+    };
+    let exact = worst_error(&PhysicsParams::default());
+    eprintln!("defaults: worst relative acceleration error {exact:.4}");
+    assert!(exact < 0.02, "defaults: {exact}");
+    let midpoint = worst_error(&PhysicsParams::midpoint_scheme());
+    eprintln!("midpoint scheme: worst relative acceleration error {midpoint:.4}");
+    assert!(midpoint > 0.05, "the ratchet reproduces: {midpoint}");
 }

@@ -8,6 +8,24 @@
 //! previous one to the new one along the cubic Hermite curve their positions and velocities
 //! define (as a servo's trajectory interpolator does), read at `setpoint_phase` of each substep.
 //!
+//! **Tracking without a velocity ratchet** (the defaults). Rapier's implicit motor drives the
+//! velocity at the end of a substep to `target_vel + erp·(target_pos − pos)`, with `pos` read at
+//! the substep's start, and integrates the position with that velocity. So the curve is
+//! followed exactly when each substep's motor gets the curve's position at the substep's start
+//! and its mean velocity over the substep (`setpoint_phase = 0`, `setpoint_mean_velocity`),
+//! one solver iteration per substep (the constraint is rebuilt from the moved position in each
+//! further one) and enough PGS iterations for the six coupled motors to converge
+//! (`pgs_iterations = 30`; with 8 a held arm jitters at 1e-3 rad/s against the joints' Coulomb friction, with 30 at 4e-6). The encoder velocity is the second-order backward difference of the
+//! last three substep positions (`velocity_second_order`), exact under the step's constant
+//! acceleration; the last substep's mean lags by h/2, and since each step's curve starts at
+//! the measured state the arm then lost a·h/2 of velocity per step. Measured against a
+//! commanded 12.75 rad/s² held for 24 steps (`examples/servo_accel.rs`), the joints reach
+//! 12.62–12.82 rad/s² with 5 substeps; the previous scheme (10 substeps of two solver
+//! iterations, the set-point read mid-substep, the velocity over the last substep) gave
+//! 12.0–13.8 with 10 substeps and 11.1–22.3 with 5, the error growing with the velocity.
+//! Five pipeline steps of one solver iteration compute the multibody's mass matrix 5 times per
+//! control step instead of 20.
+//!
 //! The multibody is built by hand from the [`Chain`] (rapier3d-urdf is f32-only): a dynamic body
 //! per link with the URDF mass properties and primitive colliders (density 0), joint frames
 //! `origin · R` and `R` with R taking the joint's X axis to the URDF axis, so body k's pose is the
@@ -32,6 +50,10 @@ pub struct PhysicsParams {
     pub substeps: usize,
     /// Rapier solver iterations per pipeline step.
     pub solver_iterations: usize,
+    /// Rapier's internal PGS iterations per solver iteration.
+    pub pgs_iterations: usize,
+    /// Rapier's warm start of the joint constraints.
+    pub warmstart_joints: bool,
     /// Motor stiffness k [N·m/rad] (force-based PD).
     pub motor_stiffness: f64,
     /// Motor damping c [N·m·s/rad].
@@ -40,6 +62,14 @@ pub struct PhysicsParams {
     pub max_torque: Option<[f64; N_JOINTS]>,
     /// Where in each substep the interpolated set-point is read (0 = start, 1 = end).
     pub setpoint_phase: f64,
+    /// Give each substep's motor the mean velocity of the interpolation over the substep,
+    /// (H(s₁) − H(s₀)) / h, instead of its velocity at `setpoint_phase`.
+    pub setpoint_mean_velocity: bool,
+    /// Estimate the joint velocity at the end of a step by the second-order backward
+    /// difference of the last three substep positions, (3q₀ − 4q₋₁ + q₋₂) / 2h, instead of
+    /// the last substep's mean velocity (q₀ − q₋₁) / h, which lags by h/2. Exact under a
+    /// constant acceleration when `substeps` ≥ 2 (with one, q₋₂ belongs to the step before).
+    pub velocity_second_order: bool,
     /// Start each step's set-point interpolation at the measured joint state (the state the
     /// MPC planned from) rather than at the previous set-point. From the previous set-point,
     /// any tracking offset re-enters the interpolation as an extra acceleration of
@@ -62,12 +92,16 @@ impl Default for PhysicsParams {
     fn default() -> Self {
         PhysicsParams {
             control_period: 0.01,
-            substeps: 10,
-            solver_iterations: 2,
+            substeps: 5,
+            solver_iterations: 1,
+            pgs_iterations: 30,
+            warmstart_joints: false,
             motor_stiffness: 1e5,
             motor_damping: 300.0,
             max_torque: None,
-            setpoint_phase: 0.5,
+            setpoint_phase: 0.0,
+            setpoint_mean_velocity: true,
+            velocity_second_order: true,
             setpoint_from_state: true,
             gravity: 9.81,
             joint_dynamics: true,
@@ -78,6 +112,22 @@ impl Default for PhysicsParams {
 }
 
 impl PhysicsParams {
+    /// The servo scheme of the runs before the ratchet fix (see the module doc): 10 substeps
+    /// of two solver iterations, one PGS iteration, the set-point read mid-substep, the
+    /// velocity over the last substep. Kept for regression tests found with it and for
+    /// comparisons.
+    pub fn midpoint_scheme() -> PhysicsParams {
+        PhysicsParams {
+            substeps: 10,
+            solver_iterations: 2,
+            pgs_iterations: 1,
+            setpoint_phase: 0.5,
+            setpoint_mean_velocity: false,
+            velocity_second_order: false,
+            ..PhysicsParams::default()
+        }
+    }
+
     /// Checks every field; names the first bad one.
     pub fn validate(&self) -> Result<()> {
         let pos = |name: &str, v: f64| {
@@ -108,9 +158,9 @@ impl PhysicsParams {
                 "must be finite (friction ≥ 0)",
             ));
         }
-        if self.substeps == 0 || self.solver_iterations == 0 {
+        if self.substeps == 0 || self.solver_iterations == 0 || self.pgs_iterations == 0 {
             return Err(Error::invalid(
-                "physics.substeps/solver_iterations",
+                "physics.substeps/solver_iterations/pgs_iterations",
                 "must be at least 1",
             ));
         }
@@ -181,8 +231,10 @@ pub struct Plant {
     /// Whether `sp_next` was set since the last step.
     sp_fresh: bool,
     sp_next: (JointVector, JointVector),
-    /// Joint velocity measured over the last substep (see [`Plant::joint_state`]).
+    /// Joint velocity measured from the last substeps (see [`Plant::joint_state`]).
     qd: JointVector,
+    /// Joint positions after the last three substeps, newest first.
+    q_hist: [JointVector; 3],
     time: f64,
 }
 
@@ -210,6 +262,8 @@ impl Plant {
         world.gravity = Vector::new(0.0, 0.0, -params.gravity);
         world.integration_parameters.dt = params.control_period / params.substeps as f64;
         world.integration_parameters.num_solver_iterations = params.solver_iterations;
+        world.integration_parameters.num_internal_pgs_iterations = params.pgs_iterations;
+        world.integration_parameters.warmstart_joints = params.warmstart_joints;
         world.integration_parameters.length_unit = params.length_unit;
         world.integration_parameters.contact_recycling = false;
 
@@ -353,6 +407,7 @@ impl Plant {
             sp_fresh: false,
             sp_next: (*q, JointVector::zeros()),
             qd: JointVector::zeros(),
+            q_hist: [*q; 3],
             time: 0.0,
         };
         plant.settle_root();
@@ -492,6 +547,7 @@ impl Plant {
         self.sp_prev = (*q, JointVector::zeros());
         self.sp_next = self.sp_prev;
         self.qd = JointVector::zeros();
+        self.q_hist = [*q; 3];
         self.apply_motor_targets(q, &JointVector::zeros());
     }
 
@@ -530,7 +586,12 @@ impl Plant {
         let (p1, v1) = self.sp_next;
         for i in 0..n {
             let s = (i as f64 + self.params.setpoint_phase) / n as f64;
-            let (q, qd) = hermite(&p0, &v0, &p1, &v1, s, t_s);
+            let (q, mut qd) = hermite(&p0, &v0, &p1, &v1, s, t_s);
+            if self.params.setpoint_mean_velocity {
+                let (qa, _) = hermite(&p0, &v0, &p1, &v1, i as f64 / n as f64, t_s);
+                let (qb, _) = hermite(&p0, &v0, &p1, &v1, (i + 1) as f64 / n as f64, t_s);
+                qd = (qb - qa) / h;
+            }
             self.apply_motor_targets(&q, &qd);
             let t_end = self.time + (i + 1) as f64 * h;
             for (o, &b) in self.obstacles.iter().zip(&self.obstacle_bodies) {
@@ -540,16 +601,15 @@ impl Plant {
                     }
                 }
             }
-            let before = if i + 1 == n {
-                Some(self.joint_positions())
-            } else {
-                None
-            };
             self.world.step();
-            if let Some(q0) = before {
-                self.qd = (self.joint_positions() - q0) / h;
-            }
+            self.q_hist = [self.joint_positions(), self.q_hist[0], self.q_hist[1]];
         }
+        let [q0, q1, q2] = &self.q_hist;
+        self.qd = if self.params.velocity_second_order {
+            (q0 * 3.0 - q1 * 4.0 + q2) / (2.0 * h)
+        } else {
+            (q0 - q1) / h
+        };
         self.time += t_s;
         self.sp_prev = self.sp_next;
         self.sp_fresh = false;
@@ -561,10 +621,11 @@ impl Plant {
         JointVector::from_fn(|k, _| mb.link(self.link_id(k)).expect("link").joint.coords()[3])
     }
 
-    /// Joint positions [rad] and velocities [rad/s] of the simulated arm. The velocity is the
-    /// displacement of the last substep over its duration, as an encoder would measure it:
-    /// Rapier's own generalised velocity carries the solver's position-correction bias (a
-    /// steady ~0.01 rad/s on a joint held against gravity that does not move).
+    /// Joint positions [rad] and velocities [rad/s] of the simulated arm. The velocity is
+    /// estimated from the positions of the last substeps, as an encoder would measure it (see
+    /// [`PhysicsParams::velocity_second_order`]): Rapier's own generalised velocity carries the
+    /// solver's position-correction bias (a steady ~0.01 rad/s on a joint held against gravity
+    /// that does not move).
     pub fn joint_state(&self) -> (JointVector, JointVector) {
         (self.joint_positions(), self.qd)
     }
