@@ -45,6 +45,13 @@ fn bench(c: &mut Criterion) {
     let links: [(Vector3<f64>, Vector3<f64>); 6] =
         std::array::from_fn(|i| (fk.frame_origin(i), fk.frame_origin(i + 1)));
     let mut out = ObstaclePoints::default();
+    finder.cluster(scan);
+    c.bench_function("closest points of six segments (Alg 3.6 lines 4-13)", |b| {
+        b.iter(|| {
+            finder.closest_to_segments(black_box(&links), &mut out);
+            black_box(&out);
+        })
+    });
     c.bench_function("clustering + closest points (Alg 3.6)", |b| {
         b.iter(|| {
             finder.cluster(black_box(scan));

@@ -77,9 +77,11 @@ pub fn closest_to_segments(
         let l2 = ab.norm_squared();
         (a, ab, l2)
     });
-    let mut slots = [[(f64::INFINITY, usize::MAX); MAX_CLUSTERS]; N_JOINTS];
+    // Per cluster, per link: the best squared distance and the index attaining it.
+    let mut best = [[f64::INFINITY; N_JOINTS]; MAX_CLUSTERS];
+    let mut at = [[usize::MAX; N_JOINTS]; MAX_CLUSTERS];
     let (mut x, mut y, mut z) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
-    let mut d2 = [0.0; BLOCK];
+    let mut d2 = [[0.0; N_JOINTS]; BLOCK];
     let n = points.len().min(clusters.labels.len());
     for base in (0..n).step_by(BLOCK) {
         let m = (n - base).min(BLOCK);
@@ -88,8 +90,7 @@ pub fn closest_to_segments(
             y[i] = p.y;
             z[i] = p.z;
         }
-        let labels = &clusters.labels[base..base + m];
-        for (slot, &(a, ab, l2)) in slots.iter_mut().zip(&segs) {
+        for (j, &(a, ab, l2)) in segs.iter().enumerate() {
             let deg = l2 < 1e-24;
             for i in 0..BLOCK {
                 let (wx, wy, wz) = (x[i] - a.x, y[i] - a.y, z[i] - a.z);
@@ -100,22 +101,31 @@ pub fn closest_to_segments(
                     y[i] - (a.y + ab.y * t),
                     z[i] - (a.z + ab.z * t),
                 );
-                d2[i] = cx * cx + cy * cy + cz * cz;
+                d2[i][j] = cx * cx + cy * cy + cz * cz;
             }
-            for (i, &l) in labels.iter().enumerate() {
-                if l < k && d2[i] < slot[l].0 {
-                    slot[l] = (d2[i], base + i);
+        }
+        // One pass over the block's labels for all six links: each (cluster, link) best is
+        // still updated in increasing index order, strictly, as a per-link pass would.
+        for (i, &l) in clusters.labels[base..base + m].iter().enumerate() {
+            if l >= k {
+                continue;
+            }
+            let (b, w) = (&mut best[l], &mut at[l]);
+            for j in 0..N_JOINTS {
+                if d2[i][j] < b[j] {
+                    b[j] = d2[i][j];
+                    w[j] = base + i;
                 }
             }
         }
     }
-    for (list, slot) in out.per_link.iter_mut().zip(&slots) {
+    for (j, list) in out.per_link.iter_mut().enumerate() {
         list.clear();
         list.extend(
-            slot[..k]
+            at[..k]
                 .iter()
-                .filter(|s| s.1 != usize::MAX)
-                .map(|s| points[s.1]),
+                .filter(|w| w[j] != usize::MAX)
+                .map(|w| points[w[j]]),
         );
     }
 }
