@@ -14,13 +14,14 @@
 //! followed exactly when each substep's motor gets the curve's position at the substep's start
 //! and its mean velocity over the substep (`setpoint_phase = 0`, `setpoint_mean_velocity`),
 //! one solver iteration per substep (the constraint is rebuilt from the moved position in each
-//! further one) and enough PGS iterations for the six coupled motors to converge
-//! (`pgs_iterations = 30`; with 8 a held arm jitters at 1e-3 rad/s against the joints' Coulomb friction, with 30 at 4e-6). The encoder velocity is the second-order backward difference of the
-//! last three substep positions (`velocity_second_order`), exact under the step's constant
-//! acceleration; the last substep's mean lags by h/2, and since each step's curve starts at
-//! the measured state the arm then lost a·h/2 of velocity per step. Measured against a
-//! commanded 12.75 rad/s² held for 24 steps (`examples/servo_accel.rs`), the joints reach
-//! 12.62–12.82 rad/s² with 5 substeps; the previous scheme (10 substeps of two solver
+//! further one) and enough PGS iterations for the six coupled motors and the joints' Coulomb
+//! friction to converge (`pgs_iterations = 30`; with 8 a held arm jitters at 1e-3 rad/s, with
+//! 30 at 4e-6). The encoder velocity is the second-order backward difference of the last three
+//! substep positions (`velocity_second_order`), exact under the step's constant acceleration;
+//! the last substep's mean lags by h/2, and since each step's curve starts at the measured
+//! state the arm then lost a·h/2 of velocity per step. Measured against a commanded
+//! 12.75 rad/s² held for 24 steps (`examples/servo_accel.rs`), the joints reach
+//! 12.73–12.75 rad/s² with 5 substeps; the previous scheme (10 substeps of two solver
 //! iterations, the set-point read mid-substep, the velocity over the last substep) gave
 //! 12.0–13.8 with 10 substeps and 11.1–22.3 with 5, the error growing with the velocity.
 //! Five pipeline steps of one solver iteration compute the multibody's mass matrix 5 times per
