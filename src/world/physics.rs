@@ -585,13 +585,15 @@ impl Plant {
             self.sp_prev
         };
         let (p1, v1) = self.sp_next;
+        // The curve's position at the current substep's start (for the mean velocity).
+        let mut q_start = hermite(&p0, &v0, &p1, &v1, 0.0, t_s).0;
         for i in 0..n {
             let s = (i as f64 + self.params.setpoint_phase) / n as f64;
             let (q, mut qd) = hermite(&p0, &v0, &p1, &v1, s, t_s);
             if self.params.setpoint_mean_velocity {
-                let (qa, _) = hermite(&p0, &v0, &p1, &v1, i as f64 / n as f64, t_s);
-                let (qb, _) = hermite(&p0, &v0, &p1, &v1, (i + 1) as f64 / n as f64, t_s);
-                qd = (qb - qa) / h;
+                let (q_end, _) = hermite(&p0, &v0, &p1, &v1, (i + 1) as f64 / n as f64, t_s);
+                qd = (q_end - q_start) / h;
+                q_start = q_end;
             }
             self.apply_motor_targets(&q, &qd);
             let t_end = self.time + (i + 1) as f64 * h;
