@@ -53,8 +53,6 @@ pub struct PhysicsParams {
     pub solver_iterations: usize,
     /// Rapier's internal PGS iterations per solver iteration.
     pub pgs_iterations: usize,
-    /// Rapier's warm start of the joint constraints.
-    pub warmstart_joints: bool,
     /// Motor stiffness k [N·m/rad] (force-based PD).
     pub motor_stiffness: f64,
     /// Motor damping c [N·m·s/rad].
@@ -96,7 +94,6 @@ impl Default for PhysicsParams {
             substeps: 5,
             solver_iterations: 1,
             pgs_iterations: 30,
-            warmstart_joints: false,
             motor_stiffness: 1e5,
             motor_damping: 300.0,
             max_torque: None,
@@ -232,7 +229,9 @@ pub struct Plant {
     /// Whether `sp_next` was set since the last step.
     sp_fresh: bool,
     sp_next: (JointVector, JointVector),
-    /// Joint velocity measured from the last substeps (see [`Plant::joint_state`]).
+    /// Joint velocity measured from the last substeps at the end of the last step (see
+    /// [`Plant::joint_state`]); stored, not derived from `q_hist` on demand, so that it is
+    /// exactly zero at rest after a teleport (3q − 4q + q need not round to 0).
     qd: JointVector,
     /// Joint positions after the last three substeps, newest first.
     q_hist: [JointVector; 3],
@@ -264,7 +263,6 @@ impl Plant {
         world.integration_parameters.dt = params.control_period / params.substeps as f64;
         world.integration_parameters.num_solver_iterations = params.solver_iterations;
         world.integration_parameters.num_internal_pgs_iterations = params.pgs_iterations;
-        world.integration_parameters.warmstart_joints = params.warmstart_joints;
         world.integration_parameters.length_unit = params.length_unit;
         world.integration_parameters.contact_recycling = false;
 
