@@ -27,6 +27,23 @@ impl Default for MotionLimits {
     }
 }
 
+impl MotionLimits {
+    /// Checks every field; names the first bad one.
+    pub fn validate(&self) -> crate::Result<()> {
+        for (what, v) in [("qd_max", &self.qd_max), ("qdd_max", &self.qdd_max)] {
+            for x in v {
+                if !(x.is_finite() && *x > 0.0) {
+                    return Err(crate::Error::invalid(
+                        format!("limits.{what}"),
+                        format!("{x} must be a positive number"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The LiDAR of Table 3.1 (Algorithm 3.1): rays from the end-effector position, in world-frame
 /// azimuth/elevation, distances quantised to `d_res`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -44,7 +61,8 @@ pub struct LidarParams {
     pub range: f64,
     /// Distance resolution d_res [m].
     pub d_res: f64,
-    /// Refresh period τ_Li [s] (the thesis: 0.5 s).
+    /// Scan period τ_Li [s]: the loop scans when this much time has passed since the last
+    /// scan; 0 = every control step (the twin's default). The thesis: 0.5 s.
     pub period: f64,
 }
 
@@ -114,7 +132,12 @@ impl LidarParams {
         pos("azimuth_fov_deg", self.azimuth_fov_deg)?;
         pos("range", self.range)?;
         pos("d_res", self.d_res)?;
-        pos("period", self.period)?;
+        if !(self.period.is_finite() && self.period >= 0.0) {
+            return Err(crate::Error::invalid(
+                "lidar.period",
+                format!("{} must be a number of seconds ≥ 0 (0 = every control step)", self.period),
+            ));
+        }
         if !(self.elevation_half_fov_deg.is_finite()
             && (0.0..=90.0).contains(&self.elevation_half_fov_deg))
         {
@@ -165,17 +188,6 @@ pub struct PlannerParams {
     /// Fraction of the joint velocity and acceleration limits a segment may ask for; segments
     /// are lengthened until they fit (the MPC needs headroom to correct errors).
     pub limit_fraction: f64,
-    /// A segment whose joint path needs this much longer than its time law (max(τ, t_min)) is
-    /// slow: the planner then also tries the pointing directions over the sphere and keeps the
-    /// fastest followable one [s]. Infinite: only when no orientation tried can be followed.
-    pub slow_segment: f64,
-    /// Time a segment that the joint limits stretch by the phase-plane scaling of its joint path
-    /// (`JointPath::time_optimal`: slow only where the path needs it) instead of stretching its
-    /// minimum-jerk timing uniformly.
-    pub time_optimal: bool,
-    /// Fraction of the joint velocity and acceleration limits the phase-plane scaling may use
-    /// (it runs at that bound all along, where the minimum-jerk timing peaks once).
-    pub time_optimal_fraction: f64,
     /// Joint-space reconfiguration (`planner::reconfigure`): after this long without progress
     /// towards the goal, look for a straight joint motion to a posture with the end effector
     /// at the goal (or part of the way) that keeps every link clear of the perceived returns
@@ -194,8 +206,6 @@ pub struct PlannerParams {
     /// How many times a failed RRT-Connect is retried at once with twice the iterations
     /// (at most 8).
     pub reconfigure_rrt_doublings: u32,
-    /// Also try postures with the end effector ¾, ½ and ¼ of the way to the goal.
-    pub reconfigure_partial: bool,
     /// Peak speed of any joint origin along a reconfiguration [m/s].
     pub reconfigure_speed: f64,
     /// Vertex growth step d_step [m] (Algorithm 3.2).
@@ -221,19 +231,10 @@ pub struct PlannerParams {
     /// effector has come no closer than `stall_progress` to the goal for `stall_time`, the next
     /// plans count as stuck too (flag₁ grows, max_cos decays, the target is shifted further).
     /// A link body blocked by an obstacle the end effector keeps its distance from (the
-    /// dampers hold it) is the case this catches [s].
+    /// dampers hold it) is the case this catches [s]; infinite: off (the thesis).
     pub stall_time: f64,
     /// Progress towards the goal that resets the stall clock [m].
     pub stall_progress: f64,
-    /// flag₁ restarts at 1 after this value (0 = never, the thesis' monotone decay).
-    pub flag_cycle: u32,
-    /// After this many consecutive stalled plans (flag₁), aim at the free point farthest from
-    /// the recent trail instead (`planner::target::explore_target`); 0 = never.
-    pub explore_after: u32,
-    /// How many of the latest trail points count as recently visited.
-    pub explore_memory: usize,
-    /// Weight of the progress towards the target against novelty in the exploration score.
-    pub explore_progress_weight: f64,
     /// Retrace the trail towards a goal the arm has visited before (home), see
     /// `Planner::retrace`; off = the thesis' target shifting on the way home as well.
     pub retrace: bool,
@@ -258,15 +259,11 @@ impl Default for PlannerParams {
             t_inside: 2.0,
             t_min: 0.2,
             limit_fraction: 0.8,
-            slow_segment: f64::INFINITY,
-            time_optimal: false,
-            time_optimal_fraction: 0.4,
             reconfigure_after: f64::INFINITY,
             reconfigure_seeds: 32,
             reconfigure_retry: 1.0,
             reconfigure_speed: 0.15,
             reconfigure_clearance: 0.03,
-            reconfigure_partial: true,
             reconfigure_rrt: 0,
             reconfigure_rrt_doublings: 0,
             d_step: 0.005,
@@ -277,15 +274,100 @@ impl Default for PlannerParams {
             d_obs_bar: 0.05,
             stall_time: 1.5,
             stall_progress: 0.005,
-            flag_cycle: 0,
-            explore_after: 0,
-            explore_memory: 40,
-            explore_progress_weight: 0.5,
             retrace: false,
             retrace_within: 0.02,
             orient_toward: OrientToward::TemporaryTarget,
             inflate_returns: true,
         }
+    }
+}
+
+impl PlannerParams {
+    /// Checks every field; names the first bad one.
+    pub fn validate(&self) -> crate::Result<()> {
+        let pos = |what: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(crate::Error::invalid(
+                    format!("planner.{what}"),
+                    format!("{v} must be a positive number"),
+                ))
+            }
+        };
+        pos("d_step", self.d_step)?;
+        pos("d_tot", self.d_tot)?;
+        pos("t_f_bar", self.t_f_bar)?;
+        pos("t_inside", self.t_inside)?;
+        pos("t_min", self.t_min)?;
+        if !(self.stall_time > 0.0) {
+            return Err(crate::Error::invalid(
+                "planner.stall_time",
+                format!("{} must be a positive number of seconds (inf: off)", self.stall_time),
+            ));
+        }
+        pos("stall_progress", self.stall_progress)?;
+        pos("limit_fraction", self.limit_fraction)?;
+        for (what, v) in [
+            ("reconfigure_after", self.reconfigure_after),
+            ("reconfigure_retry", self.reconfigure_retry),
+            ("reconfigure_clearance", self.reconfigure_clearance),
+        ] {
+            if !(v >= 0.0) {
+                return Err(crate::Error::invalid(
+                    format!("planner.{what}"),
+                    format!("{v} must be zero or more (inf allowed)"),
+                ));
+            }
+        }
+        pos("reconfigure_speed", self.reconfigure_speed)?;
+        for (what, v) in [("max_cos", self.max_cos), ("tol_sc", self.tol_sc)] {
+            if !(-1.0..=1.0).contains(&v) {
+                return Err(crate::Error::invalid(
+                    format!("planner.{what}"),
+                    format!("{v} must be in [-1, 1]"),
+                ));
+            }
+        }
+        for (what, v) in [
+            ("eps_bar", self.eps_bar),
+            ("d_obs_bar", self.d_obs_bar),
+            ("retrace_within", self.retrace_within),
+            ("d_security", self.d_security),
+            ("relax_inside", self.relax_inside),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(crate::Error::invalid(
+                    format!("planner.{what}"),
+                    format!("{v} must be a finite number ≥ 0"),
+                ));
+            }
+        }
+        if !(self.d_influence.is_finite() && self.d_influence > self.d_security) {
+            return Err(crate::Error::invalid(
+                "planner.d_influence",
+                format!(
+                    "{} must be a finite number above planner.d_security = {}",
+                    self.d_influence, self.d_security
+                ),
+            ));
+        }
+        if self.relax_inside > self.d_security {
+            return Err(crate::Error::invalid(
+                "planner.relax_inside",
+                format!(
+                    "{} must not exceed planner.d_security = {}",
+                    self.relax_inside, self.d_security
+                ),
+            ));
+        }
+        if self.n_vertices < 4 {
+            return Err(crate::Error::invalid(
+                "planner.n_vertices",
+                format!("{} must be at least 4", self.n_vertices),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -295,8 +377,6 @@ impl Default for PlannerParams {
 pub struct PerceptionParams {
     /// Number of k-means clusters N_obs.
     pub n_obs: usize,
-    /// Seed of the k-means++ initialisation (fixed, so runs repeat).
-    pub kmeans_seed: u64,
     /// Maximum Lloyd iterations.
     pub kmeans_max_iter: usize,
     /// Start each k-means from the previous scan's centroids instead of a fresh k-means++
@@ -329,7 +409,6 @@ impl Default for PerceptionParams {
     fn default() -> Self {
         PerceptionParams {
             n_obs: 4,
-            kmeans_seed: 0x5eed,
             kmeans_max_iter: 50,
             kmeans_warm_start: false,
             kmeans_warm_iter: 0,
@@ -340,6 +419,40 @@ impl Default for PerceptionParams {
             motion_slack: 0.025,
             motion_min_returns: 3,
         }
+    }
+}
+
+impl PerceptionParams {
+    /// Checks every field; names the first bad one.
+    pub fn validate(&self) -> crate::Result<()> {
+        if self.n_obs == 0 || self.n_obs > crate::perception::closest::MAX_CLUSTERS {
+            return Err(crate::Error::invalid(
+                "perception.n_obs",
+                format!("{} must be in 1..={}", self.n_obs, crate::perception::closest::MAX_CLUSTERS),
+            ));
+        }
+        let bad = |what: &str, v: f64| {
+            crate::Error::invalid(
+                format!("perception.{what}"),
+                format!("{v} must be a number ≥ 0 (> 0 for the voxel)"),
+            )
+        };
+        if !(self.memory_time.is_finite() && self.memory_time >= 0.0) {
+            return Err(bad("memory_time", self.memory_time));
+        }
+        if !(self.memory_voxel.is_finite() && self.memory_voxel > 0.0) {
+            return Err(bad("memory_voxel", self.memory_voxel));
+        }
+        if !(self.memory_period.is_finite() && self.memory_period >= 0.0) {
+            return Err(bad("memory_period", self.memory_period));
+        }
+        if !(self.motion_lag.is_finite() && self.motion_lag >= 0.0) {
+            return Err(bad("motion_lag", self.motion_lag));
+        }
+        if !(self.motion_slack.is_finite() && self.motion_slack >= 0.0) {
+            return Err(bad("motion_slack", self.motion_slack));
+        }
+        Ok(())
     }
 }
 
@@ -374,18 +487,11 @@ pub struct MpcParams {
     pub r_jerk: [f64; N_JOINTS],
     /// K: error gain (K_p = 10, K_o = 1; eq. 4.1 needs K < 2/T_s).
     pub k: [f64; N_JOINTS],
-    /// ζ at the first predicted step (eq. 4.2) \[m/s\].
+    /// ζ at the first predicted step (eq. 4.2), for the obstacle and the self-collision
+    /// dampers alike (the thesis uses one schedule for both) \[m/s\].
     pub zeta_init: f64,
     /// ζ at the last predicted step.
     pub zeta_end: f64,
-    /// d̄_i: default influence distance of the obstacle dampers \[m\] (Table 4.3). The current
-    /// value travels in every `MpcInput` (the planner relaxes it by −0.01 m near the target).
-    pub d_i: f64,
-    /// d̄_s: default security distance \[m\] (Table 4.3), likewise.
-    pub d_s: f64,
-    /// ζ schedule of the self-collision dampers.
-    pub self_zeta_init: f64,
-    pub self_zeta_end: f64,
     /// Influence distance of the self-collision dampers \[m\].
     pub self_d_i: f64,
     /// Security distance of the self-collision dampers \[m\] (the thesis draws 0.04).
@@ -398,11 +504,6 @@ pub struct MpcParams {
     /// bodies (their URDF collision primitives) instead of the thesis' six pairs of joint-frame
     /// origins; `self_body_d_i` / `self_body_d_s` are then surface-to-surface distances.
     pub self_bodies: bool,
-    /// Worst-case speed at which any obstacle may approach [m/s] (0 = static obstacles, the
-    /// thesis): every obstacle damper assumes its point comes `obstacle_speed · s · T_s` closer
-    /// by predicted step s and keeps approaching at that speed, as speed-and-separation
-    /// monitoring bounds a moving obstacle without measuring it.
-    pub obstacle_speed: f64,
     /// Speed at which the returns the perception saw move in (`perception.motion_lag`) are
     /// assumed to approach [m/s].
     pub moving_obstacle_speed: f64,
@@ -445,8 +546,6 @@ pub struct MpcParams {
     pub viability_margin: f64,
     /// Iteration limit of the active-set solver (Table 4.1: 200).
     pub max_iterations: usize,
-    /// QP backend (`--solver`): the active set of Table 4.1 by default.
-    pub solver: crate::control::SolverKind,
 }
 
 impl Default for MpcParams {
@@ -461,16 +560,11 @@ impl Default for MpcParams {
             k: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0],
             zeta_init: 0.5,
             zeta_end: 0.1,
-            d_i: 0.05,
-            d_s: 0.04,
-            self_zeta_init: 0.5,
-            self_zeta_end: 0.1,
             self_d_i: 0.05,
             self_d_s: 0.04,
             self_collision: true,
             link_model: LinkModel::JointOrigins,
             self_bodies: false,
-            obstacle_speed: 0.0,
             moving_obstacle_speed: 0.1,
             self_body_d_i: 0.035,
             self_body_d_s: 0.015,
@@ -485,7 +579,6 @@ impl Default for MpcParams {
             viability_pieces: 3,
             viability_margin: 1e-3,
             max_iterations: 200,
-            solver: crate::control::SolverKind::ActiveSet,
         }
     }
 }
@@ -532,14 +625,10 @@ impl MpcParams {
         for (name, v) in [
             ("zeta_init", self.zeta_init),
             ("zeta_end", self.zeta_end),
-            ("self_zeta_init", self.self_zeta_init),
-            ("self_zeta_end", self.self_zeta_end),
             ("self_d_s", self.self_d_s),
-            ("d_s", self.d_s),
             ("escape_share", self.escape_share),
             ("joint_w", self.joint_w),
             ("joint_k", self.joint_k),
-            ("obstacle_speed", self.obstacle_speed),
             ("moving_obstacle_speed", self.moving_obstacle_speed),
             ("self_brake_share", self.self_brake_share),
             ("self_brake_range", self.self_brake_range),
@@ -553,9 +642,6 @@ impl MpcParams {
                 "joint_k",
                 format!("{} must be below 2/ts = {}", self.joint_k, 2.0 / self.ts),
             );
-        }
-        if !(self.d_i.is_finite() && self.d_i > self.d_s) {
-            return bad("d_i", format!("{} must exceed d_s", self.d_i));
         }
         if !(self.self_d_i.is_finite() && self.self_d_i > self.self_d_s) {
             return bad(

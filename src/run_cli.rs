@@ -12,7 +12,7 @@ use twin::render::{parse_camera, parse_size, FrameRecorder};
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{write_distances, write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
-use twin::sim::{run, LidarSchedule, PlantKind, RunConfig};
+use twin::sim::{run, PlantKind, RunConfig};
 use twin::world::Scenario;
 use twin::{Error, Result};
 
@@ -80,11 +80,10 @@ impl RunFlags {
             }
             c.mpc.horizon = m;
         }
-        c.lidar_schedule = match self.lidar_period.as_str() {
-            "step" => LidarSchedule::EveryStep,
+        c.lidar.period = match self.lidar_period.as_str() {
+            "step" => 0.0,
             s => match s.parse::<f64>() {
-                Ok(0.0) => LidarSchedule::EveryStep,
-                Ok(p) if p.is_finite() && p > 0.0 => LidarSchedule::Period(p),
+                Ok(p) if p.is_finite() && p >= 0.0 => p,
                 _ => {
                     return Err(Error::invalid(
                         "--lidar-period",

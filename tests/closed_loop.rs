@@ -86,36 +86,6 @@ fn every_row_carries_the_truth_of_its_step() {
     }
 }
 
-/// `pipeline_perception` scans while the controller and the plant run and uses the scan one
-/// step later: the runs differ from the sequential ones, repeat exactly however the threads
-/// are scheduled, and still complete without contact.
-#[test]
-fn pipelined_perception_repeats_exactly() {
-    let sc = Scenario::resolve("test2").expect("built-in");
-    let cfg = RunConfig {
-        pipeline_perception: true,
-        ..RunConfig::default()
-    };
-    let a = run(&sc, None, &cfg, &mut |_| true).expect("runs");
-    let b = run(&sc, None, &cfg, &mut |_| true).expect("runs");
-    assert_eq!(
-        a.summary.deterministic_json(),
-        b.summary.deterministic_json()
-    );
-    let seq = run_ok("test2", None, PlantKind::Physics);
-    assert_ne!(
-        a.rows.iter().map(|r| r.q).collect::<Vec<_>>(),
-        seq.rows.iter().map(|r| r.q).collect::<Vec<_>>(),
-        "the one-step sensing latency changes the run"
-    );
-    let s = &a.summary;
-    assert!(s.success, "{:?}", s.failure);
-    assert_eq!(
-        (s.collisions, s.self_collisions, s.limit_violations),
-        (0, 0, 0)
-    );
-}
-
 #[test]
 fn seed_ranges_and_shards() {
     assert_eq!(parse_seeds("0..100").unwrap(), 0..100);
@@ -291,40 +261,6 @@ fn cluttered_seeds_never_collide_and_mostly_succeed() {
     }
 }
 
-/// Regression (`cluttered` seed 68, physics): a servo overshoot left joints 1 and 5 a few
-/// micro-radians past their upper limits among relaxed obstacle dampers; the position and
-/// viability rows could not be met from there, every QP failed, and the fallback's braking held
-/// the arm in place (794 fallback steps from t = 11.5 s). `mpc.relax_limits` relaxes those rows
-/// to what braking achieves, as the dampers are.
-#[test]
-fn a_joint_left_just_past_its_limit_does_not_freeze_the_arm() {
-    let sc = Scenario::resolve("cluttered").unwrap();
-    let fallbacks = |relax: bool| {
-        let mut cfg = RunConfig {
-            time_limit: Some(16.0),
-            ..RunConfig::default()
-        };
-        cfg.mpc.relax_limits = relax;
-        // The configuration the deadlock was found with: no reconfiguration, the full
-        // relaxation of the dampers, the servo scheme whose overshoot left the joints past
-        // their limits (later defaults drive seed 68 elsewhere).
-        cfg.planner.reconfigure_after = f64::INFINITY;
-        cfg.mpc.relax_bisections = 0;
-        cfg.mpc.self_brake_share = 0.0;
-        cfg.physics = twin::world::PhysicsParams::midpoint_scheme();
-        let r = run(&sc, Some(68), &cfg, &mut |_| true).unwrap();
-        assert_eq!(r.summary.collisions, 0);
-        assert_eq!(r.summary.limit_violations, 0);
-        r.summary.qp_failures
-    };
-    let frozen = fallbacks(false);
-    assert!(
-        frozen > 300,
-        "the deadlock reproduces: {frozen} fallback steps"
-    );
-    assert_eq!(fallbacks(true), 0);
-}
-
 /// `--set KEY=VALUE` reaches any field of the run configuration and names what was wrong.
 #[test]
 fn run_config_set_reaches_nested_fields_and_names_errors() {
@@ -342,8 +278,8 @@ fn run_config_set_reaches_nested_fields_and_names_errors() {
     assert_eq!(c.mpc.link_model, twin::params::LinkModel::JointOrigins);
     c.set("mpc.link_model", "\"segments\"").unwrap();
     assert_eq!(c.mpc.link_model, twin::params::LinkModel::Segments);
-    c.set("planner.slow_segment", "inf").unwrap();
-    assert!(c.planner.slow_segment.is_infinite());
+    c.set("planner.reconfigure_after", "inf").unwrap();
+    assert!(c.planner.reconfigure_after.is_infinite());
     for (k, v, needle) in [
         ("planner.nope", "1", "nope"),
         ("nope", "1", "nope"),
@@ -366,7 +302,6 @@ fn a_reconfiguration_frees_a_run_stuck_at_the_joint_limits() {
     let sc = Scenario::resolve("cluttered").unwrap();
     let mut cfg = RunConfig::default();
     cfg.set_pair("planner.reconfigure_after=0").unwrap();
-    cfg.set_pair("planner.reconfigure_partial=false").unwrap();
     let r = run(&sc, Some(23), &cfg, &mut |_| true).unwrap();
     assert!(r.plans.iter().any(|p| p.reconfiguration));
     let s = &r.summary;

@@ -974,21 +974,19 @@ fn mpc_params_default_to_the_thesis_and_read_from_json() {
     assert_eq!(p.w, [5000e12, 5000e12, 5000e12, 0.5e12, 0.5e12, 0.5e12]);
     assert_eq!((p.s[0], p.r[0], p.r_jerk[0]), (3e9, 9e8, 1e-4));
     assert_eq!(p.k, [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]);
-    assert_eq!(
-        (p.zeta_init, p.zeta_end, p.d_i, p.d_s),
-        (0.5, 0.1, 0.05, 0.04)
-    );
+    assert_eq!((p.zeta_init, p.zeta_end), (0.5, 0.1));
     let back: MpcParams = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
     assert_eq!(back, p);
     let partial: MpcParams =
-        serde_json::from_str(r#"{"horizon": 10, "solver": "clarabel", "link_model": "segments"}"#)
+        serde_json::from_str(r#"{"horizon": 10, "link_model": "segments"}"#)
             .unwrap();
     assert_eq!(partial.horizon, 10);
-    assert_eq!(partial.solver, SolverKind::Clarabel);
     assert_eq!(partial.link_model, LinkModel::Segments);
     assert_eq!(partial.w, p.w);
     assert!(serde_json::from_str::<MpcParams>(r#"{"horizn": 10}"#).is_err());
-    let mpc = IkMpc::new(Chain::mycobot280(), partial).unwrap();
+    assert!(serde_json::from_str::<MpcParams>(r#"{"solver": "clarabel"}"#).is_err());
+    let limits = twin::params::MotionLimits::default();
+    let mpc = IkMpc::with(Chain::mycobot280(), partial, limits, SolverKind::Clarabel).unwrap();
     assert_eq!(mpc.solver_kind(), SolverKind::Clarabel);
 }
 
@@ -1067,4 +1065,59 @@ fn braking_bound_stops_a_pair_before_the_security_distance() {
     assert!((b.rhs - (2.0 * share * b.reach(&amax) * (0.05 - d_s)).sqrt()).abs() < 1e-12);
     assert!(VelocityDamper::braking(&p, &o, &jac, d_s, 0.045, &amax, share).is_none());
     assert!(VelocityDamper::braking(&p, &o, &jac, d_s, 0.06, &amax, 0.0).is_none());
+}
+
+/// Regression (`cluttered` seed 68 under the servo scheme of before the ratchet fix): a servo
+/// overshoot left joints 2e-5 rad past their upper limits, still moving outwards. From there the
+/// position and viability rows cannot be met, every QP failed, and the fallback's braking held
+/// the arm past the limit for good (794 fallback steps). `mpc.relax_limits` relaxes those rows to
+/// what braking achieves, as the dampers are relaxed, and the joint comes back inside. (With the
+/// current servo scheme that run no longer overshoots, so the state is set up here directly: at
+/// 0.2 rad/s outwards, 50 of 50 steps fall back without the relaxation, none with it.)
+#[test]
+fn a_joint_left_just_past_its_limit_does_not_freeze_the_arm() {
+    let chain = Chain::mycobot280();
+    let (_, q_max) = chain.position_limits();
+    let mut q0 = JointVector::new(0.3, 0.2, 0.4, 0.1, -1.2, 0.2);
+    q0[2] = q_max[2] + 2e-5;
+    // The reference: the pose with that joint 0.05 rad inside its limit.
+    let mut inside = q0;
+    inside[2] = q_max[2] - 0.05;
+    let hold = chain.fk(&inside).ee_pose();
+    let none = ObstaclePoints::new();
+    let fallbacks = |relax: bool, v: f64| {
+        let params = MpcParams {
+            relax_dampers: true,
+            relax_limits: relax,
+            ..MpcParams::default()
+        };
+        let mut mpc = IkMpc::new(chain.clone(), params).unwrap();
+        let (mut q, mut qd) = (q0, JointVector::zeros());
+        qd[2] = v;
+        let mut qdd_prev = JointVector::zeros();
+        let x = vec![hold; 5];
+        let xd = vec![Vector6::zeros(); 5];
+        for _ in 0..50 {
+            let out = mpc
+                .step(&MpcInput {
+                    q,
+                    qd,
+                    qdd_prev,
+                    x_d: &x,
+                    xd_d: &xd,
+                    obstacles: &none,
+                    d_i: 0.05,
+                    d_s: 0.04,
+                })
+                .unwrap();
+            (q, qd, qdd_prev) = (out.q_next, out.qd_next, out.qdd);
+        }
+        (mpc.counters().fallbacks, q[2] - q_max[2])
+    };
+    let (frozen, past) = fallbacks(false, 0.2);
+    assert!(frozen >= 45, "the deadlock reproduces: {frozen} fallbacks");
+    assert!(past > 0.0, "held past the limit: {past}");
+    let (relaxed, past) = fallbacks(true, 0.2);
+    assert_eq!(relaxed, 0);
+    assert!(past <= 0.0, "back inside the limit: {past}");
 }

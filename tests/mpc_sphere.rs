@@ -74,7 +74,9 @@ fn run(params: MpcParams, solver: SolverKind) -> Outcome {
         centre: (p_init + p_target) / 2.0 + side * 0.015,
         radius: 0.02,
     };
-    let (d_i, d_s) = (params.d_i, params.d_s);
+    // Table 4.3's d̄_i and d̄_s (the planner's defaults).
+    let planner = twin::params::PlannerParams::default();
+    let (d_i, d_s) = (planner.d_influence, planner.d_security);
     let segments = params.link_model == LinkModel::Segments;
     let m = params.horizon;
     let mut mpc = IkMpc::with(

@@ -242,10 +242,6 @@ fn bad_physics_parameters_are_refused() {
             ..PhysicsParams::default()
         },
         PhysicsParams {
-            setpoint_phase: 1.5,
-            ..PhysicsParams::default()
-        },
-        PhysicsParams {
             max_torque: Some([1.0, 1.0, -1.0, 1.0, 1.0, 1.0]),
             ..PhysicsParams::default()
         },
@@ -293,7 +289,6 @@ fn physics_parameters_read_from_config_with_defaults() {
         ),
         (5, 1, 30, 0.01)
     );
-    assert!(d.setpoint_mean_velocity && d.velocity_second_order && d.setpoint_phase == 0.0);
     assert_eq!((d.motor_stiffness, d.motor_damping), (1e5, 300.0));
     assert!(d.max_torque.is_none(), "URDF efforts by default");
 }
@@ -353,7 +348,4 @@ fn a_constant_acceleration_planned_from_the_measured_state_is_measured_back() {
     let exact = worst_error(&PhysicsParams::default());
     eprintln!("defaults: worst relative acceleration error {exact:.4}");
     assert!(exact < 0.02, "defaults: {exact}");
-    let midpoint = worst_error(&PhysicsParams::midpoint_scheme());
-    eprintln!("midpoint scheme: worst relative acceleration error {midpoint:.4}");
-    assert!(midpoint > 0.05, "the ratchet reproduces: {midpoint}");
 }

@@ -13,6 +13,10 @@ use crate::params::{MotionLimits, MpcParams};
 use crate::robot::{Chain, JointVector};
 use crate::Result;
 
+/// d̄_i and d̄_s of Table 4.3 [m], for the MPC input (the arc meets no obstacle).
+const D_INFLUENCE: f64 = 0.05;
+const D_SECURITY: f64 = 0.04;
+
 /// q(0) of §4.2.2.
 pub const Q_INIT: [f64; 6] = [
     std::f64::consts::FRAC_PI_8,
@@ -273,8 +277,9 @@ pub fn track_on(
             x_d: &reference.x[k + 1..hi],
             xd_d: &reference.xd[k + 1..hi],
             obstacles,
-            d_i: params.d_i,
-            d_s: params.d_s,
+            // No obstacles here: Table 4.3's distances, which no row reaches.
+            d_i: D_INFLUENCE,
+            d_s: D_SECURITY,
         };
         let out = mpc.step(&inp)?;
         violations += count_violations(&mpc, &out.q_next, &out.qd_next, Some(&out.qdd));

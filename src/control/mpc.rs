@@ -57,7 +57,7 @@ impl ObstaclePoints {
         self.push_moving(link, p, 0.0)
     }
     /// Adds an obstacle point for link `link` (1…6) that may approach at up to `speed` [m/s]
-    /// (its dampers assume so, like `MpcParams::obstacle_speed` for every point).
+    /// (its dampers assume so).
     pub fn push_moving(&mut self, link: usize, p: Vector3<f64>, speed: f64) -> Result<()> {
         if !(speed.is_finite() && speed >= 0.0) {
             return Err(Error::invalid(
@@ -297,22 +297,19 @@ pub struct IkMpc {
 }
 
 impl IkMpc {
-    /// A controller for `chain` with `params` (backend `params.solver`) and the motion limits of
+    /// A controller for `chain` with `params`, the active-set backend and the motion limits of
     /// Table 1.1.
     pub fn new(chain: Chain, params: MpcParams) -> Result<Self> {
-        let solver = params.solver;
-        Self::with(chain, params, MotionLimits::default(), solver)
+        Self::with(chain, params, MotionLimits::default(), SolverKind::ActiveSet)
     }
 
-    /// A controller with explicit limits and backend (`solver` overrides `params.solver`).
+    /// A controller with explicit limits and backend.
     pub fn with(
         chain: Chain,
         params: MpcParams,
         limits: MotionLimits,
         solver: SolverKind,
     ) -> Result<Self> {
-        let mut params = params;
-        params.solver = solver;
         params.validate()?;
         for k in 0..N_JOINTS {
             if !(limits.qd_max[k].is_finite() && limits.qd_max[k] > 0.0) {
@@ -800,12 +797,12 @@ impl IkMpc {
             let fk = &self.fk[s];
             let zeta = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
             for link in 1..=N_JOINTS {
-                // Obstacles that may move (speed-and-separation style): by predicted step s an
-                // obstacle point may have come `grow` closer, and it may keep approaching at
-                // `obstacle_speed`, which the link must outrun.
+                // Points seen moving in (speed-and-separation style): by predicted step s such a
+                // point may have come `grow` closer, and it may keep approaching at its
+                // assumed speed, which the link must outrun (0 for static points).
                 let speeds = inp.obstacles.speeds(link);
                 for (j, o) in inp.obstacles.get(link).iter().enumerate() {
-                    let speed = p.obstacle_speed.max(speeds[j]);
+                    let speed = speeds[j];
                     let grow = speed * s as f64 * ts;
                     let (pt, jac) = link_point(fk, link, o, segments);
                     if let Some(mut vd) =
@@ -835,7 +832,7 @@ impl IkMpc {
                 } else {
                     (&self.origin_pairs[..], p.self_d_i, p.self_d_s)
                 };
-                let zs = zeta_schedule(p.self_zeta_init, p.self_zeta_end, s, m);
+                let zs = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
                 for (pi, w) in pairs.iter().enumerate() {
                     let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
                     let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;

@@ -19,6 +19,9 @@ use nalgebra::Vector3;
 use crate::params::{LidarParams, PerceptionParams};
 use crate::robot::N_JOINTS;
 
+/// Seed of the k-means++ initialisation: fixed, so that runs repeat.
+pub const KMEANS_SEED: u64 = 0x5eed;
+
 /// What perception hands the controller from one scan ([`ObstacleFinder::publish`]).
 #[derive(Clone, Debug, Default)]
 pub struct Percept {
@@ -68,33 +71,7 @@ pub struct ObstacleFinder {
 impl ObstacleFinder {
     /// Checks N_obs (1 ..= [`closest::MAX_CLUSTERS`]).
     pub fn new(params: PerceptionParams) -> crate::Result<ObstacleFinder> {
-        if params.n_obs == 0 || params.n_obs > closest::MAX_CLUSTERS {
-            return Err(crate::Error::invalid(
-                "perception.n_obs",
-                format!("{} must be in 1..={}", params.n_obs, closest::MAX_CLUSTERS),
-            ));
-        }
-        let bad = |what: &str, v: f64| {
-            crate::Error::invalid(
-                format!("perception.{what}"),
-                format!("{v} must be a number ≥ 0 (> 0 for the voxel)"),
-            )
-        };
-        if !(params.memory_time.is_finite() && params.memory_time >= 0.0) {
-            return Err(bad("memory_time", params.memory_time));
-        }
-        if !(params.memory_voxel.is_finite() && params.memory_voxel > 0.0) {
-            return Err(bad("memory_voxel", params.memory_voxel));
-        }
-        if !(params.memory_period.is_finite() && params.memory_period >= 0.0) {
-            return Err(bad("memory_period", params.memory_period));
-        }
-        if !(params.motion_lag.is_finite() && params.motion_lag >= 0.0) {
-            return Err(bad("motion_lag", params.motion_lag));
-        }
-        if !(params.motion_slack.is_finite() && params.motion_slack >= 0.0) {
-            return Err(bad("motion_slack", params.motion_slack));
-        }
+        params.validate()?;
         Ok(ObstacleFinder {
             params,
             last_memory_update: f64::NEG_INFINITY,
@@ -134,7 +111,7 @@ impl ObstacleFinder {
                 &self.cloud,
                 &self.prev_centroids,
                 p.n_obs,
-                p.kmeans_seed,
+                KMEANS_SEED,
                 match p.kmeans_warm_iter {
                     0 => p.kmeans_max_iter,
                     n => n.min(p.kmeans_max_iter),
@@ -145,7 +122,7 @@ impl ObstacleFinder {
             self.kmeans.run(
                 &self.cloud,
                 p.n_obs,
-                p.kmeans_seed,
+                KMEANS_SEED,
                 p.kmeans_max_iter,
                 &mut self.clusters,
             );

@@ -19,7 +19,7 @@ use nalgebra::{Vector3, Vector6};
 pub use map::FreeSpaceMap;
 pub use polytope::{NoFreeSpace, Polytope, PolytopeBuilder};
 pub use reconfigure::BodyCheck;
-pub use target::{explore_target, orientation_toward, temp_target, TempTarget};
+pub use target::{orientation_toward, temp_target, TempTarget};
 pub use trajectory::{JointPath, PoseSample, Segment};
 
 use crate::params::{LidarParams, MotionLimits, OrientToward, PlannerParams};
@@ -206,55 +206,7 @@ impl Planner {
         lidar: LidarParams,
         limits: MotionLimits,
     ) -> Result<Planner> {
-        let pos = |what: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(crate::Error::invalid(
-                    format!("planner.{what}"),
-                    format!("{v} must be a positive number"),
-                ))
-            }
-        };
-        pos("d_step", params.d_step)?;
-        pos("d_tot", params.d_tot)?;
-        pos("t_f_bar", params.t_f_bar)?;
-        pos("t_inside", params.t_inside)?;
-        pos("t_min", params.t_min)?;
-        pos("stall_time", params.stall_time)?;
-        pos("stall_progress", params.stall_progress)?;
-        pos("limit_fraction", params.limit_fraction)?;
-        if !(params.slow_segment > 0.0) {
-            return Err(crate::Error::invalid(
-                "planner.slow_segment",
-                format!(
-                    "{} must be a positive number of seconds (or inf)",
-                    params.slow_segment
-                ),
-            ));
-        }
-        for (what, v) in [
-            ("reconfigure_after", params.reconfigure_after),
-            ("reconfigure_retry", params.reconfigure_retry),
-            ("reconfigure_clearance", params.reconfigure_clearance),
-        ] {
-            if !(v >= 0.0) {
-                return Err(crate::Error::invalid(
-                    format!("planner.{what}"),
-                    format!("{v} must be zero or more (inf allowed)"),
-                ));
-            }
-        }
-        pos("reconfigure_speed", params.reconfigure_speed)?;
-        pos("time_optimal_fraction", params.time_optimal_fraction)?;
-        for (what, v) in [("max_cos", params.max_cos), ("tol_sc", params.tol_sc)] {
-            if !(-1.0..=1.0).contains(&v) {
-                return Err(crate::Error::invalid(
-                    format!("planner.{what}"),
-                    format!("{v} must be in [-1, 1]"),
-                ));
-            }
-        }
+        params.validate()?;
         lidar.validate()?;
         let builder = PolytopeBuilder::new(params.n_vertices)?;
         Ok(Planner {
@@ -420,14 +372,9 @@ impl Planner {
             }
             self.last_reconfigure = t;
             let p_ee = self.chain.fk(q).ee_position();
-            let fractions: &[f64] = if pp.reconfigure_partial {
-                &[1.0, 0.75, 0.5, 0.25]
-            } else {
-                &[1.0]
-            };
-            let points: Vec<Vector3<f64>> = fractions
-                .iter()
-                .map(|f| p_ee + (goal - p_ee) * *f)
+            // The goal as p_EE plus the displacement (rounding as the search always has).
+            let points: Vec<Vector3<f64>> = [p_ee + (goal - p_ee)]
+                .into_iter()
                 .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
                 .collect();
             // The first configuration the planner saw seeds the IK too: it is a posture the
@@ -559,56 +506,27 @@ impl Planner {
             if p_obs6 < pp.d_obs_bar || stalled {
                 max_cos = 0.5f64.powf(0.8 * self.flag1 as f64);
                 self.flag1 += 1;
-                // Once the shift is nearly perpendicular (flag₁ past `flag_cycle`), start the
-                // decay over: stuck for good, the printed decay ends at max_cos → 0 and keeps
-                // aiming sideways (`table`: hovering above the table top).
-                if pp.flag_cycle > 0 && self.flag1 > pp.flag_cycle {
-                    self.flag1 = 1;
-                }
             } else {
                 self.flag1 = 1;
             }
-            let explore = (stalled && pp.explore_after > 0 && self.flag1 > pp.explore_after)
-                .then(|| {
-                    let visited: Vec<Vector3<f64>> = self
-                        .trail
-                        .iter()
-                        .rev()
-                        .take(pp.explore_memory)
-                        .map(|w| Vector3::new(w[0], w[1], w[2]))
-                        .collect();
-                    explore_target(
-                        scan,
-                        &poly,
-                        &p_ee,
-                        p_target,
-                        pp.eps_bar.min((p_target - p_ee).norm()),
-                        pp.d_security,
-                        &visited,
-                        pp.explore_progress_weight,
-                    )
-                })
-                .flatten();
-            let tt = explore.unwrap_or_else(|| {
-                temp_target(
-                    scan,
-                    &poly,
-                    &p_ee,
-                    p_target,
-                    pp.eps_bar,
-                    pp.tol_sc,
-                    max_cos,
-                    // flag₁ allows the direct approach only when not stuck; while stalled, a
-                    // direct attempt that made no progress is followed by a shifted one and vice
-                    // versa (a path blocked by a moving obstacle may clear; `dynamic`).
-                    if stalled {
-                        !self.last_direct
-                    } else {
-                        self.flag1 == 1
-                    },
-                    pp.d_security,
-                )
-            });
+            let tt = temp_target(
+                scan,
+                &poly,
+                &p_ee,
+                p_target,
+                pp.eps_bar,
+                pp.tol_sc,
+                max_cos,
+                // flag₁ allows the direct approach only when not stuck; while stalled, a
+                // direct attempt that made no progress is followed by a shifted one and vice
+                // versa (a path blocked by a moving obstacle may clear; `dynamic`).
+                if stalled {
+                    !self.last_direct
+                } else {
+                    self.flag1 == 1
+                },
+                pp.d_security,
+            );
             let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
             (
                 tt.point,
@@ -641,7 +559,6 @@ impl Planner {
             Some(w) => Vector3::new(w[3], w[4], w[5]),
             None => orientation_toward(&p_ee, &toward).unwrap_or(here),
         };
-        let slow = tau.max(pp.t_min) + pp.slow_segment;
         let limits = &self.limits;
         let timed = |end: Vector6<f64>, path: JointPath| {
             let need = path.min_duration(
@@ -653,12 +570,12 @@ impl Planner {
             Candidate { end, path, need }
         };
         // Resolves and times the segment to `temp` with end angles `angles`, keeps it when it
-        // beats `best`; true when it is followable and not slow (the search can stop).
+        // beats `best`; true when it is followable (the search can stop).
         let consider = |angles: Vector3<f64>, best: &mut Option<Candidate>| {
             let end = Vector6::new(temp.x, temp.y, temp.z, angles.x, angles.y, angles.z);
             let path = JointPath::resolve(&self.chain, &Segment::new(t, 1.0, pose, end), q, 64);
             let c = timed(end, path);
-            let done = c.good() && c.need <= slow;
+            let done = c.good() && !c.need.is_nan();
             if best.as_ref().is_none_or(|b| c.better_than(b)) {
                 *best = Some(c);
             }
@@ -671,12 +588,11 @@ impl Planner {
             }
         }
         // Neither pointing nor the current orientation can be taken at the temporary target
-        // (joint limits), or only slowly (near a singular configuration a straight pose
-        // segment asks for joint rates without bound): try pointing directions over the sphere
+        // (joint limits): try pointing directions over the sphere
         // and keep the one the arm follows best. The MPC trades about 1 cm of position for
         // 1 rad of orientation with the thesis' weights, so an unreachable orientation left
         // `cluttered` runs 2–4 cm short of targets near the edge of the workspace.
-        if best.as_ref().is_some_and(|b| !b.good() || b.need > slow) {
+        if best.as_ref().is_some_and(|b| !b.good()) {
             for u in &self.orientation_candidates {
                 let Some(a) = orientation_toward(&temp, &(temp + u)) else {
                     continue;
@@ -689,23 +605,7 @@ impl Planner {
         let Candidate { end, path, need } = best.expect("two candidates were tried");
         let base = tau.max(pp.t_min);
         let duration = base.max(need);
-        let retimed = (pp.time_optimal && need > base)
-            .then(|| {
-                path.time_optimal(
-                    &self.limits.qd_max,
-                    &self.limits.qdd_max,
-                    pp.time_optimal_fraction,
-                    IK_TOLERANCE,
-                )
-            })
-            .flatten()
-            .filter(|(times, _)| times.last().is_some_and(|&tt| tt < need));
-        let segment = match retimed {
-            Some((times, speeds)) => {
-                Segment::retimed(t, pose, end, &times, &speeds, base, TABLE_DT)
-            }
-            None => Segment::new(t, duration, pose, end),
-        };
+        let segment = Segment::new(t, duration, pose, end);
         self.map.add(poly.clone(), scan.time);
         Plan {
             segment,

@@ -10,4 +10,4 @@ pub mod self_model;
 pub mod validate;
 
 pub use record::{RunSummary, Stats, StepRow};
-pub use runner::{run, LidarSchedule, MpcStepView, PlantKind, RunConfig, RunResult, StepView};
+pub use runner::{run, MpcStepView, PlantKind, Preset, RunConfig, RunResult, StepView};

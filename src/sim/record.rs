@@ -226,10 +226,7 @@ impl RunSummary {
             plant: config.plant.name().into(),
             solver: config.solver.name().into(),
             horizon: config.mpc.horizon,
-            lidar_period_s: match config.lidar_schedule {
-                super::runner::LidarSchedule::Period(p) => Some(p),
-                super::runner::LidarSchedule::EveryStep => None,
-            },
+            lidar_period_s: (config.lidar.period > 0.0).then_some(config.lidar.period),
             link_model: format!("{:?}", config.mpc.link_model),
             task: scenario.task.as_str().into(),
             reached_target,

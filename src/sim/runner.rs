@@ -47,179 +47,199 @@ impl PlantKind {
     }
 }
 
-/// When the LiDAR scans.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+/// A named set of run settings (`--preset`): the twin's defaults, or the thesis as printed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
-pub enum LidarSchedule {
-    /// Every `period` seconds (the thesis: 0.5 s).
-    Period(f64),
-    /// Every control step.
-    EveryStep,
+pub enum Preset {
+    /// The twin's best settings, each chosen by measurement (docs/parameters.md).
+    #[default]
+    Default,
+    /// The thesis' printed parameters and choices and none of the twin's additions: the LiDAR
+    /// every 0.5 s, dampers on the joint origins, the six joint-origin self-collision pairs,
+    /// eq. 3.15 as printed, no return memory, no reconfiguration, no margins or headroom.
+    Thesis,
+}
+
+impl Preset {
+    /// The preset's name as `--preset` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Default => "default",
+            Preset::Thesis => "thesis",
+        }
+    }
 }
 
 /// Everything a run depends on besides the scenario and the seed. Serialisable, so that any
 /// field can be set from the command line (`--set planner.d_security=0.03`, see
-/// [`RunConfig::set`]).
+/// [`RunConfig::set`]). [`RunConfig::thesis`] is the thesis as printed; [`RunConfig::default`]
+/// departs from it where the twin measured better (each departure and its measurement:
+/// docs/parameters.md).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
+    /// The plant that closes the loop.
     pub plant: PlantKind,
+    /// The QP backend of the IK-MPC.
     pub solver: SolverKind,
-    pub lidar_schedule: LidarSchedule,
-    /// Take each step's scan while the controller and the plant run, on a second core, and use
-    /// it from the next step on (a sensing latency of one control step, 10 ms, as a real
-    /// LiDAR's processing has); off: scan, cluster, then control, one after the other.
-    pub pipeline_perception: bool,
     /// The end effector has reached a goal within this distance [m].
     pub goal_tolerance: f64,
-    /// Failure when the distance to the current goal has not improved by `stuck_progress` for
-    /// this long [s]. 20 s by measurement: with 8 s, 5 of `cluttered` 0..100 were called stuck
-    /// that resume progress and succeed within the time limit (70 → 75 successes, identical
-    /// runs up to the verdict; 30 s gives 76 at 1.5× the validation time).
+    /// The run fails as stuck when the distance to the current goal has not improved by
+    /// `stuck_progress` for this long [s]. Time spent on a reconfiguration route (a joint-space
+    /// motion that may lead the end effector away from the goal) does not count.
     pub stuck_time: f64,
-    /// Whether time spent driving a reconfiguration leg (the planner's route in joint space,
-    /// along which the end effector may move away from the goal) leaves the stuck clock still.
-    pub stuck_pause_on_routes: bool,
-    /// Every this many control steps, check that the rest of a joint-space leg (the planner's
-    /// reconfiguration) is still free of the returns seen since it was planned; re-plan if not
-    /// (0 = only at its end). Off by measurement: every 10 steps, cluttered 0..100 gave 86
-    /// against 92 (a leg that a new return blocks in part still makes progress).
-    pub leg_check_every: usize,
+    /// Progress towards the goal that resets the stuck clock [m].
+    pub stuck_progress: f64,
     /// Re-plan a local segment that has run this long without progress towards the goal
     /// (`stuck_progress`) [s]; the planner may then reconfigure (0 = only at its end).
-    pub replan_stalled_after: f64,
-    pub stuck_progress: f64,
+    pub replan_stuck_after: f64,
     /// Overrides the scenario's time limit [s].
     pub time_limit: Option<f64>,
-    /// Keep one [`StepRow`] per control step (for trajectory.csv and reports).
+    /// Keep one [`StepRow`] per control step (for trajectory.csv and reports); not a run
+    /// setting (`twin validate` and the frame recorder turn it off to save memory).
+    #[serde(skip)]
     pub keep_rows: bool,
     /// Added to the planner's d_i and d_s before they reach the MPC [m]. The thesis' distances
     /// are between points; our links are bodies about 2.2–2.4 cm in radius, and every reading
     /// may lie up to d_res behind the surface, so with link segments the dampers must keep the
     /// segment that much farther away for the true clearance to stay positive.
     pub body_margin: f64,
-    /// Fractions of Table 1.1's velocity and acceleration limits the controller and the planner
-    /// may use; the truth checks the full limits. The servos overshoot a commanded acceleration
-    /// by a few per cent while they catch up, so the controller keeps that headroom.
+    /// Fraction of Table 1.1's velocity limits the controller and the planner may use; the
+    /// truth checks the full limits.
     pub controller_velocity_fraction: f64,
+    /// Fraction of Table 1.1's acceleration limits the controller and the planner may use.
     pub controller_acceleration_fraction: f64,
+    /// Table 1.1's velocity and acceleration limits.
     pub limits: MotionLimits,
+    /// The LiDAR (Table 3.1) and its scan period.
     pub lidar: LidarParams,
+    /// The local planner and the reconfiguration.
     pub planner: PlannerParams,
+    /// Clustering, the return memory and the moving-obstacle detection.
     pub perception: PerceptionParams,
+    /// The IK-MPC.
     pub mpc: MpcParams,
+    /// The Rapier plant.
     pub physics: PhysicsParams,
+    /// The evaluator.
     pub truth: TruthParams,
 }
 
 impl Default for RunConfig {
+    /// The twin's defaults: the thesis' values with the departures listed, each measured
+    /// (the figures: docs/parameters.md and docs/experiments.md).
     fn default() -> Self {
+        let thesis = RunConfig::thesis();
         RunConfig {
-            plant: PlantKind::Physics,
-            solver: SolverKind::ActiveSet,
-            lidar_schedule: LidarSchedule::EveryStep,
-            pipeline_perception: false,
-            goal_tolerance: 0.01,
-            stuck_time: 20.0,
-            // A route may lead the end effector away from the goal for many seconds (`table`:
-            // legs of 7–9 s around the table's legs); the time limit still bounds the run.
-            stuck_pause_on_routes: true,
-            leg_check_every: 0,
-            // A slow segment (near a singularity a 1 cm segment was timed at 17 s) held the
-            // planner, and with it the reconfiguration, off until the stuck verdict: re-plan
-            // after 5 s without progress. cluttered 0..100 93 → 94, 100..200 86 → 88, table
-            // 0..30 20 → 25, no contact; after 3 s, table gave 26 but cluttered seed 2 touched
-            // an obstacle (15 steps).
-            replan_stalled_after: 5.0,
-            stuck_progress: 0.002,
-            time_limit: None,
-            keep_rows: true,
+            // A slow segment (17 s near a singularity) held off the reconfiguration.
+            replan_stuck_after: 5.0,
+            // Link bodies of 2.2–2.4 cm radius, readings up to d_res behind the surface.
             body_margin: 0.03,
+            // Headroom for the servos' tracking error (the truth checks the full limits).
             controller_velocity_fraction: 0.97,
             controller_acceleration_fraction: 0.85,
-            limits: MotionLimits::default(),
-            lidar: LidarParams::default(),
-            // Retrace the trail home (cluttered 0..30 with the two settings below: returns
-            // stuck on 6 seeds → TODO).
-            // The final approach (target inside the polytope) relaxes d_i/d_s by 2 cm instead of
-            // the thesis' 1 cm: the loop's 3 cm body margin sits on top of them, and at 1 cm
-            // 8 of 100 `cluttered` runs stopped 2–9 cm short of the target (seeds 33, 69, 73
-            // reach it at 2 cm; at 2.5 cm seed 73 touches an obstacle).
-            // Joint-space reconfiguration after 3 s without progress: a straight joint motion,
-            // else an RRT-Connect route over the perceived returns, to a posture with the end
-            // effector at the goal (cluttered 0..100: 75 → 95 successes). A failed RRT is
-            // retried at once with 3000 and 6000 iterations: `table` found no way under the
-            // table top in 1500 once its legs were seen (with the paused stuck clock,
-            // cluttered 0..100: 92 → 96 successes, and `table` succeeds).
+            // Scan every control step (the thesis: every 0.5 s).
+            lidar: LidarParams {
+                period: 0.0,
+                ..thesis.lidar
+            },
             planner: PlannerParams {
+                // Retrace the trail towards home.
                 retrace: true,
+                // The final approach relaxes d_i/d_s by 2 cm (the body margin sits on top).
                 relax_inside: 0.02,
+                // Joint-space reconfiguration after 3 s without progress: a straight joint
+                // motion, else RRT-Connect (retried twice with 2× and 4× the iterations).
                 reconfigure_after: 3.0,
-                reconfigure_partial: false,
                 reconfigure_rrt: 1500,
                 reconfigure_rrt_doublings: 2,
                 reconfigure_clearance: 0.015,
-                ..PlannerParams::default()
+                // Ray spacing inflation of the returns when growing the polytope.
+                inflate_returns: true,
+                // Stall detection beyond the thesis' proximity rule.
+                stall_time: 1.5,
+                ..thesis.planner
             },
-            // Remember returns for 5 s (the LiDAR rides on the end effector and loses sight of
-            // what the upper arm passes): cluttered 0..30 collision steps 106 → 12.
-            // k-means warm-started from the last scan's centroids: the loop clusters every
-            // step, and fresh k-means++ seeding took half the loop's time with the memory.
-            // One Lloyd iteration per scan (online k-means): cluttered 0..100 gave the same
-            // failures as iterating to convergence, with Lloyd 13.5 % → 5 % of the loop.
-            // Moving-obstacle detection against the scan 0.3 s before, its returns assumed to
-            // approach at `mpc.moving_obstacle_speed` = 0.1 m/s: `dynamic` succeeds with boxes
-            // of 0.03–0.2 m/s (without it, 0.06 m/s and faster hit the flange), and cluttered
-            // 0..100 gives the same 96 successes.
             perception: PerceptionParams {
+                // Returns remembered for 5 s: the wrist LiDAR loses sight of what the upper arm
+                // passes.
                 memory_time: 5.0,
+                // Online k-means: one Lloyd iteration per scan from the last centroids.
                 kmeans_warm_start: true,
                 kmeans_warm_iter: 1,
+                // Moving-obstacle detection against the scan 0.3 s before.
                 motion_lag: 0.3,
-                ..PerceptionParams::default()
+                ..thesis.perception
             },
-            // Link bodies, not joint origins: measured in the closed loop (README).
-            // Relaxing violated dampers to braking before falling back: without it the cluttered
-            // scene (seed 1) fell back in 3063 steps and got stuck; with it, 0 and success.
             mpc: MpcParams {
+                // Link bodies, not joint origins.
                 link_model: LinkModel::Segments,
+                // Violated dampers and limit rows relaxed towards braking (four halvings)
+                // before falling back.
                 relax_dampers: true,
-                // And the position and viability rows: a servo overshoot that leaves a joint
-                // 2e-5 rad past its limit made every QP fail and froze the arm (seed 68: 794
-                // fallback steps). cluttered 0..100: fallback steps 901 → 0, 70 succeeded
-                // (71 without: the spread of a chaotic loop), no contact, no limit violation.
                 relax_limits: true,
-                // Relax no more than needed (four halvings of the relaxation's share): with the
-                // full relaxation to braking, links squeezed between obstacles sank 1.4 cm past
-                // d_s (cluttered 0..100 with the reconfiguration: seed 68, 14 contact steps);
-                // with the bisection 92 succeeded, 0 contacts, min clearance 2.0 mm.
                 relax_bisections: 4,
-                // Self-collision dampers between link points kept 6 cm apart (influence 7 cm):
-                // the thesis' 4 cm is between points, our links are 2.2–2.4 cm bodies with
-                // housings. cluttered 0..20: self-collision steps 599 → 1, successes 8 → 8.
+                // Self-collision between the bodies' surfaces, with a braking bound at the
+                // horizon's end.
+                self_bodies: true,
                 self_d_i: 0.07,
                 self_d_s: 0.06,
-                // Body self-collision dampers (closest points of the URDF primitives of every
-                // non-adjacent pair): with the return memory, cluttered 0..30 self-collision
-                // steps 605 → 0 (and collision steps 12 → 0).
-                self_bodies: true,
-                // The braking bound on them at the horizon's end (a fifth of the deceleration
-                // the joints give along each pair's normal, pairs within 6 cm): cluttered seed
-                // 153 drove link 2 into the base at 0.23 m/s from inside d_i, where eq. 3.15
-                // still allowed that speed (3 self-contact steps). cluttered 0..100: 96 → 93,
-                // 100..200: 83 → 86, no contact of any kind in the 200. On every predicted step
-                // the bound gave 96 and 85 but let `dynamic`'s box at 0.2 m/s hit the flange.
                 self_brake_share: 0.2,
                 self_brake_range: 0.06,
+                // Escape speeds limited by the acceleration limits, a viability bound at the
+                // position limits.
+                escape_share: 0.5,
+                viability_pieces: 3,
+                ..thesis.mpc
+            },
+            ..thesis
+        }
+    }
+}
+
+impl RunConfig {
+    /// The settings of `preset`.
+    pub fn preset(preset: Preset) -> RunConfig {
+        match preset {
+            Preset::Default => RunConfig::default(),
+            Preset::Thesis => RunConfig::thesis(),
+        }
+    }
+
+    /// The thesis' printed parameters and choices, none of the twin's additions (see
+    /// [`Preset::Thesis`]); the plant stays the Rapier twin (`--plant ideal` adds the thesis'
+    /// double integrator).
+    pub fn thesis() -> RunConfig {
+        RunConfig {
+            plant: PlantKind::Physics,
+            solver: SolverKind::ActiveSet,
+            goal_tolerance: 0.01,
+            stuck_time: 20.0,
+            stuck_progress: 0.002,
+            replan_stuck_after: 0.0,
+            time_limit: None,
+            keep_rows: true,
+            body_margin: 0.0,
+            controller_velocity_fraction: 1.0,
+            controller_acceleration_fraction: 1.0,
+            limits: MotionLimits::default(),
+            lidar: LidarParams::default(),
+            planner: PlannerParams {
+                inflate_returns: false,
+                stall_time: f64::INFINITY,
+                ..PlannerParams::default()
+            },
+            perception: PerceptionParams::default(),
+            mpc: MpcParams {
+                escape_share: 0.0,
+                viability_pieces: 0,
                 ..MpcParams::default()
             },
             physics: PhysicsParams::default(),
             truth: TruthParams::default(),
         }
     }
-}
 
-impl RunConfig {
     /// The velocity and acceleration limits the controller and the planner work with (Table
     /// 1.1 scaled by the headroom fractions).
     pub fn controller_limits(&self) -> MotionLimits {
@@ -235,58 +255,50 @@ impl RunConfig {
         }
     }
 
-    /// Checks the loop's own settings (the layers check theirs when they are built).
+    /// Checks every setting, each struct through its own `validate`; an error names the key
+    /// as `twin config` prints it.
     pub fn validate(&self) -> Result<()> {
-        let pos = |what: &str, v: f64| {
+        let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Error::invalid(
-                    what,
-                    format!("{v} must be a positive number"),
-                ))
+                Err(Error::invalid(key, format!("{v} must be a positive number")))
             }
         };
-        pos("goal tolerance", self.goal_tolerance)?;
-        for (what, f) in [
-            (
-                "controller velocity fraction",
-                self.controller_velocity_fraction,
-            ),
-            (
-                "controller acceleration fraction",
-                self.controller_acceleration_fraction,
-            ),
+        positive("goal_tolerance", self.goal_tolerance)?;
+        positive("stuck_time", self.stuck_time)?;
+        positive("stuck_progress", self.stuck_progress)?;
+        if let Some(t) = self.time_limit {
+            positive("time_limit", t)?;
+        }
+        for (key, f) in [
+            ("controller_velocity_fraction", self.controller_velocity_fraction),
+            ("controller_acceleration_fraction", self.controller_acceleration_fraction),
         ] {
             if !(f.is_finite() && f > 0.0 && f <= 1.0) {
-                return Err(Error::invalid(what, format!("{f} must be in (0, 1]")));
+                return Err(Error::invalid(key, format!("{f} must be in (0, 1]")));
             }
         }
-        if !(self.body_margin.is_finite() && self.body_margin >= 0.0) {
-            return Err(Error::invalid(
-                "body margin",
-                format!("{} must be ≥ 0", self.body_margin),
-            ));
+        for (key, v) in [
+            ("body_margin", self.body_margin),
+            ("replan_stuck_after", self.replan_stuck_after),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(key, format!("{v} must be a number ≥ 0")));
+            }
         }
-        pos("stuck time", self.stuck_time)?;
-        pos("stuck progress", self.stuck_progress)?;
-        if !(self.replan_stalled_after.is_finite() && self.replan_stalled_after >= 0.0) {
-            return Err(Error::invalid(
-                "replan_stalled_after",
-                format!("{} must be a number ≥ 0", self.replan_stalled_after),
-            ));
-        }
-        if let Some(t) = self.time_limit {
-            pos("time limit", t)?;
-        }
-        if let LidarSchedule::Period(p) = self.lidar_schedule {
-            pos("lidar period", p)?;
-        }
+        self.limits.validate()?;
+        self.lidar.validate()?;
+        self.planner.validate()?;
+        self.perception.validate()?;
+        self.mpc.validate()?;
+        self.physics.validate()?;
+        self.truth.validate()?;
         if self.mpc.ts != self.physics.control_period {
             return Err(Error::invalid(
-                "control period",
+                "mpc.ts",
                 format!(
-                    "MPC T_s {} s differs from the plant's {} s",
+                    "{} s differs from physics.control_period = {} s",
                     self.mpc.ts, self.physics.control_period
                 ),
             ));
@@ -513,12 +525,8 @@ pub fn run(
 
         // Sensor: scan now, for this step's controller (the first step always), or, pipelined,
         // while the controller and the plant run (its results serve from the next step on).
-        let due = match config.lidar_schedule {
-            LidarSchedule::EveryStep => true,
-            LidarSchedule::Period(p) => t - last_scan_t >= p - 1e-9,
-        };
-        let pipelined = config.pipeline_perception && k > 0;
-        if !pipelined {
+        let due = config.lidar.period <= 0.0 || t - last_scan_t >= config.lidar.period - 1e-9;
+        {
             let pend = pending.take();
             let mut scan_now =
                 || due.then(|| sense(&mut lidar, &mut finder, &world, &p_ee, t, &mut back_scan));
@@ -572,7 +580,7 @@ pub fn run(
         }
         let goal = goals[goal_idx];
         let dist = (p_ee - goal).norm();
-        if config.stuck_pause_on_routes && plan.as_ref().is_some_and(|p| p.reconfiguration) {
+        if plan.as_ref().is_some_and(|p| p.reconfiguration) {
             best_t += ts;
         }
         if dist < best_dist - config.stuck_progress {
@@ -614,19 +622,10 @@ pub fn run(
                             }))
                         // A local segment that has made no progress for a while (a slow one
                         // near a singularity can last 17 s): re-plan, which may reconfigure.
-                        || (config.replan_stalled_after > 0.0
+                        || (config.replan_stuck_after > 0.0
                             && !p.reconfiguration
-                            && t - p.segment.t0 >= config.replan_stalled_after
-                            && t - best_t >= config.replan_stalled_after)
-                        // A joint-space leg whose rest the returns seen since block: re-plan
-                        // (checked every `leg_check_every` steps).
-                        || (config.leg_check_every > 0
-                            && k % config.leg_check_every == 0
-                            && p.segment.joints.is_some_and(|(_, q_end)| {
-                                !body_view.with_check(&percept.cloud, |check| {
-                                    planner.leg_free(&q, &q_end, check)
-                                })
-                            }))
+                            && t - p.segment.t0 >= config.replan_stuck_after
+                            && t - best_t >= config.replan_stuck_after)
                 }
             };
             if replan {
@@ -722,29 +721,7 @@ pub fn run(
                 perceived,
             })
         };
-        let step = if pipelined {
-            let pend = pending.take();
-            let (lidar_us, step) = in_parallel(
-                || {
-                    if let Some(pd) = &pend {
-                        pd.record(&mut truth, &world.geometry);
-                    }
-                    due.then(|| sense(&mut lidar, &mut finder, &world, &p_ee, t, &mut back_scan))
-                },
-                &mut control,
-            );
-            if let Some(pd) = pend {
-                spare_contacts = pd.finish(&truth, &mut stats, &mut rows);
-            }
-            percept_fresh = false;
-            if let Some(us) = lidar_us {
-                stats.lidar_us.push(us);
-                publish(&mut finder, &mut front_scan, &mut back_scan, &mut percept);
-                last_scan_t = t;
-                percept_fresh = true;
-            }
-            step?
-        } else {
+        let step = {
             let step = control()?;
             percept_fresh = false;
             step

@@ -6,18 +6,20 @@
 //! the URDF effort (Rapier's force-based motor, solved implicitly). One [`Plant::step`] advances
 //! one control period T_s in `substeps` pipeline steps; within it the set-point moves from the
 //! previous one to the new one along the cubic Hermite curve their positions and velocities
-//! define (as a servo's trajectory interpolator does), read at `setpoint_phase` of each substep.
+//! define (as a servo's trajectory interpolator does), starting at the measured joint state: from
+//! the previous set-point, a tracking offset re-entered the curve as an extra acceleration of
+//! offset / T_s² (1e-4 rad → 2 rad/s²), which the MPC then compounded.
 //!
 //! **Tracking without a velocity ratchet** (the defaults). Rapier's implicit motor drives the
 //! velocity at the end of a substep to `target_vel + erp·(target_pos − pos)`, with `pos` read at
 //! the substep's start, and integrates the position with that velocity. So the curve is
 //! followed exactly when each substep's motor gets the curve's position at the substep's start
-//! and its mean velocity over the substep (`setpoint_phase = 0`, `setpoint_mean_velocity`),
+//! and its mean velocity over the substep,
 //! one solver iteration per substep (the constraint is rebuilt from the moved position in each
 //! further one) and enough PGS iterations for the six coupled motors and the joints' Coulomb
 //! friction to converge (`pgs_iterations = 30`; with 8 a held arm jitters at 1e-3 rad/s, with
 //! 30 at 4e-6). The encoder velocity is the second-order backward difference of the last three
-//! substep positions (`velocity_second_order`), exact under the step's constant acceleration;
+//! substep positions, exact under the step's constant acceleration;
 //! the last substep's mean lags by h/2, and since each step's curve starts at the measured
 //! state the arm then lost a·h/2 of velocity per step. Measured against a commanded
 //! 12.75 rad/s² held for 24 steps (`examples/servo_accel.rs`), the joints reach
@@ -59,23 +61,6 @@ pub struct PhysicsParams {
     pub motor_damping: f64,
     /// Maximum motor torque per joint [N·m]; `None`: the URDF effort limits.
     pub max_torque: Option<[f64; N_JOINTS]>,
-    /// Where in each substep the interpolated set-point is read (0 = start, 1 = end).
-    pub setpoint_phase: f64,
-    /// Give each substep's motor the mean velocity of the interpolation over the substep,
-    /// (H(s₁) − H(s₀)) / h, instead of its velocity at `setpoint_phase`.
-    pub setpoint_mean_velocity: bool,
-    /// Estimate the joint velocity at the end of a step by the second-order backward
-    /// difference of the last three substep positions, (3q₀ − 4q₋₁ + q₋₂) / 2h, instead of
-    /// the last substep's mean velocity (q₀ − q₋₁) / h, which lags by h/2. Exact under a
-    /// constant acceleration when `substeps` ≥ 2 (with one, q₋₂ belongs to the step before).
-    pub velocity_second_order: bool,
-    /// Start each step's set-point interpolation at the measured joint state (the state the
-    /// MPC planned from) rather than at the previous set-point. From the previous set-point,
-    /// any tracking offset re-enters the interpolation as an extra acceleration of
-    /// offset / T_s² (1e-4 rad → 2 rad/s²), which the MPC then compounds: `cluttered` showed
-    /// measured |q̈| of 20 rad/s² under a commanded 13.5. From the measured state the
-    /// interpolated set-point moves with exactly the commanded acceleration.
-    pub setpoint_from_state: bool,
     /// Gravity along −z [m/s²].
     pub gravity: f64,
     /// Apply the URDF `<dynamics>` damping and friction to the joints.
@@ -97,10 +82,6 @@ impl Default for PhysicsParams {
             motor_stiffness: 1e5,
             motor_damping: 300.0,
             max_torque: None,
-            setpoint_phase: 0.0,
-            setpoint_mean_velocity: true,
-            velocity_second_order: true,
-            setpoint_from_state: true,
             gravity: 9.81,
             joint_dynamics: true,
             contact_friction: 0.5,
@@ -110,22 +91,6 @@ impl Default for PhysicsParams {
 }
 
 impl PhysicsParams {
-    /// The servo scheme of the runs before the ratchet fix (see the module doc): 10 substeps
-    /// of two solver iterations, one PGS iteration, the set-point read mid-substep, the
-    /// velocity over the last substep. Kept for regression tests found with it and for
-    /// comparisons.
-    pub fn midpoint_scheme() -> PhysicsParams {
-        PhysicsParams {
-            substeps: 10,
-            solver_iterations: 2,
-            pgs_iterations: 1,
-            setpoint_phase: 0.5,
-            setpoint_mean_velocity: false,
-            velocity_second_order: false,
-            ..PhysicsParams::default()
-        }
-    }
-
     /// Checks every field; names the first bad one.
     pub fn validate(&self) -> Result<()> {
         let pos = |name: &str, v: f64| {
@@ -160,12 +125,6 @@ impl PhysicsParams {
             return Err(Error::invalid(
                 "physics.substeps/solver_iterations/pgs_iterations",
                 "must be at least 1",
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.setpoint_phase) {
-            return Err(Error::invalid(
-                "physics.setpoint_phase",
-                format!("{} must be in [0, 1]", self.setpoint_phase),
             ));
         }
         if let Some(t) = &self.max_torque {
@@ -577,7 +536,7 @@ impl Plant {
         let h = t_s / n as f64;
         // A hold (no new set-point this step) keeps the target still: starting it at the
         // measured state would feed the encoder's velocity back into the hold every step.
-        let (p0, v0) = if self.params.setpoint_from_state && self.sp_fresh {
+        let (p0, v0) = if self.sp_fresh {
             self.joint_state()
         } else {
             self.sp_prev
@@ -586,14 +545,10 @@ impl Plant {
         // The curve's position at the current substep's start (for the mean velocity).
         let mut q_start = hermite(&p0, &v0, &p1, &v1, 0.0, t_s).0;
         for i in 0..n {
-            let s = (i as f64 + self.params.setpoint_phase) / n as f64;
-            let (q, mut qd) = hermite(&p0, &v0, &p1, &v1, s, t_s);
-            if self.params.setpoint_mean_velocity {
-                let (q_end, _) = hermite(&p0, &v0, &p1, &v1, (i + 1) as f64 / n as f64, t_s);
-                qd = (q_end - q_start) / h;
-                q_start = q_end;
-            }
-            self.apply_motor_targets(&q, &qd);
+            let (q_end, _) = hermite(&p0, &v0, &p1, &v1, (i + 1) as f64 / n as f64, t_s);
+            let qd = (q_end - q_start) / h;
+            self.apply_motor_targets(&q_start, &qd);
+            q_start = q_end;
             let t_end = self.time + (i + 1) as f64 * h;
             for (o, &b) in self.obstacles.iter().zip(&self.obstacle_bodies) {
                 if o.is_moving() {
@@ -606,11 +561,9 @@ impl Plant {
             self.q_hist = [self.joint_positions(), self.q_hist[0], self.q_hist[1]];
         }
         let [q0, q1, q2] = &self.q_hist;
-        self.qd = if self.params.velocity_second_order {
-            (q0 * 3.0 - q1 * 4.0 + q2) / (2.0 * h)
-        } else {
-            (q0 - q1) / h
-        };
+        // The second-order backward difference: exact under the step's constant acceleration
+        // (the first-order one lags by h/2; with one substep q₋₂ belongs to the step before).
+        self.qd = (q0 * 3.0 - q1 * 4.0 + q2) / (2.0 * h);
         self.time += t_s;
         self.sp_prev = self.sp_next;
         self.sp_fresh = false;
@@ -624,7 +577,7 @@ impl Plant {
 
     /// Joint positions [rad] and velocities [rad/s] of the simulated arm. The velocity is
     /// estimated from the positions of the last substeps, as an encoder would measure it (see
-    /// [`PhysicsParams::velocity_second_order`]): Rapier's own generalised velocity carries the
+    /// [`Plant::step`]): Rapier's own generalised velocity carries the
     /// solver's position-correction bias (a steady ~0.01 rad/s on a joint held against gravity
     /// that does not move).
     pub fn joint_state(&self) -> (JointVector, JointVector) {

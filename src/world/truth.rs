@@ -47,6 +47,30 @@ impl Default for TruthParams {
     }
 }
 
+impl TruthParams {
+    /// Checks every field; names the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        for (what, v) in [
+            ("limit_tolerance", self.limit_tolerance),
+            ("exact_within", self.exact_within),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(crate::Error::invalid(
+                    format!("truth.{what}"),
+                    format!("{v} must be a finite number ≥ 0"),
+                ));
+            }
+        }
+        if !self.contact_distance.is_finite() {
+            return Err(crate::Error::invalid(
+                "truth.contact_distance",
+                format!("{} must be a finite distance", self.contact_distance),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Which limits a step violated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct Violations {
@@ -169,6 +193,8 @@ fn ground_distance(pose: &Pose, s: &dyn Shape, ground_z: f64) -> f64 {
 impl Truth {
     /// The truth for `chain` with the motion limits of Table 1.1.
     pub fn new(chain: &Chain, limits: &MotionLimits, params: &TruthParams) -> Result<Truth> {
+        params.validate()?;
+        limits.validate()?;
         let arm = ArmGeometry::new(chain)?;
         let (lower, upper) = chain.position_limits();
         let mut self_pairs = Vec::new();
