@@ -2,12 +2,16 @@
 //! tracks, the plant moves, and the evaluator compares everything with the truth. Only this
 //! module holds both sides; [`record`] writes what a run did, [`validate`] runs seeded batches.
 
+pub mod config;
 pub mod ikbench_physics;
 pub mod qp_export;
+pub mod plant;
 pub mod record;
 pub mod runner;
 pub mod self_model;
 pub mod validate;
 
 pub use record::{RunSummary, Stats, StepRow};
-pub use runner::{run, MpcStepView, PlantKind, Preset, RunConfig, RunResult, StepView};
+pub use config::{PlantKind, Preset, RunConfig};
+pub use plant::{ContactSource, LoopPlant};
+pub use runner::{run, Loop, MpcStepView, RunResult, StepView};

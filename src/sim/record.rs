@@ -7,7 +7,7 @@ use std::path::Path;
 use nalgebra::Vector6;
 use serde::Serialize;
 
-use super::runner::RunConfig;
+use super::config::RunConfig;
 use crate::robot::{Chain, JointVector, N_JOINTS};
 use crate::world::truth::N_BODIES;
 use crate::world::{Scenario, Task, TruthStep, TruthSummary};

@@ -4,7 +4,8 @@
 use serde::Serialize;
 
 use super::record::{RunSummary, Spread};
-use super::runner::{run, RunConfig};
+use super::config::RunConfig;
+use super::runner::run;
 use crate::world::Scenario;
 use crate::{Error, Result};
 
