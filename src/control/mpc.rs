@@ -510,16 +510,37 @@ impl IkMpc {
         Ok(())
     }
 
-    /// Builds the QP of one step into [`IkMpc::qp`] (Algorithm 3.7 lines 1–4). Public for tests
-    /// and benchmarks; [`IkMpc::step`] calls it.
+    /// Builds the QP of one step into [`IkMpc::qp`] (Algorithm 3.7 lines 1–4), stage by stage:
+    /// the linearisation point, the stage cost, the condensed objective, the input bounds, the
+    /// limit and viability rows, then per predicted step the obstacle dampers and the
+    /// self-collision dampers with their braking bound. Public for tests and benchmarks;
+    /// [`IkMpc::step`] calls it.
     pub fn build(&mut self, inp: &MpcInput) -> Result<MpcDiagnostics> {
         self.check_input(inp)?;
-        let m = self.params.horizon;
-        let n = 6 * m;
-        let ts = self.params.ts;
-        let p = &self.params;
+        self.linearize(inp);
+        self.stage_cost(inp);
+        self.condense(inp);
+        self.input_bounds();
+        let mut diag = self.clear_rows();
+        let mut rb = std::mem::take(&mut self.row_buf);
+        self.limit_rows(inp, &mut rb, &mut diag);
+        self.min_obstacle_distance(inp, &mut diag);
+        for s in 1..=self.params.horizon {
+            self.obstacle_dampers(inp, s, &mut rb, &mut diag);
+            if self.params.self_collision {
+                self.self_collision_dampers(inp, s, &mut rb, &mut diag);
+            }
+        }
+        self.row_buf = rb;
+        diag.rows = self.qp.b.len();
+        Ok(diag)
+    }
 
-        // Linearisation point: previous solution shifted by one step (last input repeated).
+    /// The linearisation point q̂(k…k+M): the previous solution shifted by one step (last input
+    /// repeated), integrated from the measured state, with its kinematics.
+    fn linearize(&mut self, inp: &MpcInput) {
+        let m = self.params.horizon;
+        let ts = self.params.ts;
         for j in 0..m {
             for k in 0..6 {
                 let v = if self.have_prev {
@@ -542,6 +563,15 @@ impl IkMpc {
             self.chain.fk_into(&self.q_hat[s], &mut self.fk[s]);
         }
 
+    }
+
+    /// The stage cost (eq. 3.22–3.26) at every predicted step, from the pose reference or the
+    /// joint reference.
+    fn stage_cost(&mut self, inp: &MpcInput) {
+        let m = self.params.horizon;
+        let n = 6 * m;
+        let ts = self.params.ts;
+        let p = &self.params;
         // Stage cost (eq. 3.22–3.26): ½ q̇ᵀ P q̇ + gᵀ q̇ with P = 2(J_Aᵀ W J_A + S), g = −2 J_Aᵀ W r₀,
         // r₀ = ẋ_d + K e (the U-independent part of the residual of eq. 3.22).
         let qp = &mut self.qp;
@@ -596,6 +626,14 @@ impl IkMpc {
         qp.r_u = Vector6::from_column_slice(&p.r) * 2.0;
         qp.r_du = Vector6::from_column_slice(&p.r_jerk) * 2.0;
 
+    }
+
+    /// The condensed objective H, c (eq. 3.29), normalised to a largest diagonal of 1.
+    fn condense(&mut self, inp: &MpcInput) {
+        let m = self.params.horizon;
+        let n = 6 * m;
+        let ts = self.params.ts;
+        let qp = &mut self.qp;
         // Condensed H and c (eq. 3.29) from suffix sums: q̇_s = q̇₀ + T Σ_{j<s} u_j.
         self.sp_suffix[m + 1] = Matrix6::zeros();
         self.g_suffix[m + 1] = Vector6::zeros();
@@ -647,22 +685,30 @@ impl IkMpc {
         qp.r_u *= scale;
         qp.r_du *= scale;
 
-        // Bounds on U (the acceleration rows of eq. 3.31).
+    }
+
+    /// The bounds on U (the acceleration rows of eq. 3.31).
+    fn input_bounds(&mut self) {
+        let qp = &mut self.qp;
         qp.lb.clear();
         qp.ub.clear();
-        for _ in 0..m {
+        for _ in 0..self.params.horizon {
             for k in 0..6 {
                 qp.lb.push(-self.amax[k]);
                 qp.ub.push(self.amax[k]);
             }
         }
 
-        // Inequality rows.
+    }
+
+    /// Empties the inequality rows; the diagnostics the row stages fill in.
+    fn clear_rows(&mut self) -> MpcDiagnostics {
+        let qp = &mut self.qp;
         qp.a.clear();
         qp.b.clear();
         qp.tags.clear();
         qp.stage_rows.clear();
-        let mut diag = MpcDiagnostics {
+        MpcDiagnostics {
             build_us: 0.0,
             solve_us: 0.0,
             step_us: 0.0,
@@ -676,11 +722,19 @@ impl IkMpc {
             self_rows: 0,
             unreachable_rows: 0,
             min_obstacle_distance: f64::INFINITY,
-        };
-        let mut rb = std::mem::take(&mut self.row_buf);
+        }
+    }
+
+    /// The position, velocity and viability rows (eq. 3.31 and the braking bound of the
+    /// position limits), each written only where the acceleration bounds can reach it.
+    fn limit_rows(&mut self, inp: &MpcInput, rb: &mut Vec<f64>, diag: &mut MpcDiagnostics) {
+        let m = self.params.horizon;
+        let ts = self.params.ts;
+        let t2 = ts * ts;
+        let qp = &mut self.qp;
         let e = |k: usize| Vector6::from_fn(|r, _| if r == k { 1.0 } else { 0.0 });
         let z6 = Vector6::zeros();
-        let margin = p.viability_margin;
+        let margin = self.params.viability_margin;
         for s in 1..=m {
             let sf = s as f64;
             for k in 0..6 {
@@ -700,7 +754,7 @@ impl IkMpc {
                                 d: &mut MpcDiagnostics| {
                     push_row(
                         qp,
-                        &mut rb,
+                        rb,
                         &self.amax,
                         StageRow {
                             step: s,
@@ -720,7 +774,7 @@ impl IkMpc {
                         ek,
                         z6,
                         self.qmax[k],
-                        &mut diag,
+                        diag,
                     );
                 }
                 if -qc + rq > -self.qmin[k] - 1e-9 {
@@ -731,7 +785,7 @@ impl IkMpc {
                         -ek,
                         z6,
                         -self.qmin[k],
-                        &mut diag,
+                        diag,
                     );
                 }
                 if vc + rv > self.vmax[k] - 1e-9 {
@@ -742,7 +796,7 @@ impl IkMpc {
                         z6,
                         ek,
                         self.vmax[k],
-                        &mut diag,
+                        diag,
                     );
                 }
                 if -vc + rv > self.vmax[k] - 1e-9 {
@@ -753,7 +807,7 @@ impl IkMpc {
                         z6,
                         -ek,
                         self.vmax[k],
-                        &mut diag,
+                        diag,
                     );
                 }
                 for (pi, pc) in self.pieces[k].iter().enumerate() {
@@ -768,7 +822,7 @@ impl IkMpc {
                             ek,
                             ek * pc.slope,
                             up,
-                            &mut diag,
+                            diag,
                         );
                     }
                     let lo = -self.qmin[k] - margin - pc.offset;
@@ -780,12 +834,17 @@ impl IkMpc {
                             -ek,
                             -ek * pc.slope,
                             lo,
-                            &mut diag,
+                            diag,
                         );
                     }
                 }
             }
         }
+    }
+
+    /// The nearest obstacle point to its link at the measured configuration (diagnostics).
+    fn min_obstacle_distance(&self, inp: &MpcInput, diag: &mut MpcDiagnostics) {
+        let p = &self.params;
         let segments = p.link_model == LinkModel::Segments;
         for link in 1..=N_JOINTS {
             for o in inp.obstacles.get(link) {
@@ -793,96 +852,114 @@ impl IkMpc {
                 diag.min_obstacle_distance = diag.min_obstacle_distance.min((pt - o).norm());
             }
         }
-        for s in 1..=m {
-            let fk = &self.fk[s];
-            let zeta = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
-            for link in 1..=N_JOINTS {
-                // Points seen moving in (speed-and-separation style): by predicted step s such a
-                // point may have come `grow` closer, and it may keep approaching at its
-                // assumed speed, which the link must outrun (0 for static points).
-                let speeds = inp.obstacles.speeds(link);
-                for (j, o) in inp.obstacles.get(link).iter().enumerate() {
-                    let speed = speeds[j];
-                    let grow = speed * s as f64 * ts;
-                    let (pt, jac) = link_point(fk, link, o, segments);
-                    if let Some(mut vd) =
-                        VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i + grow, inp.d_s + grow)
-                    {
-                        vd.rhs -= speed;
-                        // Escapes from moving points build up from the current velocity; for
-                        // static ones the bound from rest stays (from the velocity for every
-                        // point, cluttered 0..100 gave 92 with 18 contact steps against 96, 0).
-                        let vd = if speeds[j] > 0.0 {
-                            vd.escape_limited_from(s, ts, &self.amax, p.escape_share, &inp.qd)
-                        } else {
-                            vd.escape_limited(s, ts, &self.amax, p.escape_share)
-                        };
-                        let tag = RowTag::new(RowKind::Obstacle, link, j, s);
-                        diag.obstacle_rows +=
-                            push_damper(qp, &mut rb, &self.amax, s, &vd, tag, &mut diag);
-                    }
-                }
-            }
-            if p.self_collision {
-                // Both models are pairs of points fixed to two bodies: the closest points of
-                // nearby non-adjacent bodies (`self_bodies`), or the thesis' six pairs of joint
-                // origins, with their own distances.
-                let (pairs, d_i, d_s) = if p.self_bodies {
-                    (&self.self_witnesses[..], p.self_body_d_i, p.self_body_d_s)
-                } else {
-                    (&self.origin_pairs[..], p.self_d_i, p.self_d_s)
-                };
-                let zs = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
-                for (pi, w) in pairs.iter().enumerate() {
-                    let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
-                    let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
-                    // The braking bound as a terminal constraint: the last predicted step must
-                    // leave each pair able to stop before d_s (on every step, the bound made
-                    // the QP chatter, and the `dynamic` box at 0.2 m/s hit the flange).
-                    let brake = if p.self_bodies && s == m {
-                        p.self_brake_share
+    }
+
+    /// The obstacle velocity dampers (eq. 3.34) of predicted step `s`, escape-limited, for
+    /// every link and its obstacle points; points seen moving in grow towards the link at their
+    /// assumed speed.
+    fn obstacle_dampers(&mut self, inp: &MpcInput, s: usize, rb: &mut Vec<f64>, diag: &mut MpcDiagnostics) {
+        let (m, ts, p) = (self.params.horizon, self.params.ts, &self.params);
+        let qp = &mut self.qp;
+        let segments = p.link_model == LinkModel::Segments;
+        let fk = &self.fk[s];
+        let zeta = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
+        for link in 1..=N_JOINTS {
+            // Points seen moving in (speed-and-separation style): by predicted step s such a
+            // point may have come `grow` closer, and it may keep approaching at its
+            // assumed speed, which the link must outrun (0 for static points).
+            let speeds = inp.obstacles.speeds(link);
+            for (j, o) in inp.obstacles.get(link).iter().enumerate() {
+                let speed = speeds[j];
+                let grow = speed * s as f64 * ts;
+                let (pt, jac) = link_point(fk, link, o, segments);
+                if let Some(mut vd) =
+                    VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i + grow, inp.d_s + grow)
+                {
+                    vd.rhs -= speed;
+                    // Escapes from moving points build up from the current velocity; for
+                    // static ones the bound from rest stays (from the velocity for every
+                    // point, cluttered 0..100 gave 92 with 18 contact steps against 96, 0).
+                    let vd = if speeds[j] > 0.0 {
+                        vd.escape_limited_from(s, ts, &self.amax, p.escape_share, &inp.qd)
                     } else {
-                        0.0
+                        vd.escape_limited(s, ts, &self.amax, p.escape_share)
                     };
-                    // Pairs witnessed only for the bound need no row before the last step.
-                    let reach_d = if brake > 0.0 {
-                        p.self_witness_range()
-                    } else {
-                        d_i
-                    };
-                    if (pa - pb).norm() >= reach_d {
-                        continue;
-                    }
-                    let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
-                    let vd = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s)
-                        .map(|vd| vd.braking_limited(d_s, &self.amax, brake))
-                        .or_else(|| {
-                            VelocityDamper::braking(
-                                &pa,
-                                &pb,
-                                &jac,
-                                d_s,
-                                p.self_brake_range,
-                                &self.amax,
-                                brake,
-                            )
-                            // Only where it can bind within s steps.
-                            .filter(|vd| {
-                                vd.rhs < vd.beta.dot(&inp.qd) + s as f64 * ts * vd.reach(&self.amax)
-                            })
-                        });
-                    if let Some(vd) = vd {
-                        let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
-                        let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
-                        diag.self_rows +=
-                            push_damper(qp, &mut rb, &self.amax, s, &vd, tag, &mut diag);
-                    }
+                    let tag = RowTag::new(RowKind::Obstacle, link, j, s);
+                    diag.obstacle_rows +=
+                        push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
                 }
             }
         }
-        self.row_buf = rb;
-        diag.rows = self.qp.b.len();
-        Ok(diag)
+    }
+
+    /// The self-collision dampers of predicted step `s` (the body pairs' closest points, or the
+    /// thesis' joint-origin pairs), with the braking bound at the horizon's end.
+    fn self_collision_dampers(
+        &mut self,
+        inp: &MpcInput,
+        s: usize,
+        rb: &mut Vec<f64>,
+        diag: &mut MpcDiagnostics,
+    ) {
+        let (m, ts, p) = (self.params.horizon, self.params.ts, &self.params);
+        let qp = &mut self.qp;
+        let fk = &self.fk[s];
+        if p.self_collision {
+            // Both models are pairs of points fixed to two bodies: the closest points of
+            // nearby non-adjacent bodies (`self_bodies`), or the thesis' six pairs of joint
+            // origins, with their own distances.
+            let (pairs, d_i, d_s) = if p.self_bodies {
+                (&self.self_witnesses[..], p.self_body_d_i, p.self_body_d_s)
+            } else {
+                (&self.origin_pairs[..], p.self_d_i, p.self_d_s)
+            };
+            let zs = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
+            for (pi, w) in pairs.iter().enumerate() {
+                let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
+                let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
+                // The braking bound as a terminal constraint: the last predicted step must
+                // leave each pair able to stop before d_s (on every step, the bound made
+                // the QP chatter, and the `dynamic` box at 0.2 m/s hit the flange).
+                let brake = if p.self_bodies && s == m {
+                    p.self_brake_share
+                } else {
+                    0.0
+                };
+                // Pairs witnessed only for the bound need no row before the last step.
+                let reach_d = if brake > 0.0 {
+                    p.self_witness_range()
+                } else {
+                    d_i
+                };
+                if (pa - pb).norm() >= reach_d {
+                    continue;
+                }
+                let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
+                let vd = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s)
+                    .map(|vd| vd.braking_limited(d_s, &self.amax, brake))
+                    .or_else(|| {
+                        VelocityDamper::braking(
+                            &pa,
+                            &pb,
+                            &jac,
+                            d_s,
+                            p.self_brake_range,
+                            &self.amax,
+                            brake,
+                        )
+                        // Only where it can bind within s steps.
+                        .filter(|vd| {
+                            vd.rhs < vd.beta.dot(&inp.qd) + s as f64 * ts * vd.reach(&self.amax)
+                        })
+                    });
+                if let Some(vd) = vd {
+                    let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
+                    let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
+                    diag.self_rows +=
+                        push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
+                }
+            }
+        }
     }
 
     fn accepts(&self, stats: &super::qp::QpStats) -> bool {
