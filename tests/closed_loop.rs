@@ -346,3 +346,27 @@ fn a_moving_box_is_outrun_at_several_speeds() {
         "the box at 12 cm/s missed the arm anyway"
     );
 }
+
+/// `--preset thesis` (the thesis' printed parameters, none of the twin's additions) runs every
+/// built-in to a verdict: no error, a summary with the thesis' 0.5 s LiDAR period and
+/// joint-origin dampers, every step judged by the truth. It need not succeed: the results are
+/// the thesis' method in the physics twin (docs/experiments.md gives them).
+#[test]
+fn the_thesis_preset_runs_every_builtin() {
+    let cfg = RunConfig::preset(twin::sim::Preset::Thesis);
+    assert_eq!(cfg.lidar.period, 0.5);
+    assert_eq!(cfg.mpc.link_model, twin::params::LinkModel::JointOrigins);
+    assert!(!cfg.mpc.self_bodies && cfg.body_margin == 0.0);
+    for name in Scenario::builtin_names() {
+        let sc = Scenario::resolve(name).expect("built-in");
+        let r = run(&sc, None, &cfg, &mut |_| true).expect("the thesis preset runs");
+        let s = &r.summary;
+        eprintln!(
+            "thesis preset, {name}: success {} ({:?}), {} segments, {} collision steps, min clearance {:.4} m, {} fallbacks",
+            s.success, s.failure, s.segments, s.collisions, s.min_clearance_m, s.qp_failures
+        );
+        assert_eq!(s.lidar_period_s, Some(0.5), "{name}");
+        assert_eq!(s.truth.steps, r.rows.len(), "{name}: every step judged");
+        assert!(s.sim_time_s > 0.0, "{name}");
+    }
+}
