@@ -300,7 +300,7 @@ impl PlannerParams {
         pos("t_f_bar", self.t_f_bar)?;
         pos("t_inside", self.t_inside)?;
         pos("t_min", self.t_min)?;
-        if !(self.stall_time > 0.0) {
+        if self.stall_time.is_nan() || self.stall_time <= 0.0 {
             return Err(crate::Error::invalid(
                 "planner.stall_time",
                 format!("{} must be a positive number of seconds (inf: off)", self.stall_time),
@@ -313,7 +313,7 @@ impl PlannerParams {
             ("reconfigure_retry", self.reconfigure_retry),
             ("reconfigure_clearance", self.reconfigure_clearance),
         ] {
-            if !(v >= 0.0) {
+            if v.is_nan() || v < 0.0 {
                 return Err(crate::Error::invalid(
                     format!("planner.{what}"),
                     format!("{v} must be zero or more (inf allowed)"),
@@ -496,8 +496,6 @@ pub struct MpcParams {
     pub self_d_i: f64,
     /// Security distance of the self-collision dampers \[m\] (the thesis draws 0.04).
     pub self_d_s: f64,
-    /// Whether the self-collision dampers of NOTES.md item 8 are written.
-    pub self_collision: bool,
     /// Link points or link segments for the obstacle dampers.
     pub link_model: LinkModel,
     /// Self-collision dampers between the closest points of every pair of non-adjacent link
@@ -562,7 +560,6 @@ impl Default for MpcParams {
             zeta_end: 0.1,
             self_d_i: 0.05,
             self_d_s: 0.04,
-            self_collision: true,
             link_model: LinkModel::JointOrigins,
             self_bodies: false,
             moving_obstacle_speed: 0.1,

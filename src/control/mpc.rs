@@ -527,9 +527,7 @@ impl IkMpc {
         self.min_obstacle_distance(inp, &mut diag);
         for s in 1..=self.params.horizon {
             self.obstacle_dampers(inp, s, &mut rb, &mut diag);
-            if self.params.self_collision {
-                self.self_collision_dampers(inp, s, &mut rb, &mut diag);
-            }
+            self.self_collision_dampers(inp, s, &mut rb, &mut diag);
         }
         self.row_buf = rb;
         diag.rows = self.qp.b.len();
@@ -727,7 +725,7 @@ impl IkMpc {
 
     /// The position, velocity and viability rows (eq. 3.31 and the braking bound of the
     /// position limits), each written only where the acceleration bounds can reach it.
-    fn limit_rows(&mut self, inp: &MpcInput, rb: &mut Vec<f64>, diag: &mut MpcDiagnostics) {
+    fn limit_rows(&mut self, inp: &MpcInput, rb: &mut [f64], diag: &mut MpcDiagnostics) {
         let m = self.params.horizon;
         let ts = self.params.ts;
         let t2 = ts * ts;
@@ -857,7 +855,7 @@ impl IkMpc {
     /// The obstacle velocity dampers (eq. 3.34) of predicted step `s`, escape-limited, for
     /// every link and its obstacle points; points seen moving in grow towards the link at their
     /// assumed speed.
-    fn obstacle_dampers(&mut self, inp: &MpcInput, s: usize, rb: &mut Vec<f64>, diag: &mut MpcDiagnostics) {
+    fn obstacle_dampers(&mut self, inp: &MpcInput, s: usize, rb: &mut [f64], diag: &mut MpcDiagnostics) {
         let (m, ts, p) = (self.params.horizon, self.params.ts, &self.params);
         let qp = &mut self.qp;
         let segments = p.link_model == LinkModel::Segments;
@@ -898,66 +896,64 @@ impl IkMpc {
         &mut self,
         inp: &MpcInput,
         s: usize,
-        rb: &mut Vec<f64>,
+        rb: &mut [f64],
         diag: &mut MpcDiagnostics,
     ) {
         let (m, ts, p) = (self.params.horizon, self.params.ts, &self.params);
         let qp = &mut self.qp;
         let fk = &self.fk[s];
-        if p.self_collision {
-            // Both models are pairs of points fixed to two bodies: the closest points of
-            // nearby non-adjacent bodies (`self_bodies`), or the thesis' six pairs of joint
-            // origins, with their own distances.
-            let (pairs, d_i, d_s) = if p.self_bodies {
-                (&self.self_witnesses[..], p.self_body_d_i, p.self_body_d_s)
+        // Both models are pairs of points fixed to two bodies: the closest points of
+        // nearby non-adjacent bodies (`self_bodies`), or the thesis' six pairs of joint
+        // origins, with their own distances.
+        let (pairs, d_i, d_s) = if p.self_bodies {
+            (&self.self_witnesses[..], p.self_body_d_i, p.self_body_d_s)
+        } else {
+            (&self.origin_pairs[..], p.self_d_i, p.self_d_s)
+        };
+        let zs = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
+        for (pi, w) in pairs.iter().enumerate() {
+            let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
+            let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
+            // The braking bound as a terminal constraint: the last predicted step must
+            // leave each pair able to stop before d_s (on every step, the bound made
+            // the QP chatter, and the `dynamic` box at 0.2 m/s hit the flange).
+            let brake = if p.self_bodies && s == m {
+                p.self_brake_share
             } else {
-                (&self.origin_pairs[..], p.self_d_i, p.self_d_s)
+                0.0
             };
-            let zs = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
-            for (pi, w) in pairs.iter().enumerate() {
-                let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
-                let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
-                // The braking bound as a terminal constraint: the last predicted step must
-                // leave each pair able to stop before d_s (on every step, the bound made
-                // the QP chatter, and the `dynamic` box at 0.2 m/s hit the flange).
-                let brake = if p.self_bodies && s == m {
-                    p.self_brake_share
-                } else {
-                    0.0
-                };
-                // Pairs witnessed only for the bound need no row before the last step.
-                let reach_d = if brake > 0.0 {
-                    p.self_witness_range()
-                } else {
-                    d_i
-                };
-                if (pa - pb).norm() >= reach_d {
-                    continue;
-                }
-                let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
-                let vd = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s)
-                    .map(|vd| vd.braking_limited(d_s, &self.amax, brake))
-                    .or_else(|| {
-                        VelocityDamper::braking(
-                            &pa,
-                            &pb,
-                            &jac,
-                            d_s,
-                            p.self_brake_range,
-                            &self.amax,
-                            brake,
-                        )
-                        // Only where it can bind within s steps.
-                        .filter(|vd| {
-                            vd.rhs < vd.beta.dot(&inp.qd) + s as f64 * ts * vd.reach(&self.amax)
-                        })
-                    });
-                if let Some(vd) = vd {
-                    let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
-                    let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
-                    diag.self_rows +=
-                        push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
-                }
+            // Pairs witnessed only for the bound need no row before the last step.
+            let reach_d = if brake > 0.0 {
+                p.self_witness_range()
+            } else {
+                d_i
+            };
+            if (pa - pb).norm() >= reach_d {
+                continue;
+            }
+            let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
+            let vd = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s)
+                .map(|vd| vd.braking_limited(d_s, &self.amax, brake))
+                .or_else(|| {
+                    VelocityDamper::braking(
+                        &pa,
+                        &pb,
+                        &jac,
+                        d_s,
+                        p.self_brake_range,
+                        &self.amax,
+                        brake,
+                    )
+                    // Only where it can bind within s steps.
+                    .filter(|vd| {
+                        vd.rhs < vd.beta.dot(&inp.qd) + s as f64 * ts * vd.reach(&self.amax)
+                    })
+                });
+            if let Some(vd) = vd {
+                let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
+                let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
+                diag.self_rows +=
+                    push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
             }
         }
     }

@@ -610,7 +610,7 @@ impl Control {
                 config.controller_limits(),
                 config.solver,
             )?,
-            self_model: if config.mpc.self_bodies && config.mpc.self_collision {
+            self_model: if config.mpc.self_bodies {
                 Some(SelfModel::new(chain)?)
             } else {
                 None
