@@ -158,7 +158,7 @@ impl LidarParams {
 
 /// Which point the end effector's z axis is turned towards at the end of a segment
 /// (Algorithm 3.4). The thesis passes p_target in Alg. 3.5 line 23, but its figures show the
-/// orientation following the temporary target (NOTES.md, reading 5).
+/// orientation following the temporary target (docs/design.md, "How we read the thesis").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OrientToward {
@@ -177,7 +177,7 @@ pub struct PlannerParams {
     /// Visibility cosine TOL_sc (Table 4.3: 0.99).
     pub tol_sc: f64,
     /// Time law: a segment of length D_tot takes t̄_f (τ = ‖Δp‖² / D_tot · t̄_f, squared as
-    /// printed; NOTES.md reading 2) [m].
+    /// printed; docs/design.md, "How we read the thesis") [m].
     pub d_tot: f64,
     /// t̄_f of the time law [s].
     pub t_f_bar: f64,

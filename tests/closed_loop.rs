@@ -1,5 +1,5 @@
 //! The closed loop end to end (Fig. 3.14): scenarios run in the physics plant and are judged by
-//! the collision truth; runs repeat exactly; the CLI writes what INTERFACE.md promises.
+//! the collision truth; runs repeat exactly; the CLI writes what docs/reference.md promises.
 
 mod common;
 use common::twin;

@@ -67,7 +67,7 @@ fn every_builtin_validates_and_matches_its_file() {
 
 #[test]
 fn builtins_carry_the_thesis_initial_positions_and_targets() {
-    // (name, p_init of NOTES.md, target) — p_init is FK(q_init), printed to 1e-4 in the thesis.
+    // (name, p_init of the thesis, target) — p_init is FK(q_init), printed to 1e-4 in the thesis.
     let cases = [
         (
             "circle",

@@ -242,7 +242,7 @@ pub fn phi_u(s: usize, j: usize, ts: f64) -> f64 {
     }
 }
 
-/// Task-space error e = x_d − x_e with wrapped angle differences (eq. 3.23, NOTES.md item 5).
+/// Task-space error e = x_d − x_e with wrapped angle differences (eq. 3.23; docs/design.md, "How we read the thesis").
 pub fn pose_error(x_d: &Vector6<f64>, x_e: &Vector6<f64>) -> Vector6<f64> {
     let mut e = x_d - x_e;
     for k in 3..6 {
