@@ -468,6 +468,16 @@ pub enum LinkModel {
     Segments,
 }
 
+impl LinkModel {
+    /// The name as `--link-model`, `--set` and `summary.json` write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            LinkModel::JointOrigins => "joint-origins",
+            LinkModel::Segments => "segments",
+        }
+    }
+}
+
 /// The IK-MPC of §3.4 with the weights of §4.2.2 and the constraint parameters of Table 4.3.
 /// Weights are the diagonals of W, S, R, R_Δq̈ and K (eq. 3.22–3.29).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

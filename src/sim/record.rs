@@ -165,7 +165,13 @@ impl ConstraintSummary {
             qdd_max: config.limits.qdd_max,
             d_security_m: config.planner.d_security,
             body_margin_m: config.body_margin,
-            self_d_security_m: config.mpc.self_d_s,
+            // The distance the self-collision dampers in use keep: between the bodies' surfaces
+            // (`mpc.self_bodies`), or between the thesis' joint-origin pairs.
+            self_d_security_m: if config.mpc.self_bodies {
+                config.mpc.self_body_d_s
+            } else {
+                config.mpc.self_d_s
+            },
         }
     }
 }
@@ -227,7 +233,7 @@ impl RunSummary {
             solver: config.solver.name().into(),
             horizon: config.mpc.horizon,
             lidar_period_s: (config.lidar.period > 0.0).then_some(config.lidar.period),
-            link_model: format!("{:?}", config.mpc.link_model),
+            link_model: config.mpc.link_model.name().into(),
             task: scenario.task.as_str().into(),
             reached_target,
             returned_home,
