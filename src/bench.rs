@@ -1,4 +1,4 @@
-//! The performance figures of `twin bench` (INTERFACE.md): for each kernel the median time of
+//! The performance figures of `twin bench` (docs/reference.md): for each kernel the median time of
 //! one call on one thread, its unit, the goal, and a baseline measured in the same run.
 //!
 //! The scenes are the [`fixtures`] the criterion suite (`benches/*.rs`) uses too, so `cargo
@@ -24,26 +24,35 @@ pub mod fixtures;
 /// A baseline: the same job done another way (the thesis' method, another solver).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Baseline {
+    /// What the baseline is, e.g. `mpc step M=5 clarabel` or `lidar scan march (Algorithm 3.1)`.
     pub name: String,
+    /// Its median time of one call, in `unit`.
     pub median: f64,
+    /// The unit of `median`: `us`, `ms` or `x` (a real-time factor).
     pub unit: String,
 }
 
 /// One figure of `twin bench --json`.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Figure {
+    /// The kernel measured, e.g. `fk`, `lidar scan`, `mpc step M=5 active-set`.
     pub name: String,
+    /// Median time of one call on one thread (or, for `x`, the real-time factor), in `unit`.
     pub median: f64,
+    /// The unit of `median` and `goal`: `us`, `ms` or `x` (a real-time factor).
     pub unit: String,
     /// The goal in `unit` (a time: at most; a real-time factor: at least); `None` when there is
     /// none.
     pub goal: Option<f64>,
+    /// The same job done another way, measured in the same run; `None` (JSON null) when there is
+    /// none.
     pub baseline: Option<Baseline>,
 }
 
 /// What `twin bench --json` prints.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct BenchReport {
+    /// Every figure, in the order of docs/reference.md (`twin bench`).
     pub figures: Vec<Figure>,
 }
 
@@ -285,7 +294,7 @@ fn frame_figure(o: &BenchOptions) -> Option<Figure> {
     }
 }
 
-/// Every figure, in the order of INTERFACE.md.
+/// Every figure, in the order of docs/reference.md.
 pub fn run_all(o: &BenchOptions) -> Result<BenchReport> {
     let mut figures = vec![fk_figure(o), lidar_figure(o)?];
     figures.extend(planner_figures(o)?);

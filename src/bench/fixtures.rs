@@ -15,7 +15,9 @@ use crate::{Error, Result};
 
 /// `fk`: the chain and a generic configuration.
 pub struct FkScene {
+    /// The MyCobot280 chain.
     pub chain: Chain,
+    /// The configuration measured, (0.3, −0.4, 0.5, 0.2, −2.4, 0.1) [rad].
     pub q: JointVector,
 }
 
@@ -30,8 +32,11 @@ pub fn fk_scene() -> FkScene {
 /// `lidar scan`: 16 random obstacles of the `cluttered` generator (seed 1) and the ground, the
 /// sensor at the `cluttered` target, with Table 3.1's LiDAR (2232 rays, 0.5 m).
 pub struct LidarScene {
+    /// The `cluttered` scene with 16 random obstacles (seed 1).
     pub world: World,
+    /// Sensor position: the `cluttered` target [m].
     pub origin: Vector3<f64>,
+    /// Table 3.1's LiDAR (72 × 31 rays, 0.5 m range, 1 cm resolution).
     pub params: LidarParams,
 }
 
@@ -71,12 +76,17 @@ pub fn scan_spheres(
 /// `polytope` and `planner call`: 16 random spheres (seed 3) around the end effector at `q`,
 /// none touching it or the target, scanned from p_EE.
 pub struct SphereScene {
+    /// The MyCobot280 chain.
     pub chain: Chain,
+    /// The configuration: the thesis' q(0) (π/8, 0, π/8, 0, −2.4435, 0) [rad].
     pub q: JointVector,
     /// p_EE at `q`.
     pub p: Vector3<f64>,
+    /// The target p_target of §4.2.2 [m].
     pub target: Vector3<f64>,
+    /// The 16 spheres as (centre [m], radius [m]).
     pub spheres: Vec<(Vector3<f64>, f64)>,
+    /// The LiDAR scan of the spheres and the ground from `p`.
     pub scan: Scan,
     /// The LiDAR range r_Li [m].
     pub range: f64,
@@ -139,11 +149,17 @@ pub fn sphere_scene() -> Result<SphereScene> {
 /// `mpc step`: a moving state 1.5 s into the `arc` reference (reached with the thesis' weights
 /// on the ideal plant) and 4 obstacle points per link 4.2–4.8 cm from each link point.
 pub struct MpcScene {
+    /// The MPC horizon M [steps].
     pub horizon: usize,
+    /// Joint positions 1.5 s into the `arc` [rad].
     pub q: JointVector,
+    /// Joint velocities there [rad/s].
     pub qd: JointVector,
+    /// The pose reference x_d [p; ZYZ] over the next M steps [m, rad].
     pub x: Vec<Vector6<f64>>,
+    /// The reference velocity ẋ_d over the next M steps [m/s, rad/s].
     pub xd: Vec<Vector6<f64>>,
+    /// 4 obstacle points per link, 4.2–4.8 cm from each link's frame origin.
     pub obstacles: ObstaclePoints,
 }
 
@@ -231,10 +247,15 @@ impl MpcScene {
 /// `physics step`: the arm among the obstacles of `cluttered` (default seed), tracking a slow
 /// sway of every joint around q_init (no contact).
 pub struct PhysicsScene {
+    /// The built-in `cluttered` scenario.
     pub scenario: Scenario,
+    /// Its world at the default seed.
     pub world: World,
+    /// The physics settings (default: 10 ms control period).
     pub params: PhysicsParams,
+    /// The Rapier plant of the arm among the obstacles.
     pub plant: Plant,
+    /// Time into the sway [s].
     pub t: f64,
 }
 

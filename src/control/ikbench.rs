@@ -1,6 +1,7 @@
 //! `twin ik-bench`: the experiment of §4.2.2 / Table 4.2 on the ideal double-integrator plant,
-//! on the `arc` reference of NOTES.md, for M ∈ {1, 5, 10}, both solvers and two weight sets (the
-//! thesis' as printed and a tuned set), printed beside the thesis' numbers.
+//! on the `arc` reference (docs/design.md, How we read the thesis), for M ∈ {1, 5, 10}, both
+//! solvers and two weight sets (the thesis' as printed and a tuned set), printed beside the
+//! thesis' numbers.
 
 use nalgebra::{Vector3, Vector6};
 use serde::Serialize;
@@ -13,8 +14,9 @@ use crate::params::{MotionLimits, MpcParams};
 use crate::robot::{Chain, JointVector};
 use crate::Result;
 
-/// d̄_i and d̄_s of Table 4.3 [m], for the MPC input (the arc meets no obstacle).
+/// Influence distance d̄_i of Table 4.3 [m], for the MPC input (the arc meets no obstacle).
 const D_INFLUENCE: f64 = 0.05;
+/// Security distance d̄_s of Table 4.3 [m], for the MPC input.
 const D_SECURITY: f64 = 0.04;
 
 /// q(0) of §4.2.2.
@@ -34,11 +36,17 @@ pub const LEG_S: f64 = 5.0;
 /// Per-axis mean squared error of the end-effector pose.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Mse {
+    /// Position error along x, mean of the squares [m²].
     pub x: f64,
+    /// Position error along y, mean of the squares [m²].
     pub y: f64,
+    /// Position error along z, mean of the squares [m²].
     pub z: f64,
+    /// ZYZ angle φ error (wrapped), mean of the squares [rad²].
     pub phi: f64,
+    /// ZYZ angle θ error (wrapped), mean of the squares [rad²].
     pub theta: f64,
+    /// ZYZ angle ψ error (wrapped), mean of the squares [rad²].
     pub psi: f64,
 }
 
@@ -64,7 +72,9 @@ impl Mse {
 /// The thesis' Table 4.2 for one horizon and solver.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ThesisRow {
+    /// The thesis' per-axis MSE (its Table 4.2 entries × 1e-9) [m², rad²].
     pub mse: Mse,
+    /// The thesis' time of one MPC iteration (MATLAB on an i7-11800H) [µs].
     pub time_per_iter_us: f64,
 }
 
@@ -126,16 +136,24 @@ pub fn tuned_weights(m: usize) -> MpcParams {
     }
 }
 
-/// One row of the ik-bench output (INTERFACE.md).
+/// One row of the ik-bench output (`twin ik-bench --json`, docs/reference.md).
 #[derive(Clone, Debug, Serialize)]
 pub struct IkBenchRow {
+    /// The plant that closed the loop: `ideal` (double integrator) or `physics`.
     pub plant: &'static str,
+    /// The weight set: `thesis` (§4.2.2 as printed) or `tuned` (see [`tuned_weights`]).
     pub weights: &'static str,
+    /// The QP solver: `active-set` or `clarabel`.
     pub solver: &'static str,
+    /// The MPC horizon M [steps].
     pub horizon: usize,
+    /// Per-axis MSE of the end-effector pose against the reference, angles wrapped [m², rad²].
     pub mse: Mse,
+    /// Mean wall time of one MPC step, QP build and solve [µs].
     pub time_per_iter_us: f64,
+    /// Sum of the MPC step times [s].
     pub total_time_s: f64,
+    /// MPC steps taken (1000 for the `arc`).
     pub iterations: usize,
     /// QP fallbacks (braking) during the run.
     pub fallbacks: usize,
@@ -143,16 +161,23 @@ pub struct IkBenchRow {
     pub limit_violations: usize,
     /// Mean solver iterations per step.
     pub mean_solver_iterations: f64,
+    /// The thesis' Table 4.2 entry for this horizon and solver; `None` (JSON null)
+    /// outside M ∈ {1, 5, 10}.
     pub thesis: Option<ThesisRow>,
 }
 
 /// Weight values named in the output.
 #[derive(Clone, Debug, Serialize)]
 pub struct WeightValues {
+    /// W: weight of the task-space velocity residual, per axis x, y, z, φ, θ, ψ (eq. 3.22).
     pub w: [f64; 6],
+    /// S: joint-velocity weight, per joint.
     pub s: [f64; 6],
+    /// R: joint-acceleration weight, per joint.
     pub r: [f64; 6],
+    /// R_Δq̈: jerk weight on consecutive differences of q̈, per joint (eq. 3.27).
     pub r_jerk: [f64; 6],
+    /// K: task-space error gain, per axis x, y, z, φ, θ, ψ (K_p, K_o).
     pub k: [f64; 6],
 }
 
@@ -171,18 +196,26 @@ impl From<&MpcParams> for WeightValues {
 /// The whole ik-bench report.
 #[derive(Clone, Debug, Serialize)]
 pub struct IkBenchReport {
+    /// One row per plant, weight set, solver and horizon.
     pub rows: Vec<IkBenchRow>,
+    /// The diagonals of each weight set by its name (`thesis`, `tuned`), at M = 5.
     pub weight_values: std::collections::BTreeMap<&'static str, WeightValues>,
+    /// A one-line description of the reference tracked (the `arc`).
     pub reference: &'static str,
 }
 
 /// Result of one closed-loop tracking run.
 #[derive(Clone, Debug)]
 pub struct TrackingRun {
+    /// Per-axis MSE over the N + 1 samples, angles wrapped [m², rad²].
     pub mse: Mse,
+    /// Wall time of each MPC step, QP build and solve [µs].
     pub step_us: Vec<f64>,
+    /// MPC steps that fell back to braking.
     pub fallbacks: usize,
+    /// Samples where an applied or predicted q, q̇ or q̈ left its limit by more than 1e-9.
     pub limit_violations: usize,
+    /// Sum of the QP solver's iterations over the run.
     pub solver_iterations: usize,
     /// Applied joint positions q(0…N).
     pub q: Vec<JointVector>,
@@ -397,7 +430,8 @@ pub fn run_rows(
     Ok(IkBenchReport {
         rows,
         weight_values: wv,
-        reference: "arc (NOTES.md): FK(q0) → p_target → FK(q0), 2 × 5 s minimum-jerk, 1001 samples",
+        reference:
+            "arc (docs/design.md): FK(q0) → p_target → FK(q0), 2 × 5 s minimum-jerk, 1001 samples",
     })
 }
 

@@ -45,9 +45,11 @@ pub struct Joint {
     pub origin: Iso,
     /// Rotation axis in the joint frame (unit).
     pub axis: Unit<Vector3<f64>>,
+    /// Position, velocity and effort limits from the URDF's `<limit>`.
     pub limits: JointLimits,
-    /// Viscous damping and Coulomb friction from `<dynamics>` (0 when absent).
+    /// Viscous damping from `<dynamics>` [N·m·s/rad] (0 when absent).
     pub damping: f64,
+    /// Coulomb friction from `<dynamics>` [N·m] (0 when absent).
     pub friction: f64,
 }
 
@@ -55,24 +57,36 @@ pub struct Joint {
 /// along their local z axis, as in URDF.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Shape {
+    /// A box.
     Box {
+        /// Half the side lengths along x, y, z [m].
         half_extents: Vector3<f64>,
     },
+    /// A cylinder along z.
     Cylinder {
+        /// Radius [m].
         radius: f64,
+        /// Half the length along z [m].
         half_length: f64,
     },
+    /// A capsule along z: a cylinder with hemispherical caps.
     Capsule {
+        /// Radius of the cylinder and the caps [m].
         radius: f64,
+        /// Half the length of the cylinder part along z (the caps extend beyond it) [m].
         half_length: f64,
     },
+    /// A sphere.
     Sphere {
+        /// Radius [m].
         radius: f64,
     },
     /// A mesh file reference: kept so that kinematics work on URDFs with meshes, but the physics
     /// and the collision checks of the twin need primitives.
     Mesh {
+        /// The URDF's mesh file name, as written.
         filename: String,
+        /// Scale factors along x, y, z.
         scale: Vector3<f64>,
     },
 }
@@ -82,6 +96,7 @@ pub enum Shape {
 pub struct Placed {
     /// Pose of the primitive in the body frame.
     pub pose: Iso,
+    /// The primitive.
     pub shape: Shape,
     /// RGBA colour from the URDF material, when it has one (visuals only).
     pub rgba: Option<[f64; 4]>,
@@ -140,7 +155,9 @@ pub struct Body {
     pub name: String,
     /// Names of further URDF links rigidly fixed to it (merged in).
     pub merged: Vec<String>,
+    /// Collision primitives (URDF `<collision>`): what the physics and the truth use.
     pub collisions: Vec<Placed>,
+    /// Visual primitives (URDF `<visual>`): what the renderer draws.
     pub visuals: Vec<Placed>,
     /// `None` when the URDF gives no inertial for any of the merged links.
     pub inertial: Option<Inertial>,
@@ -153,6 +170,7 @@ pub struct Chain {
     pub name: String,
     /// Where the chain came from (file path or a label), for messages.
     pub origin: String,
+    /// The six revolute joints, from the base outwards.
     pub joints: [Joint; N_JOINTS],
     /// Bodies: index 0 the fixed base, `i` the body moved by joint `i`.
     pub bodies: [Body; N_JOINTS + 1],

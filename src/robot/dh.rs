@@ -10,9 +10,13 @@ use super::kinematics::JointVector;
 /// One row of a standard DH table; the joint angle is θ = q + `theta_offset`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DhRow {
+    /// Twist α_i: rotation about x_i from z_{i−1} to z_i [rad].
     pub alpha: f64,
+    /// Link length a_i: distance along x_i between the z axes [m].
     pub a: f64,
+    /// Offset d_i: distance along z_{i−1} between the x axes [m].
     pub d: f64,
+    /// Constant added to the joint variable q_i to give θ_i [rad].
     pub theta_offset: f64,
 }
 

@@ -8,7 +8,8 @@
 //! x = U = [u₀; …; u_{M−1}] ∈ ℝ^{6M}, the joint accelerations q̈ over the horizon [rad/s²]. The
 //! cost is the controller's normalised one (every term multiplied by `scale`, which does not move
 //! the minimiser). There are no equality rows in this form (the double integrator is condensed
-//! into H, c, A, b). The README describes every field. Only the controller's public view is read
+//! into H, c, A, b). docs/reference.md (QP export) describes every field. Only the controller's
+//! public view is read
 //! ([`crate::control::IkMpc::qp`], [`crate::control::IkMpc::solution`]); the loop is not changed.
 
 use std::path::{Path, PathBuf};
@@ -25,31 +26,43 @@ pub const SCHEMA: &str = "twin-qp/1";
 /// One exported QP (the JSON file's content).
 #[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
 pub struct QpRecord {
+    /// The schema, `"twin-qp/1"`.
     pub schema: String,
     /// The problem's form, spelled out.
     pub form: String,
-    /// Control step k (0-based) and the time of its measurement [s].
+    /// Control step k (0-based).
     pub step: usize,
+    /// Time of the measurement the QP was posed at [s].
     pub t_s: f64,
-    /// Horizon M, sample time T_s [s], variables n = 6M, inequality rows m.
+    /// Horizon M [steps].
     pub horizon: usize,
+    /// Sample time T_s [s].
     pub ts: f64,
+    /// Number of variables n = 6M.
     pub n: usize,
+    /// Number of inequality rows m of A.
     pub m: usize,
-    /// The factor every cost term was multiplied by.
+    /// The factor every cost term was multiplied by (the normalisation to a largest Hessian
+    /// diagonal of 1; it does not move the minimiser).
     pub scale: f64,
-    /// H (n rows of n, symmetric), c (n), A (m rows of n), b (m), lb and ub (n).
+    /// H: the scaled cost's Hessian (n rows of n, symmetric positive definite).
     #[serde(rename = "H")]
     pub h: Vec<Vec<f64>>,
+    /// c: the scaled cost's linear term (n numbers).
     pub c: Vec<f64>,
+    /// A: the inequality rows (m rows of n): position, velocity and viability limits, obstacle and
+    /// self-collision dampers, linearised at this step; every row is "≤".
     #[serde(rename = "A")]
     pub a: Vec<Vec<f64>>,
+    /// b: the right-hand sides of A (m numbers).
     pub b: Vec<f64>,
+    /// lb: lower bounds on x, the controller's acceleration limits (n numbers) [rad/s²].
     pub lb: Vec<f64>,
+    /// ub: upper bounds on x, the controller's acceleration limits (n numbers) [rad/s²].
     pub ub: Vec<f64>,
-    /// What each row of A stands for (`position-upper`, …, `obstacle`, `self-collision`) and the
-    /// predicted step s (1…M) it constrains.
+    /// What each row of A stands for (`position-upper`, …, `obstacle`, `self-collision`).
     pub row_kind: Vec<String>,
+    /// Per row of A, the predicted step s (1…M) it constrains.
     pub row_step: Vec<usize>,
     /// The input sequence the controller applied: the QP's solution (clipped to the bounds), or
     /// the braking sequence when `fallback`.
@@ -58,17 +71,22 @@ pub struct QpRecord {
     pub objective: f64,
     /// Largest violation max(Ax − b, x − ub, lb − x) at `x` (≤ 0: feasible).
     pub max_violation: f64,
-    /// Backend, its status and iterations; whether it fell back to braking, whether damper rows
-    /// were relaxed to what braking achieves before this QP (the exported rows are the relaxed
-    /// ones).
+    /// The QP solver: `active-set` or `clarabel`.
     pub solver: String,
+    /// The solver's status: `solved`, `infeasible`, `max-iterations` or `numerical-error`.
     pub status: String,
+    /// The solver's iterations.
     pub iterations: usize,
+    /// Whether the braking fallback was applied.
     pub fallback: bool,
+    /// Whether violated rows were relaxed to what braking achieves before the final solve (the
+    /// exported rows are the relaxed ones).
     pub relaxed: bool,
-    /// QP build, solve, and whole-step times [µs].
+    /// Wall time of the QP build [µs].
     pub build_us: f64,
+    /// Wall time of the QP solve [µs].
     pub solve_us: f64,
+    /// Wall time of the whole MPC step [µs].
     pub step_us: f64,
 }
 

@@ -1,5 +1,5 @@
-//! What a run did: `summary.json` (the fields of INTERFACE.md and more) and `trajectory.csv`
-//! (one row per control step, every column named in the header).
+//! What a run did: `summary.json`, `trajectory.csv` (one row per control step, every column named
+//! in the header) and `distances.csv`; docs/reference.md describes each field and column.
 
 use std::io::Write;
 use std::path::Path;
@@ -16,10 +16,16 @@ use crate::{Error, Result};
 /// Timings collected during a run (each entry one call).
 #[derive(Clone, Debug, Default)]
 pub struct Stats {
+    /// Wall time of each MPC step, QP build and solve (`mpc_step_us` in `summary.json`) [µs].
     pub mpc_us: Vec<f64>,
+    /// Wall time of each planner call (`planner_ms` in `summary.json`) [ms].
     pub planner_ms: Vec<f64>,
+    /// Wall time of each LiDAR scan (`lidar_scan_us` in `summary.json`) [µs].
     pub lidar_us: Vec<f64>,
+    /// Simulated time at the end of the run (`sim_time_s`) [s].
     pub sim_time: f64,
+    /// Distance from the end effector to the current goal at the end of the run (`final_error_m`)
+    /// [m].
     pub final_error: f64,
     /// What touched first (body index 0–6 and the obstacle, ground or other body).
     pub first_contact: Option<String>,
@@ -28,19 +34,28 @@ pub struct Stats {
 /// One control step of `trajectory.csv`.
 #[derive(Clone, Debug)]
 pub struct StepRow {
+    /// Time at the end of the step (`t_s`) [s].
     pub t: f64,
+    /// Measured joint positions (`q1` … `q6`) [rad].
     pub q: JointVector,
+    /// Measured joint velocities (`qd1` … `qd6`) [rad/s].
     pub qd: JointVector,
+    /// The MPC's commanded accelerations q̈(k) (`qdd1` … `qdd6`) [rad/s²].
     pub qdd: JointVector,
-    /// End-effector pose [p; ZYZ] and its reference.
+    /// End-effector pose [p; ZYZ] from FK of the measured joints (`ee_x` … `ee_psi`) [m, rad].
     pub ee: Vector6<f64>,
+    /// The planner's segment sampled at `t` as [p; ZYZ] (`ref_x` … `ref_psi`) [m, rad].
     pub reference: Vector6<f64>,
-    /// Smallest distance link point → obstacle point the controller was given [m] (∞: none).
+    /// Smallest distance link point → obstacle point the controller was given [m] (∞: none;
+    /// `perceived_min_m`, empty when infinite).
     pub perceived_m: f64,
-    /// True clearance robot → obstacles and ground, and between non-adjacent links [m].
+    /// True clearance robot → obstacles and ground [m]; negative: penetration (`true_clearance_m`).
     pub clearance_m: f64,
+    /// True smallest distance between non-adjacent bodies (`true_self_clearance_m`) [m].
     pub self_clearance_m: f64,
+    /// Wall time of this step's MPC call, QP build and solve [µs].
     pub mpc_us: f64,
+    /// Whether the braking fallback was applied at this step ( 0/1).
     pub fallback: bool,
     /// The planner's security distance d_s for the current segment [m] (before the loop adds
     /// its body margin for the MPC).
@@ -50,15 +65,20 @@ pub struct StepRow {
 /// Median, 99th percentile and maximum.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
 pub struct Spread {
+    /// Median (the 50th percentile, nearest rank).
     pub median: f64,
+    /// 99th percentile (nearest rank).
     pub p99: f64,
+    /// Maximum (0 for no samples).
     pub max: f64,
 }
 
 /// Median and maximum.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
 pub struct MedMax {
+    /// Median (the 50th percentile, nearest rank).
     pub median: f64,
+    /// Maximum (0 for no samples).
     pub max: f64,
 }
 
@@ -71,6 +91,7 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 }
 
 impl Spread {
+    /// The median, 99th percentile and maximum of `v` (all 0 when `v` is empty).
     pub fn of(v: &[f64]) -> Spread {
         let mut s = v.to_vec();
         s.sort_by(f64::total_cmp);
@@ -83,6 +104,7 @@ impl Spread {
 }
 
 impl MedMax {
+    /// The median and maximum of `v` (both 0 when `v` is empty).
     pub fn of(v: &[f64]) -> MedMax {
         let s = Spread::of(v);
         MedMax {
@@ -95,40 +117,70 @@ impl MedMax {
 /// `summary.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunSummary {
+    /// Scenario name.
     pub scenario: String,
+    /// Seed of the random obstacles.
     pub seed: u64,
+    /// The plant that closed the loop: `physics` or `ideal`.
     pub plant: String,
+    /// The QP solver: `active-set` or `clarabel`.
     pub solver: String,
+    /// The MPC horizon M [steps].
     pub horizon: usize,
+    /// The LiDAR period [s]; `None` (JSON null) when it scans every control step.
     pub lidar_period_s: Option<f64>,
+    /// The damper points: `Segments` or `JointOrigins`.
     pub link_model: String,
+    /// The task: `reach_and_return` or `reach`.
     pub task: String,
+    /// Whether the end effector came within `goal_tolerance_m` of the target.
     pub reached_target: bool,
+    /// Whether it then came back within `goal_tolerance_m` of p_init; false for `reach`.
     pub returned_home: bool,
+    /// The goal tolerance the goals were judged with [m].
     pub goal_tolerance_m: f64,
+    /// Distance from the end effector to the current goal at the end of the run [m].
     pub final_error_m: f64,
+    /// Simulated time [s].
     pub sim_time_s: f64,
+    /// Wall time of the run [s] (not deterministic).
     pub wall_time_s: f64,
+    /// `sim_time_s / wall_time_s` (0 when no wall time passed).
     pub real_time_factor: f64,
+    /// Plans made: local segments and joint-space reconfiguration legs.
     pub segments: usize,
+    /// Steps in which an arm body truly touched or penetrated an obstacle or the ground.
     pub collisions: usize,
+    /// Steps in which two non-adjacent bodies touched.
     pub self_collisions: usize,
+    /// Smallest true distance from the arm to obstacles and ground [m]; negative: penetration
+    /// depth.
     pub min_clearance_m: f64,
+    /// Smallest true distance between non-adjacent bodies [m].
     pub min_self_clearance_m: f64,
+    /// Time of the first collision [s]; `None` (JSON null) when there was none.
     pub first_contact_time_s: Option<f64>,
     /// What touched first: body index (0 base … 6 flange) and what it touched.
     pub first_contact: Option<String>,
+    /// Steps in which a joint's position, velocity or acceleration left its limit by more than 1 %.
     pub limit_violations: usize,
+    /// MPC steps whose QP failed or stayed infeasible after relaxation, so that the braking
+    /// fallback was applied.
     pub qp_failures: usize,
     /// MPC steps solved only after relaxing violated dampers to braking (not failures).
     pub qp_relaxed: usize,
+    /// Wall time of one MPC step, QP build and solve: median, p99, max [µs].
     pub mpc_step_us: Spread,
+    /// Wall time of one planner call: median, max [ms].
     pub planner_ms: MedMax,
+    /// Wall time of one LiDAR scan: median, max [µs].
     pub lidar_scan_us: MedMax,
-    /// Whether the run did its task: every goal reached, no collision, no self-collision.
+    /// Whether the run did its task: every goal reached, no collision, no self-collision, no limit
+    /// violation.
     pub success: bool,
     /// Why not, when it did not (the first reason).
     pub failure: Option<String>,
+    /// The evaluator's counts and extremes (see [`TruthSummary`]).
     pub truth: TruthSummary,
     /// The limits and distances the run was held to (what `twin report` draws as limit lines).
     pub constraints: ConstraintSummary,
@@ -140,11 +192,13 @@ pub struct RunSummary {
 /// The limits and security distances of a run, as `summary.json` records them for reports.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ConstraintSummary {
-    /// Joint position limits of the chain [rad].
+    /// Lower joint position limits of the chain [rad].
     pub q_min: [f64; N_JOINTS],
+    /// Upper joint position limits of the chain [rad].
     pub q_max: [f64; N_JOINTS],
-    /// Velocity and acceleration limits the truth checks (Table 1.1) [rad/s, rad/s²].
+    /// Velocity limits the truth checks (Table 1.1) [rad/s].
     pub qd_max: [f64; N_JOINTS],
+    /// Acceleration limits the truth checks (Table 1.1) [rad/s²].
     pub qdd_max: [f64; N_JOINTS],
     /// The planner's security distance d̄_s (reduced by `relax_inside` near the target) [m].
     pub d_security_m: f64,
@@ -172,6 +226,10 @@ impl ConstraintSummary {
 
 impl RunSummary {
     #[allow(clippy::too_many_arguments)]
+    /// The summary of a finished run: its goals `reached` (target, then home), timings `stats`,
+    /// plan
+    /// count, `truth`, QP counts and the loop's own `failure` reason (superseded by a collision,
+    /// self-collision or limit violation; cleared when every goal was reached), `wall` [s].
     pub fn new(
         scenario: &Scenario,
         seed: u64,

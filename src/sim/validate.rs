@@ -44,26 +44,43 @@ pub fn shard(range: std::ops::Range<u64>, (i, n): (u64, u64)) -> std::ops::Range
 /// One failed run.
 #[derive(Clone, Debug, Serialize)]
 pub struct Failure {
+    /// The seed of the run.
     pub seed: u64,
+    /// Its `failure` text from `summary.json`, or `error: …` for a run that could not be set up.
     pub reason: String,
 }
 
 /// The JSON of `twin validate`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
+    /// The scenario's name.
     pub scenario: String,
+    /// The seed range run, [A, B) (the shard's part with `--shard`).
     pub seeds: [u64; 2],
+    /// Runs made.
     pub runs: usize,
+    /// Runs that reached the target.
     pub reached: usize,
+    /// Runs that then returned home (tasks that ask for it).
     pub returned: usize,
+    /// Runs whose summary has `success`.
     pub succeeded: usize,
+    /// Collision steps summed over the runs.
     pub collisions: usize,
+    /// Self-collision steps summed over the runs.
     pub self_collisions: usize,
+    /// Limit-violation steps summed over the runs.
     pub limit_violations: usize,
+    /// QP fallback (braking) steps summed over the runs.
     pub qp_failures: usize,
+    /// The smallest true clearance of any run [m]; negative: penetration depth.
     pub min_clearance_m: f64,
+    /// Median of the runs' median MPC step times, median of their 99th percentiles, maximum of their
+    /// maxima [µs].
     pub mpc_step_us: Spread,
+    /// Every run that did not succeed, in seed order.
     pub failures: Vec<Failure>,
+    /// Wall time of the whole batch [s].
     pub wall_time_s: f64,
 }
 

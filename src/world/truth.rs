@@ -74,12 +74,16 @@ impl TruthParams {
 /// Which limits a step violated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct Violations {
+    /// Some joint's position left [q_min, q_max] by more than `limit_tolerance` × |limit|.
     pub position: bool,
+    /// Some joint's |q̇| exceeded (1 + `limit_tolerance`) × q̇_max.
     pub velocity: bool,
+    /// Some joint's |q̈| (finite difference) exceeded (1 + `limit_tolerance`) × q̈_max.
     pub acceleration: bool,
 }
 
 impl Violations {
+    /// Whether any of the three limits was violated.
     pub fn any(&self) -> bool {
         self.position || self.velocity || self.acceleration
     }
@@ -90,64 +94,85 @@ impl Violations {
 pub struct TruthStep {
     /// Step index (0 = the first recorded step).
     pub step: usize,
+    /// Simulated time at the end of the step [s].
     pub time: f64,
     /// `obstacle[i][b]`: distance from body b to obstacle i [m] (negative = penetration; a lower
     /// bound ≥ `exact_within` when far).
     pub obstacle: Vec<[f64; N_BODIES]>,
     /// Distance of each body to the ground [m] (the base, which stands on it, is `+inf`).
     pub ground: [f64; N_BODIES],
-    /// Smallest distance robot–(obstacles ∪ ground) and the body and thing attaining it.
+    /// Smallest distance robot–(obstacles ∪ ground) [m]; negative: penetration depth.
     pub clearance: f64,
+    /// The body index (0 base … 6 flange) and what it is closest to (obstacle index or ground).
     pub closest: (usize, Owner),
-    /// Smallest distance between non-adjacent bodies and the pair.
+    /// Smallest distance between non-adjacent bodies [m].
     pub self_clearance: f64,
+    /// The two body indices (a < b) of the smallest self distance.
     pub self_pair: (usize, usize),
     /// `self_bodies[a][b]` (a < b − 1): distance between bodies a and b [m] (a lower bound
     /// ≥ `exact_within` when far; `+inf` for adjacent or repeated pairs and for a ≥ b).
     pub self_bodies: [[f64; N_BODIES]; N_BODIES],
-    /// Narrow-phase contacts of arm bodies with obstacles or the ground, and between arm bodies.
+    /// Narrow-phase contacts of arm bodies with obstacles or the ground.
     pub contacts: usize,
+    /// Narrow-phase contacts between two non-adjacent arm bodies.
     pub self_contacts: usize,
-    /// Touching or penetrating something: clearance ≤ 0 or a narrow-phase contact.
+    /// An arm body touches or penetrates an obstacle or the ground: clearance ≤ 0 or a
+    /// narrow-phase contact.
     pub collision: bool,
+    /// Two non-adjacent bodies touch: self clearance ≤ 0 or a narrow-phase contact between them.
     pub self_collision: bool,
-    /// Joint acceleration by finite difference of the velocity (zero at the first step).
+    /// Joint acceleration by finite difference of the velocity (zero at the first step) [rad/s²].
     pub qdd: JointVector,
+    /// Which limits the joint state violated at this step.
     pub violations: Violations,
 }
 
 /// Distances of the arm to the scene and to itself at one instant (see [`TruthStep`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Distances {
+    /// `obstacle[i][b]`: distance from body b to obstacle i [m], as in [`TruthStep::obstacle`].
     pub obstacle: Vec<[f64; N_BODIES]>,
+    /// Distance of each body to the ground [m] (`+inf` for the base).
     pub ground: [f64; N_BODIES],
+    /// Smallest distance robot–(obstacles ∪ ground) [m]; negative: penetration depth.
     pub clearance: f64,
+    /// The body index and the thing attaining `clearance`.
     pub closest: (usize, Owner),
+    /// Smallest distance between non-adjacent bodies [m].
     pub self_clearance: f64,
+    /// The two body indices (a < b) attaining `self_clearance`.
     pub self_pair: (usize, usize),
     /// Per pair of non-adjacent bodies, as in [`TruthStep::self_bodies`].
     pub self_bodies: [[f64; N_BODIES]; N_BODIES],
 }
 
-/// Run summary (fields of `summary.json`).
+/// Run summary: the `truth` object of `summary.json` (docs/reference.md).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TruthSummary {
+    /// Control steps recorded.
     pub steps: usize,
     /// Steps in which a robot body truly touched or penetrated an obstacle or the ground.
     pub collisions: usize,
     /// Steps in which two non-adjacent bodies touched.
     pub self_collisions: usize,
+    /// Smallest true distance from the arm to obstacles and ground over the run [m]; negative:
+    /// penetration depth.
     pub min_clearance_m: f64,
+    /// Smallest true distance between non-adjacent bodies over the run [m].
     pub min_self_clearance_m: f64,
-    /// Time and step of the first collision (`None` when there was none).
+    /// Time of the first collision [s] (`None` when there was none).
     pub first_contact_time_s: Option<f64>,
+    /// Index of the step of the first collision (`None` when there was none).
     pub first_contact_step: Option<usize>,
     /// Narrow-phase contacts summed over the steps.
     pub contact_events: usize,
-    /// Steps with any limit violated, and per kind.
+    /// Steps with any limit violated.
     pub limit_violations: usize,
+    /// Steps with a position limit violated.
     pub position_violations: usize,
+    /// Steps with a velocity limit violated.
     pub velocity_violations: usize,
+    /// Steps with an acceleration limit violated.
     pub acceleration_violations: usize,
 }
 
