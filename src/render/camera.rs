@@ -10,8 +10,9 @@ use crate::{Error, Result};
 /// Vertical field of view of every camera [rad] (30°, a moderate telephoto that keeps the
 /// perspective distortion of the arm small).
 pub const FOV_Y: f64 = std::f64::consts::PI / 6.0;
-/// Near and far clipping distances [m].
+/// Near clipping distance [m].
 pub const NEAR: f64 = 0.02;
+/// Far clipping distance [m].
 pub const FAR: f64 = 30.0;
 /// Fraction of the frame the framed box may fill (the rest is margin).
 const FILL: f64 = 0.92;
@@ -19,8 +20,11 @@ const FILL: f64 = 0.92;
 /// A perspective camera looking from `eye` at `target`, with `up` pointing up on screen.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
+    /// Position of the eye in the world frame [m].
     pub eye: Point3<f64>,
+    /// The point the camera looks at, at the centre of the image [m].
     pub target: Point3<f64>,
+    /// World direction that points up on screen (need not be orthogonal to the view direction).
     pub up: Vector3<f64>,
     /// Vertical field of view [rad].
     pub fov_y: f64,
@@ -56,10 +60,13 @@ impl Preset {
 /// What `--camera` asked for: a preset framed automatically, or an explicit eye (and target).
 #[derive(Clone, Debug, PartialEq)]
 pub enum CameraSpec {
+    /// A named view, its distance chosen to frame the scene's bounds.
     Preset(Preset),
-    /// Eye position; the target defaults to the centre of the scene's box.
+    /// An explicit eye position; the target defaults to the centre of the scene's box.
     Explicit {
+        /// Eye position in the world frame [m].
         eye: Point3<f64>,
+        /// The point looked at [m]; `None`: the centre of the scene's box.
         target: Option<Point3<f64>>,
     },
 }
@@ -73,6 +80,7 @@ impl Default for CameraSpec {
 /// What a camera should keep in view: a set of spheres [m].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Bounds {
+    /// (centre [m], radius [m]) of each sphere to keep in view.
     pub spheres: Vec<(Vector3<f64>, f64)>,
 }
 

@@ -29,11 +29,15 @@ pub const QUEUE_FRAMES: usize = 16;
 /// What `--frames` asked for.
 #[derive(Clone, Debug)]
 pub struct FrameOptions {
+    /// Folder the PNGs are written into (`--frames DIR`; created if needed).
     pub dir: PathBuf,
     /// Control steps between frames (≥ 1).
     pub every: usize,
+    /// Image width [px].
     pub width: u32,
+    /// Image height [px].
     pub height: u32,
+    /// The view every frame is rendered through (`--camera`).
     pub camera: CameraSpec,
 }
 
@@ -42,8 +46,9 @@ pub struct FrameOptions {
 pub struct FrameStats {
     /// Files written, `final.png` included.
     pub frames: usize,
-    /// Time spent rendering + reading back, and encoding + writing [s].
+    /// Time spent rendering and reading back, all frames together [s].
     pub render_s: f64,
+    /// Time spent PNG-encoding and writing, all frames together [s].
     pub encode_s: f64,
     /// The adapter used (see [`super::Gpu::describe`]).
     pub adapter: String,

@@ -35,8 +35,11 @@ fn msaa_from_env() -> Result<u32> {
 
 /// A device and queue, with what the adapter is and the first uncaptured wgpu error.
 pub struct Gpu {
+    /// The wgpu device every buffer, texture and pipeline is created on.
     pub device: wgpu::Device,
+    /// Its queue, to which frames are submitted.
     pub queue: wgpu::Queue,
+    /// What the adapter is (name, backend, device type), for messages.
     pub info: wgpu::AdapterInfo,
     /// Samples per pixel of the targets: [`MSAA_SAMPLES`], or 1 where unsupported.
     pub samples: u32,
@@ -143,15 +146,21 @@ pub fn unpad_rows(data: &[u8], width: u32, height: u32, padded: u32) -> Vec<u8> 
 
 /// The textures a frame is drawn into and the buffer it is read back through.
 pub struct Target {
+    /// Image width [px].
     pub width: u32,
+    /// Image height [px].
     pub height: u32,
     /// Multisampled colour (drawn into), `None` at 1 sample.
     pub msaa: Option<wgpu::TextureView>,
     /// Single-sample colour: the resolve target, copied to `readback`.
     pub color: wgpu::Texture,
+    /// View of `color`.
     pub color_view: wgpu::TextureView,
+    /// Depth buffer ([`DEPTH_FORMAT`], the targets' sample count), cleared every frame.
     pub depth: wgpu::TextureView,
+    /// Buffer the resolved colour is copied into and mapped from, rows padded to `padded_row`.
     pub readback: wgpu::Buffer,
+    /// Bytes per row in `readback`: 4 × `width` rounded up to wgpu's row alignment (256).
     pub padded_row: u32,
 }
 

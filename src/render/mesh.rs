@@ -19,8 +19,11 @@ pub type Rgba = [f32; 4];
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct LitVertex {
+    /// Position in the world frame [m].
     pub pos: [f32; 3],
+    /// Unit surface normal in the world frame (for the lighting).
     pub normal: [f32; 3],
+    /// Colour before lighting.
     pub color: Rgba,
 }
 
@@ -30,9 +33,13 @@ pub struct LitVertex {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct OverlayVertex {
+    /// Position of this end of the segment, or of the dot's centre, in the world frame [m].
     pub pos: [f32; 3],
+    /// The segment's other end (the dot's centre for a dot) [m].
     pub other: [f32; 3],
+    /// Line: (side ±1, width [px], 0, 0); dot: (corner x ±1, corner y ±1, diameter [px], 1).
     pub params: [f32; 4],
+    /// Colour (alpha blends).
     pub color: Rgba,
 }
 
@@ -43,7 +50,10 @@ fn f32x3(v: &Vector3<f64>) -> [f32; 3] {
 /// An indexed triangle list of lit vertices.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {
+    /// The vertices, referenced by `indices`.
     pub vertices: Vec<LitVertex>,
+    /// Three vertex indices per triangle, counter-clockwise seen from the front (back faces are
+    /// culled).
     pub indices: Vec<u32>,
 }
 
@@ -242,6 +252,7 @@ impl Mesh {
 /// Lines and dots drawn at a constant size in pixels.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Overlay {
+    /// Six vertices (two triangles) per segment or dot, widened by the overlay shader.
     pub vertices: Vec<OverlayVertex>,
 }
 

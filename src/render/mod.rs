@@ -41,8 +41,11 @@ struct Globals {
 /// A rendered frame: packed RGBA rows, top row first.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Frame {
+    /// Image width [px].
     pub width: u32,
+    /// Image height [px].
     pub height: u32,
+    /// 4 bytes (R, G, B, A) per pixel, `width` pixels per row, rows top to bottom, no padding.
     pub rgba: Vec<u8>,
 }
 
@@ -451,8 +454,11 @@ fn light_direction(camera: &Camera) -> [f32; 4] {
 /// A fixed scene for timing one frame: the cluttered scenario a few dozen steps into its run
 /// (scan, polytope, planned segment, path), and the renderer to draw it.
 pub struct FrameBench {
+    /// The renderer, at the bench's image size.
     pub renderer: Renderer,
+    /// The state drawn: `cluttered` after 40 control steps.
     pub snapshot: Snapshot,
+    /// The view: the default isometric preset.
     pub camera: CameraSpec,
 }
 

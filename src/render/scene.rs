@@ -21,8 +21,9 @@ pub mod palette {
     pub const BACKGROUND: Rgba = [0.88, 0.92, 0.97, 1.0];
     /// The ground plane: a light sand tone, distinct from the arm's greys.
     pub const GROUND: Rgba = [0.86, 0.82, 0.72, 1.0];
-    /// Grid lines every [`super::GRID_STEP`], and the stronger ones every 5 steps.
+    /// Minor grid lines, every [`super::GRID_STEP`].
     pub const GRID: Rgba = [0.62, 0.58, 0.50, 1.0];
+    /// Major grid lines, every 5 grid steps, drawn 1.5 times as wide.
     pub const GRID_MAJOR: Rgba = [0.48, 0.45, 0.38, 1.0];
     /// Obstacles (true shapes).
     pub const OBSTACLE: Rgba = [0.86, 0.38, 0.16, 1.0];
@@ -30,18 +31,21 @@ pub mod palette {
     pub const ARM_DEFAULT: Rgba = [0.85, 0.85, 0.85, 1.0];
     /// LiDAR returns (light blue, as in the thesis' Fig. 3.3).
     pub const LIDAR: Rgba = [0.16, 0.56, 0.98, 1.0];
-    /// Free-space polytope faces (translucent) and edges.
+    /// Faces of the current free-space polytope (translucent).
     pub const POLYTOPE: Rgba = [0.25, 0.72, 0.40, 0.16];
+    /// Edges of the current free-space polytope.
     pub const POLYTOPE_EDGE: Rgba = [0.10, 0.48, 0.22, 0.55];
-    /// Polytopes of the whole run in the final frame (fainter: they overlap).
+    /// Faces of the whole run's polytopes in the final frame (fainter: they overlap).
     pub const MAP: Rgba = [0.25, 0.72, 0.40, 0.08];
+    /// Edges of the whole run's polytopes in the final frame.
     pub const MAP_EDGE: Rgba = [0.10, 0.48, 0.22, 0.12];
     /// The planned segment (reference positions over [t_start, t_end]).
     pub const PLAN: Rgba = [0.78, 0.10, 0.62, 1.0];
     /// The executed end-effector path.
     pub const PATH: Rgba = [0.12, 0.12, 0.16, 1.0];
-    /// The target and the temporary target.
+    /// The target p_target (red).
     pub const TARGET: Rgba = [0.85, 0.08, 0.12, 1.0];
+    /// The temporary target p_temp (yellow).
     pub const TEMP_TARGET: Rgba = [0.98, 0.76, 0.06, 1.0];
 }
 
@@ -49,14 +53,20 @@ pub mod palette {
 pub const GROUND_HALF_WIDTH: f64 = 0.5;
 /// Spacing of the ground grid [m].
 pub const GRID_STEP: f64 = 0.05;
-/// Sizes of the overlay [px at 720 rows; scaled with the image height].
+/// Diameter of a LiDAR return's dot [px at 720 rows; overlay sizes scale with the image height].
 pub const LIDAR_DOT_PX: f32 = 5.0;
+/// Width of the planned segment's line [px at 720 rows].
 pub const PLAN_WIDTH_PX: f32 = 3.0;
+/// Width of the executed end-effector path's line [px at 720 rows].
 pub const PATH_WIDTH_PX: f32 = 3.0;
+/// Width of a polytope edge [px at 720 rows].
 pub const EDGE_WIDTH_PX: f32 = 1.25;
+/// Width of a minor ground grid line (major lines: 1.5 times) [px at 720 rows].
 pub const GRID_WIDTH_PX: f32 = 1.0;
-/// Radii of the target markers [m].
+/// Radius of the target's marker sphere [m].
 pub const TARGET_RADIUS: f64 = 0.011;
+/// Radius of the temporary target's marker sphere (not drawn within `TARGET_RADIUS` of the
+/// target) [m].
 pub const TEMP_TARGET_RADIUS: f64 = 0.008;
 /// Opacity of the arm in the final frame of a run.
 pub const GHOST_ALPHA: f32 = 0.55;
@@ -70,7 +80,9 @@ const FRAMING_RADIUS: f64 = 1.0;
 /// One obstacle part at its world pose.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlacedPrimitive {
+    /// Pose of the part in the world frame at the snapshot's time.
     pub pose: Iso,
+    /// The part's convex shape, in its own frame.
     pub primitive: Primitive,
 }
 
@@ -96,7 +108,9 @@ pub struct Snapshot {
     pub planned: Vec<Vector3<f64>>,
     /// End-effector positions executed so far.
     pub path: Vec<Vector3<f64>>,
+    /// The target p_target [m].
     pub target: Vector3<f64>,
+    /// The current plan's temporary target p_temp [m], when there is a plan.
     pub temp_target: Option<Vector3<f64>>,
 }
 
@@ -185,9 +199,13 @@ impl Snapshot {
 /// What the GPU draws for one frame.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct DrawList {
+    /// Lit opaque triangles, drawn first: ground, arm, obstacles, target markers.
     pub opaque: Mesh,
-    /// Drawn after the opaque meshes, blended, without depth writes.
+    /// Drawn after the opaque meshes, blended, without depth writes: polytope faces, the ghost
+    /// arm of the final frame.
     pub translucent: Mesh,
+    /// Screen-space lines and dots, drawn last and depth-tested (hidden by solid bodies only,
+    /// never tinted by the polytopes): grid, polytope edges, LiDAR returns, path, planned segment.
     pub overlay: Overlay,
 }
 
