@@ -9,12 +9,14 @@ use super::polytope::Polytope;
 /// Union of free-space polytopes, in the order they were grown.
 #[derive(Clone, Debug, Default)]
 pub struct FreeSpaceMap {
+    /// The polytopes, each free of returns when its scan was taken.
     pub polytopes: Vec<Polytope>,
     /// Scan time of each polytope [s].
     pub times: Vec<f64>,
 }
 
 impl FreeSpaceMap {
+    /// Adds `poly`, grown from the scan taken at `time` [s].
     pub fn add(&mut self, poly: Polytope, time: f64) {
         self.polytopes.push(poly);
         self.times.push(time);
@@ -25,10 +27,12 @@ impl FreeSpaceMap {
         self.polytopes.iter().any(|q| q.contains(p, 0.0))
     }
 
+    /// Number of polytopes in the map.
     pub fn len(&self) -> usize {
         self.polytopes.len()
     }
 
+    /// Whether the map holds no polytope.
     pub fn is_empty(&self) -> bool {
         self.polytopes.is_empty()
     }

@@ -40,6 +40,7 @@ use crate::robot::Workspace;
 pub struct Polytope {
     /// Outward unit normals.
     pub normals: Vec<Vector3<f64>>,
+    /// Plane offsets b_i, one per normal: n_i·x ≤ b_i inside [m].
     pub offsets: Vec<f64>,
     /// Vertices of the polytope (after the intersection with W).
     pub vertices: Vec<Vector3<f64>>,
@@ -128,7 +129,10 @@ pub enum NoFreeSpace {
     /// The scan has no rays at all: nothing is known around the end effector.
     EmptyScan,
     /// A return (inflated) touches the end effector: there is no room to grow from.
-    TooClose { d_min: f64 },
+    TooClose {
+        /// The closest reading less its inflation, from p_EE [m] (≤ 1 mm here).
+        d_min: f64,
+    },
 }
 
 /// Reused buffers and the direction mesh: repeated builds do not allocate their big arrays.
@@ -154,6 +158,8 @@ const SPIKE: f64 = 1.1;
 const REPAIR_ROUNDS: usize = 200;
 
 impl PolytopeBuilder {
+    /// A builder over `n_vertices` directions (`planner.n_vertices`, the thesis' n_v; 12 to
+    /// 20 000).
     pub fn new(n_vertices: usize) -> crate::Result<PolytopeBuilder> {
         let mesh = DirectionMesh::new(n_vertices)?;
         let n = mesh.directions.len();

@@ -140,6 +140,8 @@ pub fn sweep_length(chain: &Chain, q: &JointVector, dq: &JointVector, n: usize) 
 /// end effector at `p_goal`).
 #[derive(Clone, Debug)]
 pub struct Reconfiguration {
+    /// The joint waypoints, driven through in turn; the last puts the end effector at `p_goal`
+    /// [rad].
     pub route: Vec<JointVector>,
     /// The end-effector position it reaches.
     pub p_goal: Vector3<f64>,
@@ -165,6 +167,8 @@ pub struct Motions<'a, 'b> {
 const NEAR_START: f64 = 0.15;
 
 impl<'a, 'b> Motions<'a, 'b> {
+    /// The motion check for `chain` from `start`, consulting `check`, with configurations checked
+    /// at most `resolution` apart in every joint [rad].
     pub fn new(
         chain: &'a Chain,
         check: &'a mut BodyCheck<'b>,

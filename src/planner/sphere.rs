@@ -1,6 +1,7 @@
 //! The candidate vertex directions of Algorithm 3.2: `n` unit directions spread evenly over the
-//! sphere (a Fibonacci lattice; NOTES.md reading 3 replaces the printed β_a/β_e formula), their
-//! triangulation (the convex hull of the directions) and its edge adjacency, computed once.
+//! sphere (a Fibonacci lattice, in place of the printed β_a/β_e formula: docs/design.md, How we
+//! read the thesis), their triangulation (the convex hull of the directions) and its edge
+//! adjacency, computed once.
 
 use nalgebra::Vector3;
 use parry3d_f64::math::Vector as PVec;
@@ -12,18 +13,24 @@ use crate::{Error, Result};
 /// triangle, outward oriented, and d the far vertex of the second.
 #[derive(Clone, Copy, Debug)]
 pub struct Edge {
+    /// First end of the edge (direction index).
     pub a: u32,
+    /// Second end of the edge (direction index).
     pub b: u32,
+    /// Third vertex of the first triangle (a, b, c).
     pub c: u32,
+    /// Far vertex of the second triangle, across the edge from `c`.
     pub d: u32,
 }
 
 /// A triangulated unit sphere of directions.
 #[derive(Clone, Debug)]
 pub struct DirectionMesh {
+    /// The `n` unit directions (a Fibonacci lattice), the polytope's vertex directions.
     pub directions: Vec<Vector3<f64>>,
     /// Outward-oriented triangles.
     pub triangles: Vec<[u32; 3]>,
+    /// Every edge of the triangulation, once.
     pub edges: Vec<Edge>,
     /// Triangles incident to each vertex.
     pub vertex_triangles: Vec<Vec<u32>>,

@@ -20,8 +20,9 @@ pub fn min_jerk(tau: f64) -> (f64, f64, f64) {
     )
 }
 
-/// max over τ of |s'(τ)| (at τ = ½) and of |s''(τ)| (at τ = ½ ∓ √3/6).
+/// max over τ of |s'(τ)|, at τ = ½ (15/8).
 pub const MIN_JERK_MAX_VEL: f64 = 1.875;
+/// max over τ of |s''(τ)|, at τ = ½ ∓ √3/6 (10/√3).
 pub const MIN_JERK_MAX_ACC: f64 = 5.773502691896258;
 
 /// A straight minimum-jerk segment in pose space [p; ZYZ] from `start` to `end`, starting at
@@ -33,11 +34,18 @@ pub const MIN_JERK_MAX_ACC: f64 = 5.773502691896258;
 /// interpolates the table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Segment {
+    /// Start time (absolute simulated time) [s].
     pub t0: f64,
+    /// Duration (at least 1e-9) [s].
     pub duration: f64,
+    /// Pose [p; ZYZ] at `t0` [m, rad].
     pub start: Vector6<f64>,
+    /// Pose [p; ZYZ] at `t0 + duration`, angles unwrapped towards `start`'s [m, rad].
     pub end: Vector6<f64>,
+    /// For a joint-space segment, its samples `table_dt` apart from `t0` (`None`: the straight
+    /// quintic from `start` to `end`).
     pub table: Option<std::sync::Arc<[PoseSample]>>,
+    /// Spacing of `table`'s samples [s] (0 without a table).
     pub table_dt: f64,
     /// The joint motion (q₀, q₁) of a [`Segment::joint_space`] segment.
     pub joints: Option<(JointVector, JointVector)>,
@@ -46,8 +54,11 @@ pub struct Segment {
 /// One sample of a segment: pose, velocity and acceleration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseSample {
+    /// Pose x_d = [p; ZYZ] [m, rad].
     pub x: Vector6<f64>,
+    /// Its time derivative ẋ_d [m/s, rad/s].
     pub xd: Vector6<f64>,
+    /// Its second time derivative ẍ_d [m/s², rad/s²].
     pub xdd: Vector6<f64>,
 }
 
@@ -135,6 +146,7 @@ impl Segment {
         Segment::new(t0, duration, pose, pose)
     }
 
+    /// End time `t0 + duration` [s].
     pub fn t_end(&self) -> f64 {
         self.t0 + self.duration
     }
@@ -203,7 +215,8 @@ impl Segment {
     }
 }
 
-/// The time law of Alg. 3.5 line 16, squared as printed (NOTES.md reading 2): τ = ‖Δp‖²/D_tot·t̄_f.
+/// The time law of Alg. 3.5 line 16, squared as printed (docs/design.md, How we read the
+/// thesis): τ = ‖Δp‖²/D_tot·t̄_f.
 pub fn time_law(distance: f64, d_tot: f64, t_f_bar: f64) -> f64 {
     distance * distance / d_tot * t_f_bar
 }

@@ -115,13 +115,15 @@ pub fn robot_shape(s: &Shape, where_: &str) -> Result<(SharedShape, Iso, f64)> {
 pub struct ScenePart {
     /// Index of the obstacle in the scenario's list.
     pub obstacle: usize,
+    /// The part as a Parry shape (its own frame; cylinders along Parry's y).
     pub shape: SharedShape,
     /// Pose of the Parry shape in the obstacle frame (pose correction included).
     pub local: Pose,
     /// World pose at the current time.
     pub world: Pose,
-    /// Bounding sphere: centre (world) and radius.
+    /// Centre of the bounding sphere: the part's origin in the world at the current time [m].
     pub center: Vector,
+    /// Radius of the bounding sphere about `center` [m].
     pub radius: f64,
     /// For cuboids: half extents (the marching reference uses the six face inequalities).
     pub half_extents: Option<Vector>,
@@ -130,11 +132,13 @@ pub struct ScenePart {
 /// The obstacles and the ground as Parry shapes at one instant.
 #[derive(Clone)]
 pub struct SceneGeometry {
+    /// Every convex part of every obstacle, in the scenario's order.
     pub parts: Vec<ScenePart>,
     /// Height of the ground plane z = ground_z [m]; everything below it is solid.
     pub ground_z: f64,
     /// The ground as a Parry half-space (outward normal +z) at `ground_pose`.
     pub ground: SharedShape,
+    /// Pose of the ground half-space: a translation to z = `ground_z`.
     pub ground_pose: Pose,
     /// Time the part poses refer to [s].
     pub time: f64,
@@ -222,6 +226,7 @@ impl SceneGeometry {
 pub struct ArmShape {
     /// Body index (0 = base, k = body moved by joint k).
     pub body: usize,
+    /// The URDF collision primitive as a Parry shape.
     pub shape: SharedShape,
     /// Pose of the Parry shape in the body frame (pose correction included).
     pub local: Pose,
@@ -232,6 +237,7 @@ pub struct ArmShape {
 /// The arm's collision geometry, body by body.
 #[derive(Clone)]
 pub struct ArmGeometry {
+    /// Every collision primitive of the arm, grouped by body from the base outwards.
     pub shapes: Vec<ArmShape>,
 }
 

@@ -71,6 +71,7 @@ impl Lidar {
         })
     }
 
+    /// The settings the LiDAR was built with (Table 3.1 by default).
     pub fn params(&self) -> &LidarParams {
         &self.params
     }

@@ -24,9 +24,13 @@ pub use truth::{Truth, TruthParams, TruthStep, TruthSummary};
 /// geometry at the current time.
 #[derive(Clone)]
 pub struct World {
+    /// The scenario instantiated.
     pub scenario: Scenario,
+    /// The seed its random obstacles were drawn with.
     pub seed: u64,
+    /// Every obstacle: the scenario's fixed ones, then the seeded random ones.
     pub obstacles: Vec<Obstacle>,
+    /// The obstacles and the ground as Parry shapes at the current time.
     pub geometry: SceneGeometry,
 }
 

@@ -10,12 +10,23 @@ use crate::robot::Iso;
 /// A convex primitive centred at the origin of its own frame.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Primitive {
-    /// A rectangular cuboid with the given half extents [m].
-    Box { half_extents: Vector3<f64> },
-    /// A sphere [m].
-    Sphere { radius: f64 },
-    /// A cylinder along its local z axis [m].
-    Cylinder { radius: f64, half_length: f64 },
+    /// A rectangular cuboid.
+    Box {
+        /// Half the edge lengths along x, y, z [m].
+        half_extents: Vector3<f64>,
+    },
+    /// A sphere.
+    Sphere {
+        /// Radius [m].
+        radius: f64,
+    },
+    /// A cylinder along its local z axis.
+    Cylinder {
+        /// Radius [m].
+        radius: f64,
+        /// Half the length along z [m].
+        half_length: f64,
+    },
 }
 
 impl Primitive {
@@ -37,21 +48,26 @@ impl Primitive {
 pub struct Part {
     /// Pose of the primitive in the obstacle frame.
     pub pose: Iso,
+    /// The part's convex shape.
     pub primitive: Primitive,
 }
 
 /// How an obstacle moves. Obstacles never rotate.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Motion {
+    /// Does not move.
     Static,
-    /// Constant velocity [m/s] from the initial pose, forever.
+    /// Constant velocity from the initial pose, forever.
     Linear {
+        /// Velocity of the obstacle frame [m/s].
         velocity: Vector3<f64>,
     },
     /// Back and forth along the segment from the initial position to `to` [m] at `speed` [m/s]
     /// (a triangle wave: there at t = L/speed, back at 2L/speed, and so on).
     BackAndForth {
+        /// The far end of the segment, where the obstacle frame turns back [m].
         to: Vector3<f64>,
+        /// Speed along the segment [m/s].
         speed: f64,
     },
 }
@@ -59,10 +75,13 @@ pub enum Motion {
 /// One obstacle: a named rigid set of convex parts with a motion.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Obstacle {
+    /// Name: the scenario's, or `randomI` (I from 1) for a seeded one; `distances.csv` uses it.
     pub name: String,
     /// Pose of the obstacle frame at t = 0.
     pub pose: Iso,
+    /// Its convex parts, posed in the obstacle frame.
     pub parts: Vec<Part>,
+    /// How the obstacle frame moves over time (translation only).
     pub motion: Motion,
 }
 
