@@ -1,19 +1,20 @@
 //! Inequality rows of the IK-MPC (§3.4.3, §3.4.5): motion limits (eq. 3.31), the viability
-//! (braking) bound that keeps the short horizon feasible near joint limits (NOTES.md), the
-//! obstacle velocity dampers (eq. 3.15–3.18, 3.34) and the self-collision dampers (eq. 3.37).
+//! (braking) bound that keeps the short horizon feasible near joint limits (docs/design.md, How
+//! we read the thesis: no braking condition), the obstacle velocity dampers (eq. 3.15–3.18, 3.34)
+//! and the self-collision dampers (eq. 3.37).
 //! Pure functions; the controller ([`super::mpc`]) writes their rows into the QP.
 
 use nalgebra::{Vector3, Vector6};
 
 use crate::robot::{Fk, Jacobian3};
 
-/// Self-collision pairs of frame origins (NOTES.md item 8, §3.4.3): (4,1), (3,1), (6,1),
-/// (5,1), (6,2), (5,2).
+/// The thesis' self-collision pairs of frame origins (§3.4.3; docs/design.md, How we read the
+/// thesis: self-collision): (4,1), (3,1), (6,1), (5,1), (6,2), (5,2).
 pub const SELF_COLLISION_PAIRS: [(usize, usize); 6] =
     [(4, 1), (3, 1), (6, 1), (5, 1), (6, 2), (5, 2)];
 
-/// ζ at predicted step `s` (1…M) of a horizon of `m` (eq. 4.2 read as in NOTES.md: linear from
-/// ζ_init at s = 1 to ζ_end at s = M; ζ_init alone for M = 1).
+/// ζ at predicted step `s` (1…M) of a horizon of `m` (eq. 4.2 as docs/design.md reads it, How
+/// we read the thesis: linear from ζ_init at s = 1 to ζ_end at s = M; ζ_init alone for M = 1).
 pub fn zeta_schedule(zeta_init: f64, zeta_end: f64, s: usize, m: usize) -> f64 {
     if m <= 1 {
         zeta_init
@@ -185,17 +186,20 @@ pub fn link_point(
 /// One affine piece ℓ(v) = slope·v + offset of the braking curve g (see [`viability_pieces`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViabilityPiece {
+    /// Slope v_j/a of the piece [s].
     pub slope: f64,
+    /// Offset of the piece [rad].
     pub offset: f64,
 }
 
-/// The viability bound toward q_max (NOTES.md "no braking condition"): a joint at (q, q̇) can
-/// still stop before q_max with |q̈| ≤ a when q + q̇²/(2a) ≤ q_max. That set is convex; it is
-/// replaced by the polygon q + g(q̇) ≤ q_max with g convex, piecewise linear, g(0) = 0, and slope
-/// v_j/a on [v_{j−1}, v_j] (v_j = j·q̇_max/P). Since g′(v) ≥ v/a, full braking never increases
-/// q + g(q̇) (continuous or sampled), so the polygon is invariant and lies inside the true
-/// viable set: the QP that holds it at every predicted step stays feasible (for the ideal plant).
-/// Returns the P pieces, g = max_j ℓ_j. Mirror for q_min: −q + g(−q̇) ≤ −q_min.
+/// The viability bound toward q_max (docs/design.md, How we read the thesis: no braking
+/// condition): a joint at (q, q̇) can still stop before q_max with |q̈| ≤ a when
+/// q + q̇²/(2a) ≤ q_max. That set is convex; it is replaced by the polygon q + g(q̇) ≤ q_max with g
+/// convex, piecewise linear, g(0) = 0, and slope v_j/a on [v_{j−1}, v_j] (v_j = j·q̇_max/P). Since
+/// g′(v) ≥ v/a, full braking never increases q + g(q̇) (continuous or sampled), so the polygon is
+/// invariant and lies inside the true viable set: the QP that holds it at every predicted step
+/// stays feasible (for the ideal plant). Returns the P pieces, g = max_j ℓ_j. Mirror for q_min:
+/// −q + g(−q̇) ≤ −q_min.
 pub fn viability_pieces(qd_max: f64, qdd_max: f64, pieces: usize, out: &mut Vec<ViabilityPiece>) {
     out.clear();
     let mut g_prev = 0.0;

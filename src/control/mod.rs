@@ -5,7 +5,8 @@
 //! * [`constraints`]: motion limits, viability bound, velocity dampers, self-collision pairs;
 //! * [`qp`]: the QP in condensed and stage form, [`qp::ActiveSet`] and [`qp::Clarabel`];
 //! * [`plant`]: the ideal double integrator (eq. 3.5);
-//! * [`reference`](mod@reference): the `arc` reference of NOTES.md and straight segments, minimum-jerk timed;
+//! * [`reference`](mod@reference): the `arc` reference (docs/design.md) and straight segments,
+//!   minimum-jerk timed;
 //! * [`ikbench`]: Table 4.2 reproduced.
 //!
 //! The controller imports only [`crate::robot`] and plain data; it never sees obstacle geometry,

@@ -23,7 +23,9 @@ pub trait Plant {
 /// The ideal double integrator.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IdealPlant {
+    /// Joint positions [rad].
     pub q: JointVector,
+    /// Joint velocities [rad/s].
     pub qd: JointVector,
 }
 

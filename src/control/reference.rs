@@ -1,6 +1,6 @@
-//! References for the IK-MPC experiments of §4.2.2: the `arc` of NOTES.md (the printed circle
-//! cannot be tracked within the joint limits) and a straight segment out and back (the sphere
-//! test, Fig. 4.8), both timed by minimum-jerk profiles, sampled at T_s.
+//! References for the IK-MPC experiments of §4.2.2: the `arc` (docs/design.md, How we read the
+//! thesis: the printed circle cannot be tracked within the joint limits) and a straight segment out
+//! and back (the sphere test, Fig. 4.8), both timed by minimum-jerk profiles, sampled at T_s.
 
 use nalgebra::{Vector3, Vector6};
 
@@ -15,7 +15,9 @@ pub fn min_jerk(tau: f64) -> (f64, f64) {
 /// Sampled reference: pose x_d(k) = [p; ZYZ] and velocity ẋ_d(k), k = 0…N.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Reference {
+    /// Pose x_d(k) = [p; ZYZ] at each sample [m, rad].
     pub x: Vec<Vector6<f64>>,
+    /// Velocity ẋ_d(k) at each sample [m/s, rad/s].
     pub xd: Vec<Vector6<f64>>,
 }
 
@@ -55,9 +57,10 @@ fn out_and_back(
     r
 }
 
-/// The `arc` reference of NOTES.md: the circular arc from `p_init` to `p_target` in the vertical
-/// plane through the chord, bulging below the chord by half the half-chord, out in `leg_s`
-/// seconds and back along the same arc in `leg_s`, each leg minimum-jerk, orientation constant.
+/// The `arc` reference (docs/design.md, How we read the thesis): the circular arc from `p_init` to
+/// `p_target` in the vertical plane through the chord, bulging below the chord by half the
+/// half-chord, out in `leg_s` seconds and back along the same arc in `leg_s`, each leg
+/// minimum-jerk, orientation constant.
 pub fn arc(
     p_init: Vector3<f64>,
     p_target: Vector3<f64>,

@@ -16,6 +16,8 @@ pub const MAX_CLUSTERS: usize = 16;
 /// For each of the six links (index 0 = link point/body 1), the nearest return of each cluster.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ObstaclePoints {
+    /// `per_link[i]`: the obstacle points of link i+1 in the world frame (from Algorithm 3.6,
+    /// one per cluster) [m].
     pub per_link: [Vec<Vector3<f64>>; N_JOINTS],
 }
 

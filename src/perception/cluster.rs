@@ -13,7 +13,9 @@ use rand_chacha::ChaCha8Rng;
 /// The clusters of one cloud: centroid of each and the cluster of each point.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Clusters {
+    /// Centroid of each cluster [m].
     pub centroids: Vec<Vector3<f64>>,
+    /// `labels[j]`: the cluster (index into `centroids`) of the cloud's point j.
     pub labels: Vec<usize>,
     /// Lloyd iterations used.
     pub iterations: usize,

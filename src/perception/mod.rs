@@ -27,6 +27,7 @@ pub const KMEANS_SEED: u64 = 0x5eed;
 pub struct Percept {
     /// The returns clustered: the scan's own, then the remembered ones it did not see.
     pub cloud: Vec<Vector3<f64>>,
+    /// The k-means clusters of `cloud` (N_obs of them, Algorithm 3.6 line 3).
     pub clusters: Clusters,
     /// Returns that moved into space an earlier scan saw free (empty without motion detection).
     pub moved: Vec<Vector3<f64>>,
@@ -55,9 +56,11 @@ impl Percept {
 /// closest return in each cluster.
 #[derive(Clone, Debug, Default)]
 pub struct ObstacleFinder {
+    /// The perception settings (`perception.*`: N_obs, memory, motion detection).
     pub params: PerceptionParams,
     kmeans: KMeans,
     cloud: Vec<Vector3<f64>>,
+    /// The clusters of the last published cloud.
     pub clusters: Clusters,
     /// Returns of past scans (when `params.memory_time` > 0 and a LiDAR grid was given).
     pub memory: Option<ReturnMemory>,

@@ -13,6 +13,7 @@ use crate::{Error, Result};
 pub struct Table {
     /// The file it came from (for messages).
     pub path: PathBuf,
+    /// The header's column names, in file order (`t_s`, `q1`, …).
     pub names: Vec<String>,
     /// `cols[j][i]`: column j, data row i.
     pub cols: Vec<Vec<f64>>,
@@ -109,9 +110,13 @@ impl Table {
 /// the loop for runs recorded before it was written).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Limits {
+    /// Lower joint position limits (`constraints.q_min`) [rad].
     pub q_min: [f64; N_JOINTS],
+    /// Upper joint position limits (`constraints.q_max`) [rad].
     pub q_max: [f64; N_JOINTS],
+    /// Joint velocity limits (`constraints.qd_max`) [rad/s].
     pub qd_max: [f64; N_JOINTS],
+    /// Joint acceleration limits (`constraints.qdd_max`) [rad/s²].
     pub qdd_max: [f64; N_JOINTS],
     /// The planner's security distance d̄_s [m].
     pub d_security: f64,
@@ -139,7 +144,9 @@ impl Default for Limits {
 pub struct RunData {
     /// One line naming the run, for figure titles.
     pub title: String,
+    /// The limit lines, from `summary.json`'s `constraints`.
     pub limits: Limits,
+    /// `trajectory.csv`, checked to hold every column a report draws.
     pub trajectory: Table,
     /// `distances.csv`, when the run wrote one.
     pub distances: Option<Table>,

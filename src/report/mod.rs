@@ -35,6 +35,7 @@ pub const FIGURES: [&str; 7] = [
 /// One written figure.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Written {
+    /// Where the PNG was written: `DIR` joined with its name in [`FIGURES`].
     pub path: PathBuf,
     /// Width and height [px].
     pub size: (u32, u32),

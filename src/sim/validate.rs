@@ -75,8 +75,8 @@ pub struct Report {
     pub qp_failures: usize,
     /// The smallest true clearance of any run [m]; negative: penetration depth.
     pub min_clearance_m: f64,
-    /// Median of the runs' median MPC step times, median of their 99th percentiles, maximum of their
-    /// maxima [µs].
+    /// Median of the runs' median MPC step times, median of their 99th percentiles, maximum of
+    /// their maxima [µs].
     pub mpc_step_us: Spread,
     /// Every run that did not succeed, in seed order.
     pub failures: Vec<Failure>,

@@ -207,6 +207,7 @@ pub enum QpStatus {
 /// Statistics of one solve.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpStats {
+    /// How the solve ended.
     pub status: QpStatus,
     /// Solver iterations (active-set: constraint additions + removals; clarabel: IPM iterations).
     pub iterations: usize,
