@@ -79,8 +79,8 @@ enum Command {
         #[arg(long)]
         json: bool,
         /// Only this backend (active-set or clarabel).
-        #[arg(long)]
-        solver: Option<String>,
+        #[arg(long, value_enum)]
+        solver: Option<twin::control::SolverKind>,
         /// Only this horizon (1, 5 or 10 have thesis numbers; any M ≥ 1 runs).
         #[arg(long)]
         horizon: Option<usize>,
@@ -299,7 +299,7 @@ fn run(cli: Cli) -> twin::Result<u8> {
             horizon,
         } => {
             let solvers = match solver {
-                Some(s) => vec![s.parse::<twin::control::SolverKind>()?],
+                Some(s) => vec![s],
                 None => vec![
                     twin::control::SolverKind::ActiveSet,
                     twin::control::SolverKind::Clarabel,
@@ -337,6 +337,19 @@ fn run(cli: Cli) -> twin::Result<u8> {
     Ok(0)
 }
 
+/// A command-line error of clap as one line, like every other error of `twin`: its first
+/// paragraph (the message and, for a bad enum value, the possible values), without the usage
+/// and the hint that follow.
+fn one_line(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let first: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.is_empty())
+        .collect();
+    first.join(" ")
+}
+
 fn main() -> ExitCode {
     // Mesa's Vulkan device-select layer prints "XDG_RUNTIME_DIR is invalid" twice per instance on
     // a headless machine, and selects nothing the renderer needs: silence it. Set here, before
@@ -346,7 +359,15 @@ fn main() -> ExitCode {
     {
         std::env::set_var("NODEVICE_SELECT", "1");
     }
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // --help and --version print to stdout and exit 0.
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            eprintln!("{}", one_line(&e));
+            return ExitCode::from(2);
+        }
+    };
     match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {

@@ -458,6 +458,7 @@ impl PerceptionParams {
 
 /// Which points of each link the obstacle velocity dampers act on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum LinkModel {
     /// The thesis' link points: the origin of frame i (i = 1…6) with its Jacobian.

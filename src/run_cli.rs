@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use twin::control::SolverKind;
 use twin::params::LinkModel;
 use twin::render::frames::FrameOptions;
-use twin::render::{parse_camera, parse_size, FrameRecorder};
+use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{write_distances, write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
@@ -21,11 +21,11 @@ use twin::{Error, Result};
 pub struct RunFlags {
     /// Plant: `physics` (Rapier multibody with servo motors) or `ideal` (the thesis' double
     /// integrator).
-    #[arg(long, default_value = "physics")]
-    pub plant: String,
+    #[arg(long, value_enum, default_value = "physics")]
+    pub plant: PlantKind,
     /// QP backend of the IK-MPC: `active-set` or `clarabel`.
-    #[arg(long, default_value = "active-set")]
-    pub solver: String,
+    #[arg(long, value_enum, default_value = "active-set")]
+    pub solver: SolverKind,
     /// MPC horizon M.
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -33,8 +33,8 @@ pub struct RunFlags {
     #[arg(long, default_value = "step")]
     pub lidar_period: String,
     /// Obstacle dampers on `joint-origins` (the thesis' link points) or `segments` (link bodies).
-    #[arg(long)]
-    pub link_model: Option<String>,
+    #[arg(long, value_enum)]
+    pub link_model: Option<LinkModel>,
     /// Goal tolerance [m].
     #[arg(long, default_value_t = 0.01)]
     pub goal_tolerance: f64,
@@ -51,26 +51,8 @@ pub struct RunFlags {
 impl RunFlags {
     pub fn config(&self) -> Result<RunConfig> {
         let mut c = RunConfig::default();
-        c.plant = match self.plant.as_str() {
-            "physics" => PlantKind::Physics,
-            "ideal" => PlantKind::Ideal,
-            other => {
-                return Err(Error::invalid(
-                    "--plant",
-                    format!("'{other}' is not physics or ideal"),
-                ))
-            }
-        };
-        c.solver = match self.solver.as_str() {
-            "active-set" => SolverKind::ActiveSet,
-            "clarabel" => SolverKind::Clarabel,
-            other => {
-                return Err(Error::invalid(
-                    "--solver",
-                    format!("'{other}' is not active-set or clarabel"),
-                ))
-            }
-        };
+        c.plant = self.plant;
+        c.solver = self.solver;
         if let Some(m) = self.horizon {
             if !(1..=50).contains(&m) {
                 return Err(Error::invalid(
@@ -92,17 +74,8 @@ impl RunFlags {
                 }
             },
         };
-        if let Some(m) = &self.link_model {
-            c.mpc.link_model = match m.as_str() {
-                "joint-origins" => LinkModel::JointOrigins,
-                "segments" => LinkModel::Segments,
-                other => {
-                    return Err(Error::invalid(
-                        "--link-model",
-                        format!("'{other}' is not joint-origins or segments"),
-                    ))
-                }
-            };
+        if let Some(m) = self.link_model {
+            c.mpc.link_model = m;
         }
         c.goal_tolerance = self.goal_tolerance;
         c.time_limit = self.time_limit;
@@ -137,9 +110,10 @@ pub struct RunArgs {
         long,
         value_name = "VIEW",
         default_value = "iso",
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        value_parser = parse_camera
     )]
-    pub camera: String,
+    pub camera: CameraSpec,
     /// Output folder for summary.json and trajectory.csv (default: the frames folder, or out/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -188,7 +162,6 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     // Frame flags are checked whether or not --frames is given; the adapter is only created
     // with --frames, and before the run, so a machine without one fails at once.
     let (width, height) = parse_size(&args.size)?;
-    let camera = parse_camera(&args.camera)?;
     if args.frame_every == 0 {
         return Err(Error::invalid("--frame-every", "0 must be at least 1"));
     }
@@ -198,7 +171,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             every: args.frame_every,
             width,
             height,
-            camera,
+            camera: args.camera.clone(),
         })?),
         None => None,
     };

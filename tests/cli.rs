@@ -167,3 +167,52 @@ fn bench_quick_json_lists_every_figure() {
         "x"
     );
 }
+
+/// A scratch folder of this test process.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("twin-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn enum_flags_take_their_names_and_reject_others_in_one_line() {
+    let dir = scratch("enums");
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = twin(&[
+        "--scenario",
+        "circle",
+        "--time-limit",
+        "0.02",
+        "--out",
+        d,
+        "--json",
+        "--plant",
+        "ideal",
+        "--solver",
+        "clarabel",
+        "--link-model",
+        "joint-origins",
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
+    assert_eq!(v["config"]["plant"], "ideal");
+    assert_eq!(v["config"]["solver"], "clarabel");
+    assert_eq!(v["config"]["mpc"]["link_model"], "joint-origins");
+    let _ = std::fs::remove_dir_all(&dir);
+    for (flag, bad, names) in [
+        ("--plant", "quantum", "physics, ideal"),
+        ("--solver", "magic", "active-set, clarabel"),
+        ("--link-model", "points", "joint-origins, segments"),
+    ] {
+        let (code, out, err) = twin(&["--scenario", "circle", flag, bad]);
+        assert_eq!(code, 2, "{flag}: {err}");
+        assert!(out.is_empty(), "{flag}: nothing on stdout");
+        assert_eq!(err.lines().count(), 1, "{flag}: one line: {err}");
+        assert!(
+            err.starts_with("error:") && err.contains(flag) && err.contains(bad),
+            "{flag}: {err}"
+        );
+        assert!(err.contains(names), "{flag}: the possible values: {err}");
+    }
+}

@@ -27,7 +27,7 @@ pub struct Camera {
 }
 
 /// The named views of `--camera`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
     /// MATLAB's default 3-D view (azimuth −37.5°, elevation 30°), as in the thesis' figures.
     Iso,
@@ -117,11 +117,8 @@ pub fn parse_camera(s: &str) -> Result<CameraSpec> {
             format!("'{s}' {why} (expected iso, top, side, EX,EY,EZ or EX,EY,EZ:TX,TY,TZ)"),
         )
     };
-    match s.trim() {
-        "iso" => return Ok(CameraSpec::Preset(Preset::Iso)),
-        "top" => return Ok(CameraSpec::Preset(Preset::Top)),
-        "side" => return Ok(CameraSpec::Preset(Preset::Side)),
-        _ => {}
+    if let Ok(p) = <Preset as clap::ValueEnum>::from_str(s.trim(), false) {
+        return Ok(CameraSpec::Preset(p));
     }
     let point = |p: &str| -> Result<Point3<f64>> {
         let v: Vec<f64> = p

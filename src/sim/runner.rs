@@ -29,6 +29,7 @@ use crate::{Error, Result};
 
 /// Which plant closes the loop.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum PlantKind {
     /// The Rapier multibody with servo motors (the twin).

@@ -230,6 +230,7 @@ pub trait QpSolver {
 
 /// Which backend to use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum SolverKind {
     /// Dense Goldfarb–Idnani dual active-set method, warm-started ([`ActiveSet`]).
