@@ -56,7 +56,11 @@ enum Command {
         json: bool,
     },
     /// Print every run setting with its default as TOML (the keys `--set KEY=VALUE` takes).
-    Config,
+    Config {
+        /// Print this preset's settings instead of the defaults: `default` or `thesis`.
+        #[arg(long, value_enum, value_name = "NAME")]
+        preset: Option<twin::sim::Preset>,
+    },
     /// Compute the feasible workspace W (Algorithm 2.2) and write it as JSON.
     Workspace {
         /// URDF file to use instead of the built-in MyCobot280.
@@ -137,8 +141,8 @@ fn run(cli: Cli) -> twin::Result<u8> {
     };
     match command {
         Command::Validate(args) => return run_cli::run_validate(&args),
-        Command::Config => {
-            let c = twin::sim::RunConfig::default();
+        Command::Config { preset } => {
+            let c = twin::sim::RunConfig::preset(preset.unwrap_or_default());
             let text = toml::to_string_pretty(&c)
                 .map_err(|e| twin::Error::invalid("config", e.to_string()))?;
             print!("{text}");

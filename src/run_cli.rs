@@ -12,32 +12,40 @@ use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{write_distances, write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
-use twin::sim::{run, PlantKind, RunConfig};
+use twin::sim::{run, PlantKind, Preset, RunConfig};
 use twin::world::Scenario;
 use twin::{Error, Result};
 
-/// Flags shared by a single run and `validate`.
+/// Flags shared by a single run and `validate`. They apply in this order: `--preset`, then the
+/// named flags that are given (an absent one leaves the preset's value), then the `--set`
+/// pairs; the result is validated last.
 #[derive(Args, Clone, Debug)]
 pub struct RunFlags {
+    /// Start from these settings: `default` (the twin's) or `thesis` (the thesis as printed;
+    /// `twin config --preset thesis` lists them).
+    #[arg(long, value_enum, value_name = "NAME")]
+    pub preset: Option<Preset>,
     /// Plant: `physics` (Rapier multibody with servo motors) or `ideal` (the thesis' double
-    /// integrator).
-    #[arg(long, value_enum, default_value = "physics")]
-    pub plant: PlantKind,
-    /// QP backend of the IK-MPC: `active-set` or `clarabel`.
-    #[arg(long, value_enum, default_value = "active-set")]
-    pub solver: SolverKind,
-    /// MPC horizon M.
+    /// integrator) [default: the preset's, physics].
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantKind>,
+    /// QP backend of the IK-MPC: `active-set` or `clarabel` [default: the preset's, active-set].
+    #[arg(long, value_enum)]
+    pub solver: Option<SolverKind>,
+    /// MPC horizon M [default: the preset's, 5].
     #[arg(long)]
     pub horizon: Option<usize>,
-    /// LiDAR refresh period τ_Li [s], or `step` (or 0) to scan every control step.
-    #[arg(long, default_value = "step")]
-    pub lidar_period: String,
-    /// Obstacle dampers on `joint-origins` (the thesis' link points) or `segments` (link bodies).
+    /// LiDAR refresh period τ_Li [s], or `step` (or 0) to scan every control step [default: the
+    /// preset's: step, or 0.5 with `--preset thesis`].
+    #[arg(long)]
+    pub lidar_period: Option<String>,
+    /// Obstacle dampers on `joint-origins` (the thesis' link points) or `segments` (link bodies)
+    /// [default: the preset's: segments, or joint-origins with `--preset thesis`].
     #[arg(long, value_enum)]
     pub link_model: Option<LinkModel>,
-    /// Goal tolerance [m].
-    #[arg(long, default_value_t = 0.01)]
-    pub goal_tolerance: f64,
+    /// Goal tolerance [m] [default: the preset's, 0.01].
+    #[arg(long)]
+    pub goal_tolerance: Option<f64>,
     /// Time limit [s] (default: the scenario's).
     #[arg(long)]
     pub time_limit: Option<f64>,
@@ -49,10 +57,15 @@ pub struct RunFlags {
 }
 
 impl RunFlags {
+    /// The run settings: the preset, the named flags given, the `--set` pairs, validated.
     pub fn config(&self) -> Result<RunConfig> {
-        let mut c = RunConfig::default();
-        c.plant = self.plant;
-        c.solver = self.solver;
+        let mut c = RunConfig::preset(self.preset.unwrap_or_default());
+        if let Some(p) = self.plant {
+            c.plant = p;
+        }
+        if let Some(s) = self.solver {
+            c.solver = s;
+        }
         if let Some(m) = self.horizon {
             if !(1..=50).contains(&m) {
                 return Err(Error::invalid(
@@ -62,28 +75,37 @@ impl RunFlags {
             }
             c.mpc.horizon = m;
         }
-        c.lidar.period = match self.lidar_period.as_str() {
-            "step" => 0.0,
-            s => match s.parse::<f64>() {
-                Ok(p) if p.is_finite() && p >= 0.0 => p,
-                _ => {
-                    return Err(Error::invalid(
-                        "--lidar-period",
-                        format!("'{s}' is not a positive number of seconds or 'step'"),
-                    ))
-                }
-            },
-        };
+        if let Some(s) = &self.lidar_period {
+            c.lidar.period = parse_lidar_period(s)?;
+        }
         if let Some(m) = self.link_model {
             c.mpc.link_model = m;
         }
-        c.goal_tolerance = self.goal_tolerance;
-        c.time_limit = self.time_limit;
+        if let Some(g) = self.goal_tolerance {
+            c.goal_tolerance = g;
+        }
+        if let Some(t) = self.time_limit {
+            c.time_limit = Some(t);
+        }
         for kv in &self.set {
             c.set_pair(kv)?;
         }
         c.validate()?;
         Ok(c)
+    }
+}
+
+/// `--lidar-period`: `step` (0: every control step) or a non-negative number of seconds.
+fn parse_lidar_period(s: &str) -> Result<f64> {
+    match s {
+        "step" => Ok(0.0),
+        s => match s.parse::<f64>() {
+            Ok(p) if p.is_finite() && p >= 0.0 => Ok(p),
+            _ => Err(Error::invalid(
+                "--lidar-period",
+                format!("'{s}' is not a positive number of seconds or 'step'"),
+            )),
+        },
     }
 }
 

@@ -216,3 +216,95 @@ fn enum_flags_take_their_names_and_reject_others_in_one_line() {
         assert!(err.contains(names), "{flag}: the possible values: {err}");
     }
 }
+
+/// The lines of TOML section `[name]` of `text` (up to the next section).
+fn toml_section<'a>(text: &'a str, name: &str) -> Vec<&'a str> {
+    let head = format!("[{name}]");
+    text.lines()
+        .skip_while(|l| l.trim() != head)
+        .skip(1)
+        .take_while(|l| !l.trim_start().starts_with('['))
+        .collect()
+}
+
+#[test]
+fn config_prints_a_preset() {
+    let (code, out, err) = twin(&["config", "--preset", "thesis"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        toml_section(&out, "lidar").contains(&"period = 0.5"),
+        "[lidar] period of the thesis: {out}"
+    );
+    assert!(
+        toml_section(&out, "mpc").contains(&"link_model = \"joint-origins\""),
+        "[mpc] link_model of the thesis: {out}"
+    );
+    let thesis: toml::Value = toml::from_str(&out).expect("valid TOML");
+    let (code, out, _) = twin(&["config"]);
+    assert_eq!(code, 0);
+    assert!(
+        toml_section(&out, "lidar").contains(&"period = 0.0"),
+        "{out}"
+    );
+    let default: toml::Value = toml::from_str(&out).expect("valid TOML");
+    assert_ne!(thesis, default);
+    let (_, named, _) = twin(&["config", "--preset", "default"]);
+    assert_eq!(named, out, "--preset default is the default");
+}
+
+#[test]
+fn run_flags_start_from_the_preset() {
+    let dir = scratch("preset");
+    let d = dir.to_str().unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["--scenario", "circle", "--time-limit", "0.04", "--out", d];
+        args.extend_from_slice(&["--json", "--preset", "thesis"]);
+        args.extend_from_slice(extra);
+        let (code, out, err) = twin(&args);
+        assert!(code == 0 || code == 1, "{extra:?}: {err}");
+        let file = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+        let v: serde_json::Value = serde_json::from_str(&file).unwrap();
+        let printed: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        assert_eq!(v, printed, "{extra:?}: the printed summary is the file's");
+        v
+    };
+    // An absent flag leaves the preset's value.
+    let v = run(&[]);
+    assert_eq!(v["lidar_period_s"], 0.5);
+    assert_eq!(v["config"]["lidar"]["period"], 0.5);
+    assert_eq!(v["config"]["mpc"]["link_model"], "joint-origins");
+    assert_eq!(v["config"]["planner"]["inflate_returns"], false);
+    // A named flag overrides the preset, and --set overrides both.
+    let v = run(&["--lidar-period", "0.25", "--link-model", "segments"]);
+    assert_eq!(v["lidar_period_s"], 0.25);
+    assert_eq!(v["config"]["mpc"]["link_model"], "segments");
+    let v = run(&["--lidar-period", "0.25", "--set", "lidar.period=0.1"]);
+    assert_eq!(v["lidar_period_s"], 0.1);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_unknown_preset_exits_2_with_one_line() {
+    for args in [
+        vec!["config", "--preset", "nope"],
+        vec!["--scenario", "circle", "--preset", "nope"],
+        vec![
+            "validate",
+            "--scenario",
+            "circle",
+            "--seeds",
+            "0..1",
+            "--preset",
+            "nope",
+        ],
+    ] {
+        let (code, out, err) = twin(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(out.is_empty(), "{args:?}: nothing on stdout");
+        assert_eq!(err.lines().count(), 1, "{args:?}: one line: {err}");
+        assert!(
+            err.starts_with("error:") && err.contains("--preset") && err.contains("nope"),
+            "{args:?}: {err}"
+        );
+    }
+}
