@@ -1,6 +1,7 @@
 //! `twin`: the command line of the MyCobot280 digital twin (see INTERFACE.md). It parses, calls
 //! the library, prints a short summary (or JSON with `--json`) and maps errors to exit codes:
-//! 0 success, 1 task failed, 2 bad input.
+//! 0 success, 1 task failed, 2 bad input, 3 a failure that is not the input's fault (writing
+//! output, a render failing mid-run, an internal error; the table: `twin::error`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -143,15 +144,15 @@ fn run(cli: Cli) -> twin::Result<u8> {
         Command::Validate(args) => return run_cli::run_validate(&args),
         Command::Config { preset } => {
             let c = twin::sim::RunConfig::preset(preset.unwrap_or_default());
-            let text = toml::to_string_pretty(&c)
-                .map_err(|e| twin::Error::invalid("config", e.to_string()))?;
+            let text =
+                toml::to_string_pretty(&c).map_err(|e| twin::Error::serialize("config", e))?;
             print!("{text}");
         }
         Command::Bench { json, quick } => {
             let report = twin::bench::run_all(&twin::bench::BenchOptions { quick })?;
             if json {
                 let text = serde_json::to_string(&report)
-                    .map_err(|e| twin::Error::invalid("bench", e.to_string()))?;
+                    .map_err(|e| twin::Error::serialize("bench", e))?;
                 println!("{text}");
             } else {
                 print!("{}", report.table());
@@ -283,11 +284,8 @@ fn run(cli: Cli) -> twin::Result<u8> {
                 full
             };
             let text =
-                serde_json::to_string(&ws).map_err(|e| twin::Error::Geometry(e.to_string()))?;
-            std::fs::write(&out, text).map_err(|source| twin::Error::Io {
-                path: out.clone(),
-                source,
-            })?;
+                serde_json::to_string(&ws).map_err(|e| twin::Error::serialize("workspace", e))?;
+            std::fs::write(&out, text).map_err(|e| twin::Error::write(&out, e))?;
             eprintln!(
                 "workspace: step {step} rad, {} configurations sampled in {dt:.2} s; {} vertices, {} half-spaces, inset {:.2} mm -> {}",
                 ws.samples,
@@ -331,7 +329,7 @@ fn run(cli: Cli) -> twin::Result<u8> {
             }
             if json {
                 let text = serde_json::to_string(&report)
-                    .map_err(|e| twin::Error::Geometry(e.to_string()))?;
+                    .map_err(|e| twin::Error::serialize("ik-bench", e))?;
                 println!("{text}");
             } else {
                 print!("{}", report.table());

@@ -256,8 +256,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string(&result.summary)
-                .map_err(|e| Error::invalid("summary", e.to_string()))?
+            serde_json::to_string(&result.summary).map_err(|e| Error::serialize("summary", e))?
         );
     } else {
         print!("{}", result.summary.text());
@@ -320,7 +319,7 @@ pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string(&rep).map_err(|e| Error::invalid("report", e.to_string()))?
+            serde_json::to_string(&rep).map_err(|e| Error::serialize("report", e))?
         );
     } else {
         print!("{}", rep.table());

@@ -308,3 +308,115 @@ fn an_unknown_preset_exits_2_with_one_line() {
         );
     }
 }
+
+#[test]
+fn exit_codes_tell_bad_input_from_other_failures() {
+    use twin::Error;
+    let io = || std::io::Error::other("test");
+    let cases: Vec<(Error, i32)> = vec![
+        (
+            Error::Io {
+                path: "in.toml".into(),
+                source: io(),
+            },
+            2,
+        ),
+        (
+            Error::UrdfParse {
+                origin: "a.urdf".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (
+            Error::Chain {
+                origin: "a.urdf".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (
+            Error::JointValue {
+                joint: 5,
+                name: "joint5".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (Error::invalid("--horizon", "m"), 2),
+        (
+            Error::Scenario {
+                file: "f".into(),
+                field: "k".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (Error::Geometry("m".into()), 2),
+        (Error::Render("no graphics adapter".into()), 2),
+        (Error::write("out/summary.json", io()), 3),
+        (Error::serialize("summary", "m"), 3),
+        (Error::RenderFailed("device lost".into()), 3),
+        (Error::Internal("m".into()), 3),
+    ];
+    for (e, code) in cases {
+        assert_eq!(e.exit_code(), code, "{e}");
+    }
+    assert!(Error::Io {
+        path: "in.toml".into(),
+        source: io()
+    }
+    .to_string()
+    .starts_with("cannot read in.toml"));
+    assert!(Error::write("out/x", io())
+        .to_string()
+        .starts_with("cannot write out/x"));
+}
+
+#[test]
+fn an_unwritable_output_exits_3_and_a_missing_input_2() {
+    // A regular file where a folder should be: nothing can be created below it.
+    let dir = scratch("unwritable");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let below = file.join("sub");
+    let below = below.to_str().unwrap();
+    let ok_out = dir.join("out");
+    let ok_out = ok_out.to_str().unwrap();
+    let run = [
+        "--scenario",
+        "circle",
+        "--plant",
+        "ideal",
+        "--time-limit",
+        "0.02",
+    ];
+    for (args, what) in [
+        (vec!["--out", below], "--out"),
+        (vec!["--out", ok_out, "--export-qp", below], "--export-qp"),
+        (
+            vec!["workspace", "--step", "1.0", "--out", below],
+            "workspace --out",
+        ),
+    ] {
+        let args: Vec<&str> = if args[0] == "workspace" {
+            args
+        } else {
+            run.iter().copied().chain(args).collect()
+        };
+        let (code, _, err) = twin(&args);
+        assert_eq!(code, 3, "{what}: {err}");
+        let last = err.lines().last().unwrap_or("");
+        assert!(
+            last.starts_with("error: cannot write") && last.contains("a-file"),
+            "{what}: {err}"
+        );
+    }
+    let missing = dir.join("missing.toml");
+    let m = missing.to_str().unwrap();
+    let (code, _, err) = twin(&["fk", "--urdf", m, "0", "0", "0", "0", "0", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with("error: cannot read"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

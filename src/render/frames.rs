@@ -100,7 +100,7 @@ pub fn snapshot_of_run(name: &str, steps: usize) -> Result<Snapshot> {
         }
         true
     })?;
-    snap.ok_or_else(|| Error::Render(format!("scenario {name} ended before its first step")))
+    snap.ok_or_else(|| Error::Internal(format!("scenario {name} ended before its first step")))
 }
 
 fn write_frame(
@@ -139,10 +139,7 @@ impl FrameRecorder {
             return Err(Error::invalid("--frame-every", "0 must be at least 1"));
         }
         let mut renderer = Renderer::new(options.width, options.height)?;
-        std::fs::create_dir_all(&options.dir).map_err(|source| Error::Io {
-            path: options.dir.clone(),
-            source,
-        })?;
+        std::fs::create_dir_all(&options.dir).map_err(|e| Error::write(&options.dir, e))?;
         let (tx, rx) = sync_channel::<Job>(QUEUE_FRAMES);
         let spec = options.camera.clone();
         let worker = std::thread::Builder::new()
@@ -163,7 +160,7 @@ impl FrameRecorder {
                 }
                 Ok(stats)
             })
-            .map_err(|e| Error::Render(format!("cannot start the frame thread: {e}")))?;
+            .map_err(|e| Error::Internal(format!("cannot start the frame thread: {e}")))?;
         Ok(FrameRecorder {
             options,
             tx: Some(tx),
@@ -220,7 +217,7 @@ impl FrameRecorder {
         match self.worker.take() {
             Some(h) => h
                 .join()
-                .map_err(|_| Error::Render("the frame thread panicked".into()))?,
+                .map_err(|_| Error::RenderFailed("the frame thread panicked".into()))?,
             None => Ok(FrameStats::default()),
         }
     }

@@ -1,5 +1,6 @@
 //! The GPU side of the off-screen renderer: instance, adapter and device (with an error handler
-//! that turns wgpu validation errors into [`Error::Render`] instead of panics), the render
+//! that turns wgpu validation errors into [`Error::Render`] or [`Error::RenderFailed`] instead of
+//! panics), the render
 //! targets (multisampled colour, resolve texture, depth) and the read-back of a finished frame
 //! into tightly packed RGBA rows.
 
@@ -111,11 +112,18 @@ impl Gpu {
         )
     }
 
-    /// The first wgpu error reported since the last call, as an [`Error::Render`].
+    /// The first wgpu error reported since the last call, as an [`Error::Render`] (the
+    /// renderer cannot start).
     pub fn check(&self) -> Result<()> {
+        self.check_as(Error::Render)
+    }
+
+    /// The first wgpu error reported since the last call, as `make` makes it
+    /// ([`Error::RenderFailed`] once frames are being drawn).
+    pub fn check_as(&self, make: fn(String) -> Error) -> Result<()> {
         let taken = self.errors.lock().ok().and_then(|mut e| e.take());
         match taken {
-            Some(e) => Err(Error::Render(format!("wgpu error: {e}"))),
+            Some(e) => Err(make(format!("wgpu error: {e}"))),
             None => Ok(()),
         }
     }
@@ -260,18 +268,18 @@ impl Target {
         });
         gpu.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Render(format!("waiting for the frame: {e}")))?;
+            .map_err(|e| Error::RenderFailed(format!("waiting for the frame: {e}")))?;
         rx.recv()
-            .map_err(|_| Error::Render("the read-back was dropped".into()))?
-            .map_err(|e| Error::Render(format!("mapping the read-back buffer: {e}")))?;
+            .map_err(|_| Error::RenderFailed("the read-back was dropped".into()))?
+            .map_err(|e| Error::RenderFailed(format!("mapping the read-back buffer: {e}")))?;
         let pixels = {
             let view = slice
                 .get_mapped_range()
-                .map_err(|e| Error::Render(format!("reading the frame: {e}")))?;
+                .map_err(|e| Error::RenderFailed(format!("reading the frame: {e}")))?;
             unpad_rows(&view, self.width, self.height, self.padded_row)
         };
         self.readback.unmap();
-        gpu.check()?;
+        gpu.check_as(Error::RenderFailed)?;
         Ok(pixels)
     }
 }

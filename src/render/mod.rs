@@ -64,10 +64,7 @@ impl Frame {
     /// Writes the frame as a PNG file.
     pub fn write_png(&self, path: &Path) -> Result<()> {
         let bytes = self.encode_png()?;
-        std::fs::write(path, bytes).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })
+        std::fs::write(path, bytes).map_err(|e| Error::write(path, e))
     }
 }
 
@@ -78,7 +75,9 @@ pub fn encode_png(rgba: &[u8], width: u32, height: u32) -> Result<Vec<u8>> {
     let mut out = Vec::with_capacity(rgba.len() / 4);
     PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Sub)
         .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
-        .map_err(|e| Error::Render(format!("PNG encoding of a {width}x{height} frame: {e}")))?;
+        .map_err(|e| {
+            Error::RenderFailed(format!("PNG encoding of a {width}x{height} frame: {e}"))
+        })?;
     Ok(out)
 }
 

@@ -149,10 +149,7 @@ pub struct QpExporter {
 }
 
 fn io_err(path: &Path, source: std::io::Error) -> Error {
-    Error::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    Error::write(path, source)
 }
 
 impl QpExporter {
@@ -182,8 +179,7 @@ impl QpExporter {
         }
         let rec = QpRecord::of(k, t_s, view);
         let path = self.dir.join(format!("qp_{k:05}.json"));
-        let text =
-            serde_json::to_string(&rec).map_err(|e| Error::invalid("QP export", e.to_string()))?;
+        let text = serde_json::to_string(&rec).map_err(|e| Error::serialize("QP export", e))?;
         std::fs::write(&path, text).map_err(|e| io_err(&path, e))?;
         self.written += 1;
         Ok(())

@@ -320,18 +320,14 @@ impl RunSummary {
 }
 
 fn io_err(path: &Path, source: std::io::Error) -> Error {
-    Error::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    Error::write(path, source)
 }
 
 /// Writes `summary.json` into `dir` (created if needed).
 pub fn write_summary(dir: &Path, s: &RunSummary) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let path = dir.join("summary.json");
-    let text =
-        serde_json::to_string_pretty(s).map_err(|e| Error::invalid("summary", e.to_string()))?;
+    let text = serde_json::to_string_pretty(s).map_err(|e| Error::serialize("summary", e))?;
     std::fs::write(&path, text + "\n").map_err(|e| io_err(&path, e))
 }
 
