@@ -3,7 +3,7 @@
 //! 0 success, 1 task failed, 2 bad input, 3 a failure that is not the input's fault (writing
 //! output, a render failing mid-run, an internal error; the table: `twin::error`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -142,201 +142,229 @@ fn run(cli: Cli) -> twin::Result<u8> {
     };
     match command {
         Command::Validate(args) => return run_cli::run_validate(&args),
-        Command::Config { preset } => {
-            let c = twin::sim::RunConfig::preset(preset.unwrap_or_default());
-            let text =
-                toml::to_string_pretty(&c).map_err(|e| twin::Error::serialize("config", e))?;
-            print!("{text}");
-        }
-        Command::Bench { json, quick } => {
-            let report = twin::bench::run_all(&twin::bench::BenchOptions { quick })?;
-            if json {
-                let text = serde_json::to_string(&report)
-                    .map_err(|e| twin::Error::serialize("bench", e))?;
-                println!("{text}");
-            } else {
-                print!("{}", report.table());
-            }
-        }
-        Command::Report { out, json } => {
-            let written = twin::report::report(&out)?;
-            if json {
-                let figs: Vec<_> = written
-                    .iter()
-                    .map(|w| {
-                        serde_json::json!({
-                            "path": w.path.display().to_string(),
-                            "width": w.size.0,
-                            "height": w.size.1,
-                        })
-                    })
-                    .collect();
-                println!("{}", serde_json::json!({ "figures": figs }));
-            } else {
-                for w in &written {
-                    println!("wrote {} ({}×{})", w.path.display(), w.size.0, w.size.1);
-                }
-            }
-        }
-        Command::Fk { urdf, json, q } => {
-            let chain = load_chain(&urdf)?;
-            chain.check_configuration(&q)?;
-            let fk = chain.fk(&JointVector::from_column_slice(&q));
-            let p = fk.ee_position();
-            let a = fk.ee_zyz();
-            if json {
-                let v = serde_json::json!({"position": [p.x, p.y, p.z], "zyz": [a.x, a.y, a.z]});
-                println!("{v}");
-            } else {
-                println!("end effector ({}, frame '{}')", chain.name, chain.ee_link);
-                println!(
-                    "  position [m]   x {:+.6}  y {:+.6}  z {:+.6}",
-                    p.x, p.y, p.z
-                );
-                println!(
-                    "  ZYZ [rad]    phi {:+.6} theta {:+.6} psi {:+.6}",
-                    a.x, a.y, a.z
-                );
-            }
-        }
+        Command::Config { preset } => config(preset)?,
+        Command::Bench { json, quick } => bench(json, quick)?,
+        Command::Report { out, json } => report(&out, json)?,
+        Command::Fk { urdf, json, q } => fk(&urdf, json, &q)?,
         Command::Scenarios {
             check: Some(name),
             seed,
             json,
-        } => {
-            let scenario = Scenario::resolve(&name)?;
-            let world = scenario.instantiate(seed)?;
-            if json {
-                let mut v = scenario_json(&scenario);
-                v["file"] = serde_json::json!(scenario.source);
-                v["seed"] = serde_json::json!(world.seed);
-                v["obstacles"] = serde_json::json!(world
-                    .obstacles
-                    .iter()
-                    .map(|o| serde_json::json!({
-                        "name": o.name,
-                        "position": o.pose.translation.vector.as_slice(),
-                        "parts": o.parts.len(),
-                        "moving": o.is_moving(),
-                    }))
-                    .collect::<Vec<_>>());
-                println!("{v}");
-            } else {
-                println!(
-                    "{}: valid ({}), seed {}, {} obstacles",
-                    scenario.name,
-                    scenario.source,
-                    world.seed,
-                    world.obstacles.len()
-                );
-                for o in &world.obstacles {
-                    let p = o.pose.translation.vector;
-                    println!(
-                        "  {:<10} at ({:+.4}, {:+.4}, {:+.4}) m, {} part(s){}",
-                        o.name,
-                        p.x,
-                        p.y,
-                        p.z,
-                        o.parts.len(),
-                        if o.is_moving() { ", moving" } else { "" }
-                    );
-                }
-            }
-        }
-        Command::Scenarios { json, .. } => {
-            let list: Vec<Scenario> = Scenario::builtin_names()
-                .into_iter()
-                .filter_map(Scenario::builtin)
-                .collect();
-            if json {
-                let items: Vec<_> = list.iter().map(scenario_json).collect();
-                println!("{}", serde_json::json!({ "scenarios": items }));
-            } else {
-                for s in &list {
-                    println!(
-                        "{:<10} {} ({} fixed + {} random obstacles)",
-                        s.name,
-                        s.description,
-                        s.obstacles.len(),
-                        s.random_count()
-                    );
-                }
-            }
-        }
+        } => check_scenario(&name, seed, json)?,
+        Command::Scenarios { json, .. } => list_scenarios(json),
         Command::Workspace {
             urdf,
             step,
             directions,
             out,
-        } => {
-            let chain = load_chain(&urdf)?;
-            let t0 = std::time::Instant::now();
-            let full = Workspace::sample(&chain, step)?;
-            let dt = t0.elapsed().as_secs_f64();
-            eprintln!(
-                "full hull: {} vertices, {} half-spaces",
-                full.vertices.len(),
-                full.normals.len()
-            );
-            let ws = if directions > 0 {
-                full.simplified(directions)?
-            } else {
-                full
-            };
-            let text =
-                serde_json::to_string(&ws).map_err(|e| twin::Error::serialize("workspace", e))?;
-            std::fs::write(&out, text).map_err(|e| twin::Error::write(&out, e))?;
-            eprintln!(
-                "workspace: step {step} rad, {} configurations sampled in {dt:.2} s; {} vertices, {} half-spaces, inset {:.2} mm -> {}",
-                ws.samples,
-                ws.vertices.len(),
-                ws.normals.len(),
-                ws.max_inset_m * 1e3,
-                out.display()
-            );
-        }
+        } => workspace(&urdf, step, directions, &out)?,
         Command::IkBench {
             json,
             solver,
             horizon,
-        } => {
-            let solvers = match solver {
-                Some(s) => vec![s],
-                None => vec![
-                    twin::control::SolverKind::ActiveSet,
-                    twin::control::SolverKind::Clarabel,
-                ],
-            };
-            let horizons = match horizon {
-                Some(0) => {
-                    return Err(twin::Error::Invalid {
-                        what: "horizon".into(),
-                        message: "must be ≥ 1".into(),
-                    })
-                }
-                Some(m) => vec![m],
-                None => vec![1, 5, 10],
-            };
-            let chain = Chain::mycobot280();
-            let mut report = twin::control::ikbench::run_rows(&chain, &solvers, &horizons)?;
-            // The physics plant at M = 5 (the twin under the same experiment).
-            if horizons.contains(&5) {
-                for &s in &solvers {
-                    report
-                        .rows
-                        .extend(twin::sim::ikbench_physics::physics_rows(&chain, 5, s)?);
-                }
-            }
-            if json {
-                let text = serde_json::to_string(&report)
-                    .map_err(|e| twin::Error::serialize("ik-bench", e))?;
-                println!("{text}");
-            } else {
-                print!("{}", report.table());
-            }
-        }
+        } => ik_bench(json, solver, horizon)?,
     }
     Ok(0)
+}
+
+/// `twin config [--preset NAME]`.
+fn config(preset: Option<twin::sim::Preset>) -> twin::Result<()> {
+    let c = twin::sim::RunConfig::preset(preset.unwrap_or_default());
+    let text = toml::to_string_pretty(&c).map_err(|e| twin::Error::serialize("config", e))?;
+    print!("{text}");
+    Ok(())
+}
+
+/// `twin bench`.
+fn bench(json: bool, quick: bool) -> twin::Result<()> {
+    let report = twin::bench::run_all(&twin::bench::BenchOptions { quick })?;
+    if json {
+        let text =
+            serde_json::to_string(&report).map_err(|e| twin::Error::serialize("bench", e))?;
+        println!("{text}");
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(())
+}
+
+/// `twin report --out DIR`.
+fn report(out: &Path, json: bool) -> twin::Result<()> {
+    let written = twin::report::report(out)?;
+    if json {
+        let figs: Vec<_> = written
+            .iter()
+            .map(|w| {
+                serde_json::json!({
+                    "path": w.path.display().to_string(),
+                    "width": w.size.0,
+                    "height": w.size.1,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::json!({ "figures": figs }));
+    } else {
+        for w in &written {
+            println!("wrote {} ({}×{})", w.path.display(), w.size.0, w.size.1);
+        }
+    }
+    Ok(())
+}
+
+/// `twin fk Q1 … Q6`.
+fn fk(urdf: &Option<PathBuf>, json: bool, q: &[f64]) -> twin::Result<()> {
+    let chain = load_chain(urdf)?;
+    chain.check_configuration(q)?;
+    let fk = chain.fk(&JointVector::from_column_slice(q));
+    let p = fk.ee_position();
+    let a = fk.ee_zyz();
+    if json {
+        let v = serde_json::json!({"position": [p.x, p.y, p.z], "zyz": [a.x, a.y, a.z]});
+        println!("{v}");
+    } else {
+        println!("end effector ({}, frame '{}')", chain.name, chain.ee_link);
+        println!(
+            "  position [m]   x {:+.6}  y {:+.6}  z {:+.6}",
+            p.x, p.y, p.z
+        );
+        println!(
+            "  ZYZ [rad]    phi {:+.6} theta {:+.6} psi {:+.6}",
+            a.x, a.y, a.z
+        );
+    }
+    Ok(())
+}
+
+/// `twin scenarios --check NAME|FILE`.
+fn check_scenario(name: &str, seed: Option<u64>, json: bool) -> twin::Result<()> {
+    let scenario = Scenario::resolve(name)?;
+    let world = scenario.instantiate(seed)?;
+    if json {
+        let mut v = scenario_json(&scenario);
+        v["file"] = serde_json::json!(scenario.source);
+        v["seed"] = serde_json::json!(world.seed);
+        v["obstacles"] = serde_json::json!(world
+            .obstacles
+            .iter()
+            .map(|o| serde_json::json!({
+                "name": o.name,
+                "position": o.pose.translation.vector.as_slice(),
+                "parts": o.parts.len(),
+                "moving": o.is_moving(),
+            }))
+            .collect::<Vec<_>>());
+        println!("{v}");
+    } else {
+        println!(
+            "{}: valid ({}), seed {}, {} obstacles",
+            scenario.name,
+            scenario.source,
+            world.seed,
+            world.obstacles.len()
+        );
+        for o in &world.obstacles {
+            let p = o.pose.translation.vector;
+            println!(
+                "  {:<10} at ({:+.4}, {:+.4}, {:+.4}) m, {} part(s){}",
+                o.name,
+                p.x,
+                p.y,
+                p.z,
+                o.parts.len(),
+                if o.is_moving() { ", moving" } else { "" }
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `twin scenarios`.
+fn list_scenarios(json: bool) {
+    let list: Vec<Scenario> = Scenario::builtin_names()
+        .into_iter()
+        .filter_map(Scenario::builtin)
+        .collect();
+    if json {
+        let items: Vec<_> = list.iter().map(scenario_json).collect();
+        println!("{}", serde_json::json!({ "scenarios": items }));
+    } else {
+        for s in &list {
+            println!(
+                "{:<10} {} ({} fixed + {} random obstacles)",
+                s.name,
+                s.description,
+                s.obstacles.len(),
+                s.random_count()
+            );
+        }
+    }
+}
+
+/// `twin workspace --out FILE`.
+fn workspace(urdf: &Option<PathBuf>, step: f64, directions: usize, out: &Path) -> twin::Result<()> {
+    let chain = load_chain(urdf)?;
+    let t0 = std::time::Instant::now();
+    let full = Workspace::sample(&chain, step)?;
+    let dt = t0.elapsed().as_secs_f64();
+    eprintln!(
+        "full hull: {} vertices, {} half-spaces",
+        full.vertices.len(),
+        full.normals.len()
+    );
+    let ws = if directions > 0 {
+        full.simplified(directions)?
+    } else {
+        full
+    };
+    let text = serde_json::to_string(&ws).map_err(|e| twin::Error::serialize("workspace", e))?;
+    std::fs::write(out, text).map_err(|e| twin::Error::write(out, e))?;
+    eprintln!(
+        "workspace: step {step} rad, {} configurations sampled in {dt:.2} s; {} vertices, {} half-spaces, inset {:.2} mm -> {}",
+        ws.samples,
+        ws.vertices.len(),
+        ws.normals.len(),
+        ws.max_inset_m * 1e3,
+        out.display()
+    );
+    Ok(())
+}
+
+/// `twin ik-bench`.
+fn ik_bench(
+    json: bool,
+    solver: Option<twin::control::SolverKind>,
+    horizon: Option<usize>,
+) -> twin::Result<()> {
+    let solvers = match solver {
+        Some(s) => vec![s],
+        None => vec![
+            twin::control::SolverKind::ActiveSet,
+            twin::control::SolverKind::Clarabel,
+        ],
+    };
+    let horizons = match horizon {
+        Some(0) => return Err(twin::Error::invalid("horizon", "must be ≥ 1")),
+        Some(m) => vec![m],
+        None => vec![1, 5, 10],
+    };
+    let chain = Chain::mycobot280();
+    let mut report = twin::control::ikbench::run_rows(&chain, &solvers, &horizons)?;
+    // The physics plant at M = 5 (the twin under the same experiment).
+    if horizons.contains(&5) {
+        for &s in &solvers {
+            report
+                .rows
+                .extend(twin::sim::ikbench_physics::physics_rows(&chain, 5, s)?);
+        }
+    }
+    if json {
+        let text =
+            serde_json::to_string(&report).map_err(|e| twin::Error::serialize("ik-bench", e))?;
+        println!("{text}");
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(())
 }
 
 /// A command-line error of clap as one line, like every other error of `twin`: its first

@@ -1,7 +1,7 @@
 //! The main job of `twin` (`--scenario …`) and `twin validate`: flags → [`RunConfig`], a progress
 //! bar on stderr, the summary on stdout, `summary.json` and `trajectory.csv` in the output folder.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -12,7 +12,7 @@ use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{write_distances, write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
-use twin::sim::{run, PlantKind, Preset, RunConfig};
+use twin::sim::{run, PlantKind, Preset, RunConfig, RunResult};
 use twin::world::Scenario;
 use twin::{Error, Result};
 
@@ -181,22 +181,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         .clone()
         .or_else(|| args.frames.clone())
         .unwrap_or_else(|| PathBuf::from("out"));
-    // Frame flags are checked whether or not --frames is given; the adapter is only created
-    // with --frames, and before the run, so a machine without one fails at once.
-    let (width, height) = parse_size(&args.size)?;
-    if args.frame_every == 0 {
-        return Err(Error::invalid("--frame-every", "0 must be at least 1"));
-    }
-    let mut recorder = match &args.frames {
-        Some(dir) => Some(FrameRecorder::start(FrameOptions {
-            dir: dir.clone(),
-            every: args.frame_every,
-            width,
-            height,
-            camera: args.camera.clone(),
-        })?),
-        None => None,
-    };
+    let mut recorder = frame_recorder(args)?;
     let pb = bar(
         (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
         &scenario.name,
@@ -227,15 +212,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     if let Some(e) = export_err {
         return Err(e);
     }
-    write_summary(&out, &result.summary)?;
-    write_trajectory(&out, &result.rows)?;
-    let names: Vec<String> = result
-        .world
-        .obstacles
-        .iter()
-        .map(|o| o.name.clone())
-        .collect();
-    write_distances(&out, &names, &result.truth_steps)?;
+    write_outputs(&out, &result)?;
     let frames = match recorder {
         Some(r) => {
             let dir = r.dir().to_path_buf();
@@ -253,6 +230,50 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             stats.encode_s
         );
     }
+    print_run(args, &out, &result, exporter.as_ref())?;
+    Ok(if result.summary.success { 0 } else { 1 })
+}
+
+/// The frame recorder of `--frames`, started (None without it). The frame flags are checked
+/// whether or not --frames is given; the adapter is only created with --frames, and before the
+/// run, so a machine without one fails at once.
+fn frame_recorder(args: &RunArgs) -> Result<Option<FrameRecorder>> {
+    let (width, height) = parse_size(&args.size)?;
+    if args.frame_every == 0 {
+        return Err(Error::invalid("--frame-every", "0 must be at least 1"));
+    }
+    Ok(match &args.frames {
+        Some(dir) => Some(FrameRecorder::start(FrameOptions {
+            dir: dir.clone(),
+            every: args.frame_every,
+            width,
+            height,
+            camera: args.camera.clone(),
+        })?),
+        None => None,
+    })
+}
+
+/// `summary.json`, `trajectory.csv` and `distances.csv` of a finished run into `out`.
+fn write_outputs(out: &Path, result: &RunResult) -> Result<()> {
+    write_summary(out, &result.summary)?;
+    write_trajectory(out, &result.rows)?;
+    let names: Vec<String> = result
+        .world
+        .obstacles
+        .iter()
+        .map(|o| o.name.clone())
+        .collect();
+    write_distances(out, &names, &result.truth_steps)
+}
+
+/// The summary on stdout: JSON alone with --json, else the text and what was written.
+fn print_run(
+    args: &RunArgs,
+    out: &Path,
+    result: &RunResult,
+    exporter: Option<&QpExporter>,
+) -> Result<()> {
     if args.json {
         println!(
             "{}",
@@ -266,11 +287,11 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             out.join("trajectory.csv").display(),
             out.join("distances.csv").display()
         );
-        if let (Some(ex), Some(dir)) = (&exporter, &args.export_qp) {
+        if let (Some(ex), Some(dir)) = (exporter, &args.export_qp) {
             println!("  wrote {} QPs into {}", ex.written(), dir.display());
         }
     }
-    Ok(if result.summary.success { 0 } else { 1 })
+    Ok(())
 }
 
 /// `twin validate`.
