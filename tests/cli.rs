@@ -2,6 +2,7 @@
 
 mod common;
 use common::twin;
+use std::f64::consts::PI;
 
 #[test]
 fn fk_json_gives_position_and_zyz() {
@@ -419,4 +420,32 @@ fn an_unwritable_output_exits_3_and_a_missing_input_2() {
     assert_eq!(code, 2, "{err}");
     assert!(err.starts_with("error: cannot read"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fk_at_the_zyz_singularity_gives_psi_zero() {
+    // q2 + q3 + q4 = π/2, q5 = 0: the tool axis points up (θ = 0); −π/2: down (θ = π).
+    for (q4, theta) in [("1.5707963267948966", 0.0), ("-1.5707963267948966", PI)] {
+        let (code, out, err) = twin(&["fk", "--json", "0.3", "0", "0", q4, "0", "0.4"]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let zyz: Vec<f64> = v["zyz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(zyz[1], theta, "{out}");
+        assert_eq!(zyz[2], 0.0, "{out}");
+        // The three angles rebuild the end effector's rotation.
+        let r = twin::robot::kinematics::rotation_from_zyz(&nalgebra::Vector3::new(
+            zyz[0], zyz[1], zyz[2],
+        ));
+        let chain = twin::robot::Chain::mycobot280();
+        let q4: f64 = q4.parse().unwrap();
+        let fk = chain.fk(&twin::robot::JointVector::from_row_slice(&[
+            0.3, 0.0, 0.0, q4, 0.0, 0.4,
+        ]));
+        assert!((r - fk.ee().rotation.matrix()).amax() < 1e-12, "{out}");
+    }
 }

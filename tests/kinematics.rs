@@ -276,3 +276,130 @@ fn fk_into_matches_fk() {
         assert_eq!(buf.bodies, f.bodies);
     }
 }
+
+/// Rz(a) Ry(t) Rz(b) from nalgebra's axis-angle rotations (independent of `rotation_from_zyz`).
+fn rz_ry_rz(a: f64, t: f64, b: f64) -> Matrix3<f64> {
+    let rz = |x: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), x);
+    let ry = Rotation3::from_axis_angle(&Vector3::y_axis(), t);
+    *(rz(a) * ry * rz(b)).matrix()
+}
+
+/// Checks the convention of `zyz_from_rotation` at θ = 0 or π on `r`: θ exact, ψ = 0, and the
+/// three angles rebuild `r` to `tol`. Returns φ.
+fn check_singular(r: &Matrix3<f64>, theta: f64, tol: f64, what: &str) -> f64 {
+    let z = zyz_from_rotation(r);
+    assert_eq!(z.y, theta, "{what}: θ");
+    assert_eq!(z.z, 0.0, "{what}: ψ");
+    assert!(z.x.abs() <= std::f64::consts::PI, "{what}: φ {}", z.x);
+    let err = (rotation_from_zyz(&z) - r).amax();
+    assert!(err < tol, "{what}: rebuild error {err:e}");
+    z.x
+}
+
+/// Eq. 2.10 as printed: the arithmetic away from the singularity, which must stay bit-identical.
+fn zyz_eq_2_10(r: &Matrix3<f64>) -> Vector3<f64> {
+    let (r13, r23, r33, r31, r32) = (r[(0, 2)], r[(1, 2)], r[(2, 2)], r[(2, 0)], r[(2, 1)]);
+    Vector3::new(
+        r23.atan2(r13),
+        (r13 * r13 + r23 * r23).sqrt().atan2(r33),
+        r32.atan2(-r31),
+    )
+}
+
+/// Rz(a) Ry(0) Rz(b) = Rz(a + b) and Rz(a) Ry(π) Rz(b) = Rz(a − b) Ry(π): the convention gives
+/// ψ = 0 and φ = a + b or a − b, and the angles rebuild the rotation to 1e-12, also within
+/// 1e-13 of the singularity.
+#[test]
+fn zyz_at_the_singularity_on_synthetic_rotations() {
+    use std::f64::consts::PI;
+    let n = 48;
+    for i in 0..=n {
+        for j in 0..=n {
+            let a = -PI + 2.0 * PI * i as f64 / n as f64;
+            let b = -PI + 2.0 * PI * j as f64 / n as f64;
+            for (t, theta, phi) in [
+                (0.0, 0.0, a + b),
+                (1e-13, 0.0, a + b),
+                (PI, PI, a - b),
+                (PI - 1e-13, PI, a - b),
+            ] {
+                let what = format!("Rz({a}) Ry({t}) Rz({b})");
+                for r in [rz_ry_rz(a, t, b), rotation_from_zyz(&Vector3::new(a, t, b))] {
+                    let got = check_singular(&r, theta, 1e-12, &what);
+                    assert!(wrap_angle(got - phi).abs() < 1e-12, "{what}: φ {got}");
+                }
+            }
+        }
+    }
+}
+
+/// The MyCobot280's tool axis z6 = z5 is vertical when z4 is horizontal (q2 + q3 + q4 = ±π/2)
+/// and joint 5 is at 0: θ = 0 (tool up) for +π/2, θ = π (tool down) for −π/2. Eq. 2.10 rebuilt
+/// these from noise with errors up to 2; the convention rebuilds them to 1e-12, also with joint
+/// 5 at ±1e-13 rad from the singular value.
+#[test]
+fn zyz_at_the_singularity_of_the_mycobot280() {
+    use std::f64::consts::PI;
+    let chain = Chain::mycobot280();
+    let mut checked = [0; 2];
+    for i in 0..=20 {
+        for j in 0..=8 {
+            let q1 = -2.7 + 5.4 * i as f64 / 20.0;
+            let q2 = -1.2 + 2.4 * j as f64 / 8.0;
+            let q3 = 0.6 - 0.7 * q2;
+            let q6 = -2.9 + 0.29 * ((i + j) % 21) as f64;
+            for (k, (sum, theta)) in [(FRAC_PI_2, 0.0), (-FRAC_PI_2, PI)].into_iter().enumerate() {
+                for q5 in [0.0, 1e-13, -1e-13] {
+                    let qv = [q1, q2, q3, sum - q2 - q3, q5, q6];
+                    if chain.check_configuration(&qv).is_err() {
+                        continue;
+                    }
+                    let fk = chain.fk(&q(qv));
+                    let r = fk.ee().rotation.matrix();
+                    let sin_theta = r[(0, 2)].hypot(r[(1, 2)]);
+                    assert!(sin_theta < 1e-12, "{qv:?}: |sin θ| = {sin_theta:e}");
+                    check_singular(r, theta, 1e-12, &format!("q = {qv:?}"));
+                    assert_eq!(fk.ee_zyz(), zyz_from_rotation(r));
+                    checked[k] += 1;
+                }
+            }
+        }
+    }
+    assert!(checked[0] > 100 && checked[1] > 100, "{checked:?}");
+}
+
+/// Away from the singularity the angles are eq. 2.10's, bit for bit, and random rotations
+/// round-trip: the angles come back and rebuild the rotation to 1e-12.
+#[test]
+fn zyz_away_from_the_singularity_is_eq_2_10() {
+    use rand::Rng;
+    use std::f64::consts::PI;
+    let mut rng = common::rng(17);
+    for _ in 0..20000 {
+        let a = Vector3::new(
+            rng.random_range(-PI..PI),
+            rng.random_range(1e-3..PI - 1e-3),
+            rng.random_range(-PI..PI),
+        );
+        for r in [rotation_from_zyz(&a), rz_ry_rz(a.x, a.y, a.z)] {
+            let z = zyz_from_rotation(&r);
+            let want = zyz_eq_2_10(&r);
+            assert_eq!(z.map(f64::to_bits), want.map(f64::to_bits), "{a:?}");
+            assert!((rotation_from_zyz(&z) - r).amax() < 1e-12, "{a:?}");
+            let d = z - a;
+            assert!(
+                wrap_angle(d.x).abs() < 1e-9 && d.y.abs() < 1e-9 && wrap_angle(d.z).abs() < 1e-9,
+                "{a:?} -> {z:?}"
+            );
+        }
+    }
+    // And along the MyCobot280's random configurations (the closed loop's inputs).
+    let chain = Chain::mycobot280();
+    for _ in 0..20000 {
+        let qv = common::random_q(&chain, &mut rng);
+        let r = *chain.fk(&qv).ee().rotation.matrix();
+        let z = zyz_from_rotation(&r);
+        assert_eq!(z.map(f64::to_bits), zyz_eq_2_10(&r).map(f64::to_bits));
+        assert!((rotation_from_zyz(&z) - r).amax() < 1e-9, "{qv:?}");
+    }
+}

@@ -164,15 +164,36 @@ impl Fk {
     }
 }
 
+/// Below this |sin θ| = √(r13² + r23²), [`zyz_from_rotation`] takes θ as exactly 0 or π and
+/// sets ψ = 0: there φ and ψ of eq. 2.10 are atan2 of rounding noise.
+pub const ZYZ_CONVENTION_SIN: f64 = 1e-10;
+
 /// ZYZ Euler angles of a rotation matrix (eq. 2.10): φ = atan2(r23, r13),
 /// θ = atan2(√(r13² + r23²), r33) ∈ [0, π], ψ = atan2(r32, −r31).
+///
+/// At the representation singularity, |sin θ| < [`ZYZ_CONVENTION_SIN`], only φ + ψ (θ = 0) or
+/// φ − ψ (θ = π) is defined, and eq. 2.10 would take φ and ψ from rounding noise (the three
+/// angles then rebuilt a rotation off by up to 2 in an entry). The convention there:
+///
+/// * r33 > 0: θ = 0, ψ = 0, φ = atan2(r21, r11), since R = Rz(φ + ψ);
+/// * r33 < 0: θ = π, ψ = 0, φ = atan2(−r21, −r11), since
+///   R = Rz(φ) Ry(π) Rz(ψ) = Rz(φ − ψ) Ry(π) and Rz(φ − ψ) = R Ry(π) has the first column
+///   (−r11, −r21, ·).
+///
+/// [`rotation_from_zyz`] of the result then differs from `r` by at most |sin θ| in any entry
+/// (the r13, r23, r31, r32 that θ = 0 or π ignores). Elsewhere the arithmetic is eq. 2.10's.
 pub fn zyz_from_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
     let (r13, r23, r33, r31, r32) = (r[(0, 2)], r[(1, 2)], r[(2, 2)], r[(2, 0)], r[(2, 1)]);
-    Vector3::new(
-        r23.atan2(r13),
-        (r13 * r13 + r23 * r23).sqrt().atan2(r33),
-        r32.atan2(-r31),
-    )
+    let sin_theta = (r13 * r13 + r23 * r23).sqrt();
+    if sin_theta < ZYZ_CONVENTION_SIN {
+        let (r11, r21) = (r[(0, 0)], r[(1, 0)]);
+        return if r33 > 0.0 {
+            Vector3::new(r21.atan2(r11), 0.0, 0.0)
+        } else {
+            Vector3::new((-r21).atan2(-r11), std::f64::consts::PI, 0.0)
+        };
+    }
+    Vector3::new(r23.atan2(r13), sin_theta.atan2(r33), r32.atan2(-r31))
 }
 
 /// Rotation matrix of ZYZ Euler angles: Rz(φ) Ry(θ) Rz(ψ).
