@@ -75,10 +75,11 @@ fn urdf_chain_equals_dh_chain_on_1000_configurations() {
         let qv = common::random_q(&chain, &mut rng);
         let fk = chain.fk(&qv);
         let dh = dh_frames(&MYCOBOT280_DH, &qv);
-        for k in 0..=N_JOINTS {
-            let m = fk.frames[k].to_homogeneous();
-            let dp = (m.fixed_view::<3, 1>(0, 3) - dh[k].fixed_view::<3, 1>(0, 3)).amax();
-            let dr = (m.fixed_view::<3, 3>(0, 0) - dh[k].fixed_view::<3, 3>(0, 0)).amax();
+        assert_eq!(dh.len(), N_JOINTS + 1);
+        for (k, (frame, d)) in fk.frames.iter().zip(dh.iter()).enumerate() {
+            let m = frame.to_homogeneous();
+            let dp = (m.fixed_view::<3, 1>(0, 3) - d.fixed_view::<3, 1>(0, 3)).amax();
+            let dr = (m.fixed_view::<3, 3>(0, 0) - d.fixed_view::<3, 3>(0, 0)).amax();
             assert!(
                 dp < 1e-9 && dr < 1e-9,
                 "frame {k} at {qv:?}: Δp {dp:.1e} m, ΔR {dr:.1e}"
