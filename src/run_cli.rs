@@ -1,43 +1,51 @@
 //! The main job of `twin` (`--scenario …`) and `twin validate`: flags → [`RunConfig`], a progress
 //! bar on stderr, the summary on stdout, `summary.json` and `trajectory.csv` in the output folder.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use twin::control::SolverKind;
 use twin::params::LinkModel;
 use twin::render::frames::FrameOptions;
-use twin::render::{parse_camera, parse_size, FrameRecorder};
+use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{write_distances, write_summary, write_trajectory};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
-use twin::sim::{run, PlantKind, RunConfig};
+use twin::sim::{run, PlantKind, Preset, RunConfig, RunResult};
 use twin::world::Scenario;
 use twin::{Error, Result};
 
-/// Flags shared by a single run and `validate`.
+/// Flags shared by a single run and `validate`. They apply in this order: `--preset`, then the
+/// named flags that are given (an absent one leaves the preset's value), then the `--set`
+/// pairs; the result is validated last.
 #[derive(Args, Clone, Debug)]
 pub struct RunFlags {
+    /// Start from these settings: `default` (the twin's) or `thesis` (the thesis as printed;
+    /// `twin config --preset thesis` lists them).
+    #[arg(long, value_enum, value_name = "NAME")]
+    pub preset: Option<Preset>,
     /// Plant: `physics` (Rapier multibody with servo motors) or `ideal` (the thesis' double
-    /// integrator).
-    #[arg(long, default_value = "physics")]
-    pub plant: String,
-    /// QP backend of the IK-MPC: `active-set` or `clarabel`.
-    #[arg(long, default_value = "active-set")]
-    pub solver: String,
-    /// MPC horizon M.
+    /// integrator) [default: the preset's, physics].
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantKind>,
+    /// QP backend of the IK-MPC: `active-set` or `clarabel` [default: the preset's, active-set].
+    #[arg(long, value_enum)]
+    pub solver: Option<SolverKind>,
+    /// MPC horizon M [default: the preset's, 5].
     #[arg(long)]
     pub horizon: Option<usize>,
-    /// LiDAR refresh period τ_Li [s], or `step` (or 0) to scan every control step.
-    #[arg(long, default_value = "step")]
-    pub lidar_period: String,
-    /// Obstacle dampers on `joint-origins` (the thesis' link points) or `segments` (link bodies).
+    /// LiDAR refresh period τ_Li [s], or `step` (or 0) to scan every control step [default: the
+    /// preset's: step, or 0.5 with `--preset thesis`].
     #[arg(long)]
-    pub link_model: Option<String>,
-    /// Goal tolerance [m].
-    #[arg(long, default_value_t = 0.01)]
-    pub goal_tolerance: f64,
+    pub lidar_period: Option<String>,
+    /// Obstacle dampers on `joint-origins` (the thesis' link points) or `segments` (link bodies)
+    /// [default: the preset's: segments, or joint-origins with `--preset thesis`].
+    #[arg(long, value_enum)]
+    pub link_model: Option<LinkModel>,
+    /// Goal tolerance [m] [default: the preset's, 0.01].
+    #[arg(long)]
+    pub goal_tolerance: Option<f64>,
     /// Time limit [s] (default: the scenario's).
     #[arg(long)]
     pub time_limit: Option<f64>,
@@ -49,28 +57,15 @@ pub struct RunFlags {
 }
 
 impl RunFlags {
+    /// The run settings: the preset, the named flags given, the `--set` pairs, validated.
     pub fn config(&self) -> Result<RunConfig> {
-        let mut c = RunConfig::default();
-        c.plant = match self.plant.as_str() {
-            "physics" => PlantKind::Physics,
-            "ideal" => PlantKind::Ideal,
-            other => {
-                return Err(Error::invalid(
-                    "--plant",
-                    format!("'{other}' is not physics or ideal"),
-                ))
-            }
-        };
-        c.solver = match self.solver.as_str() {
-            "active-set" => SolverKind::ActiveSet,
-            "clarabel" => SolverKind::Clarabel,
-            other => {
-                return Err(Error::invalid(
-                    "--solver",
-                    format!("'{other}' is not active-set or clarabel"),
-                ))
-            }
-        };
+        let mut c = RunConfig::preset(self.preset.unwrap_or_default());
+        if let Some(p) = self.plant {
+            c.plant = p;
+        }
+        if let Some(s) = self.solver {
+            c.solver = s;
+        }
         if let Some(m) = self.horizon {
             if !(1..=50).contains(&m) {
                 return Err(Error::invalid(
@@ -80,37 +75,37 @@ impl RunFlags {
             }
             c.mpc.horizon = m;
         }
-        c.lidar.period = match self.lidar_period.as_str() {
-            "step" => 0.0,
-            s => match s.parse::<f64>() {
-                Ok(p) if p.is_finite() && p >= 0.0 => p,
-                _ => {
-                    return Err(Error::invalid(
-                        "--lidar-period",
-                        format!("'{s}' is not a positive number of seconds or 'step'"),
-                    ))
-                }
-            },
-        };
-        if let Some(m) = &self.link_model {
-            c.mpc.link_model = match m.as_str() {
-                "joint-origins" => LinkModel::JointOrigins,
-                "segments" => LinkModel::Segments,
-                other => {
-                    return Err(Error::invalid(
-                        "--link-model",
-                        format!("'{other}' is not joint-origins or segments"),
-                    ))
-                }
-            };
+        if let Some(s) = &self.lidar_period {
+            c.lidar.period = parse_lidar_period(s)?;
         }
-        c.goal_tolerance = self.goal_tolerance;
-        c.time_limit = self.time_limit;
+        if let Some(m) = self.link_model {
+            c.mpc.link_model = m;
+        }
+        if let Some(g) = self.goal_tolerance {
+            c.goal_tolerance = g;
+        }
+        if let Some(t) = self.time_limit {
+            c.time_limit = Some(t);
+        }
         for kv in &self.set {
             c.set_pair(kv)?;
         }
         c.validate()?;
         Ok(c)
+    }
+}
+
+/// `--lidar-period`: `step` (0: every control step) or a non-negative number of seconds.
+fn parse_lidar_period(s: &str) -> Result<f64> {
+    match s {
+        "step" => Ok(0.0),
+        s => match s.parse::<f64>() {
+            Ok(p) if p.is_finite() && p >= 0.0 => Ok(p),
+            _ => Err(Error::invalid(
+                "--lidar-period",
+                format!("'{s}' is not a positive number of seconds or 'step'"),
+            )),
+        },
     }
 }
 
@@ -137,9 +132,10 @@ pub struct RunArgs {
         long,
         value_name = "VIEW",
         default_value = "iso",
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        value_parser = parse_camera
     )]
-    pub camera: String,
+    pub camera: CameraSpec,
     /// Output folder for summary.json and trajectory.csv (default: the frames folder, or out/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -185,23 +181,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         .clone()
         .or_else(|| args.frames.clone())
         .unwrap_or_else(|| PathBuf::from("out"));
-    // Frame flags are checked whether or not --frames is given; the adapter is only created
-    // with --frames, and before the run, so a machine without one fails at once.
-    let (width, height) = parse_size(&args.size)?;
-    let camera = parse_camera(&args.camera)?;
-    if args.frame_every == 0 {
-        return Err(Error::invalid("--frame-every", "0 must be at least 1"));
-    }
-    let mut recorder = match &args.frames {
-        Some(dir) => Some(FrameRecorder::start(FrameOptions {
-            dir: dir.clone(),
-            every: args.frame_every,
-            width,
-            height,
-            camera,
-        })?),
-        None => None,
-    };
+    let mut recorder = frame_recorder(args)?;
     let pb = bar(
         (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
         &scenario.name,
@@ -232,15 +212,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     if let Some(e) = export_err {
         return Err(e);
     }
-    write_summary(&out, &result.summary)?;
-    write_trajectory(&out, &result.rows)?;
-    let names: Vec<String> = result
-        .world
-        .obstacles
-        .iter()
-        .map(|o| o.name.clone())
-        .collect();
-    write_distances(&out, &names, &result.truth_steps)?;
+    write_outputs(&out, &result)?;
     let frames = match recorder {
         Some(r) => {
             let dir = r.dir().to_path_buf();
@@ -258,11 +230,54 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             stats.encode_s
         );
     }
+    print_run(args, &out, &result, exporter.as_ref())?;
+    Ok(if result.summary.success { 0 } else { 1 })
+}
+
+/// The frame recorder of `--frames`, started (None without it). The frame flags are checked
+/// whether or not --frames is given; the adapter is only created with --frames, and before the
+/// run, so a machine without one fails at once.
+fn frame_recorder(args: &RunArgs) -> Result<Option<FrameRecorder>> {
+    let (width, height) = parse_size(&args.size)?;
+    if args.frame_every == 0 {
+        return Err(Error::invalid("--frame-every", "0 must be at least 1"));
+    }
+    Ok(match &args.frames {
+        Some(dir) => Some(FrameRecorder::start(FrameOptions {
+            dir: dir.clone(),
+            every: args.frame_every,
+            width,
+            height,
+            camera: args.camera.clone(),
+        })?),
+        None => None,
+    })
+}
+
+/// `summary.json`, `trajectory.csv` and `distances.csv` of a finished run into `out`.
+fn write_outputs(out: &Path, result: &RunResult) -> Result<()> {
+    write_summary(out, &result.summary)?;
+    write_trajectory(out, &result.rows)?;
+    let names: Vec<String> = result
+        .world
+        .obstacles
+        .iter()
+        .map(|o| o.name.clone())
+        .collect();
+    write_distances(out, &names, &result.truth_steps)
+}
+
+/// The summary on stdout: JSON alone with --json, else the text and what was written.
+fn print_run(
+    args: &RunArgs,
+    out: &Path,
+    result: &RunResult,
+    exporter: Option<&QpExporter>,
+) -> Result<()> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string(&result.summary)
-                .map_err(|e| Error::invalid("summary", e.to_string()))?
+            serde_json::to_string(&result.summary).map_err(|e| Error::serialize("summary", e))?
         );
     } else {
         print!("{}", result.summary.text());
@@ -272,11 +287,11 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             out.join("trajectory.csv").display(),
             out.join("distances.csv").display()
         );
-        if let (Some(ex), Some(dir)) = (&exporter, &args.export_qp) {
+        if let (Some(ex), Some(dir)) = (exporter, &args.export_qp) {
             println!("  wrote {} QPs into {}", ex.written(), dir.display());
         }
     }
-    Ok(if result.summary.success { 0 } else { 1 })
+    Ok(())
 }
 
 /// `twin validate`.
@@ -325,7 +340,7 @@ pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string(&rep).map_err(|e| Error::invalid("report", e.to_string()))?
+            serde_json::to_string(&rep).map_err(|e| Error::serialize("report", e))?
         );
     } else {
         print!("{}", rep.table());

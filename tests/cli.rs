@@ -2,6 +2,7 @@
 
 mod common;
 use common::twin;
+use std::f64::consts::PI;
 
 #[test]
 fn fk_json_gives_position_and_zyz() {
@@ -166,4 +167,285 @@ fn bench_quick_json_lists_every_figure() {
             .unwrap()["unit"],
         "x"
     );
+}
+
+/// A scratch folder of this test process.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("twin-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn enum_flags_take_their_names_and_reject_others_in_one_line() {
+    let dir = scratch("enums");
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = twin(&[
+        "--scenario",
+        "circle",
+        "--time-limit",
+        "0.02",
+        "--out",
+        d,
+        "--json",
+        "--plant",
+        "ideal",
+        "--solver",
+        "clarabel",
+        "--link-model",
+        "joint-origins",
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
+    assert_eq!(v["config"]["plant"], "ideal");
+    assert_eq!(v["config"]["solver"], "clarabel");
+    assert_eq!(v["config"]["mpc"]["link_model"], "joint-origins");
+    let _ = std::fs::remove_dir_all(&dir);
+    for (flag, bad, names) in [
+        ("--plant", "quantum", "physics, ideal"),
+        ("--solver", "magic", "active-set, clarabel"),
+        ("--link-model", "points", "joint-origins, segments"),
+    ] {
+        let (code, out, err) = twin(&["--scenario", "circle", flag, bad]);
+        assert_eq!(code, 2, "{flag}: {err}");
+        assert!(out.is_empty(), "{flag}: nothing on stdout");
+        assert_eq!(err.lines().count(), 1, "{flag}: one line: {err}");
+        assert!(
+            err.starts_with("error:") && err.contains(flag) && err.contains(bad),
+            "{flag}: {err}"
+        );
+        assert!(err.contains(names), "{flag}: the possible values: {err}");
+    }
+}
+
+/// The lines of TOML section `[name]` of `text` (up to the next section).
+fn toml_section<'a>(text: &'a str, name: &str) -> Vec<&'a str> {
+    let head = format!("[{name}]");
+    text.lines()
+        .skip_while(|l| l.trim() != head)
+        .skip(1)
+        .take_while(|l| !l.trim_start().starts_with('['))
+        .collect()
+}
+
+#[test]
+fn config_prints_a_preset() {
+    let (code, out, err) = twin(&["config", "--preset", "thesis"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        toml_section(&out, "lidar").contains(&"period = 0.5"),
+        "[lidar] period of the thesis: {out}"
+    );
+    assert!(
+        toml_section(&out, "mpc").contains(&"link_model = \"joint-origins\""),
+        "[mpc] link_model of the thesis: {out}"
+    );
+    let thesis: toml::Value = toml::from_str(&out).expect("valid TOML");
+    let (code, out, _) = twin(&["config"]);
+    assert_eq!(code, 0);
+    assert!(
+        toml_section(&out, "lidar").contains(&"period = 0.0"),
+        "{out}"
+    );
+    let default: toml::Value = toml::from_str(&out).expect("valid TOML");
+    assert_ne!(thesis, default);
+    let (_, named, _) = twin(&["config", "--preset", "default"]);
+    assert_eq!(named, out, "--preset default is the default");
+}
+
+#[test]
+fn run_flags_start_from_the_preset() {
+    let dir = scratch("preset");
+    let d = dir.to_str().unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["--scenario", "circle", "--time-limit", "0.04", "--out", d];
+        args.extend_from_slice(&["--json", "--preset", "thesis"]);
+        args.extend_from_slice(extra);
+        let (code, out, err) = twin(&args);
+        assert!(code == 0 || code == 1, "{extra:?}: {err}");
+        let file = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+        let v: serde_json::Value = serde_json::from_str(&file).unwrap();
+        let printed: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        assert_eq!(v, printed, "{extra:?}: the printed summary is the file's");
+        v
+    };
+    // An absent flag leaves the preset's value.
+    let v = run(&[]);
+    assert_eq!(v["lidar_period_s"], 0.5);
+    assert_eq!(v["config"]["lidar"]["period"], 0.5);
+    assert_eq!(v["config"]["mpc"]["link_model"], "joint-origins");
+    assert_eq!(v["config"]["planner"]["inflate_returns"], false);
+    // A named flag overrides the preset, and --set overrides both.
+    let v = run(&["--lidar-period", "0.25", "--link-model", "segments"]);
+    assert_eq!(v["lidar_period_s"], 0.25);
+    assert_eq!(v["config"]["mpc"]["link_model"], "segments");
+    let v = run(&["--lidar-period", "0.25", "--set", "lidar.period=0.1"]);
+    assert_eq!(v["lidar_period_s"], 0.1);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_unknown_preset_exits_2_with_one_line() {
+    for args in [
+        vec!["config", "--preset", "nope"],
+        vec!["--scenario", "circle", "--preset", "nope"],
+        vec![
+            "validate",
+            "--scenario",
+            "circle",
+            "--seeds",
+            "0..1",
+            "--preset",
+            "nope",
+        ],
+    ] {
+        let (code, out, err) = twin(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(out.is_empty(), "{args:?}: nothing on stdout");
+        assert_eq!(err.lines().count(), 1, "{args:?}: one line: {err}");
+        assert!(
+            err.starts_with("error:") && err.contains("--preset") && err.contains("nope"),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+#[test]
+fn exit_codes_tell_bad_input_from_other_failures() {
+    use twin::Error;
+    let io = || std::io::Error::other("test");
+    let cases: Vec<(Error, i32)> = vec![
+        (
+            Error::Io {
+                path: "in.toml".into(),
+                source: io(),
+            },
+            2,
+        ),
+        (
+            Error::UrdfParse {
+                origin: "a.urdf".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (
+            Error::Chain {
+                origin: "a.urdf".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (
+            Error::JointValue {
+                joint: 5,
+                name: "joint5".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (Error::invalid("--horizon", "m"), 2),
+        (
+            Error::Scenario {
+                file: "f".into(),
+                field: "k".into(),
+                message: "m".into(),
+            },
+            2,
+        ),
+        (Error::Geometry("m".into()), 2),
+        (Error::Render("no graphics adapter".into()), 2),
+        (Error::write("out/summary.json", io()), 3),
+        (Error::serialize("summary", "m"), 3),
+        (Error::RenderFailed("device lost".into()), 3),
+        (Error::Internal("m".into()), 3),
+    ];
+    for (e, code) in cases {
+        assert_eq!(e.exit_code(), code, "{e}");
+    }
+    assert!(Error::Io {
+        path: "in.toml".into(),
+        source: io()
+    }
+    .to_string()
+    .starts_with("cannot read in.toml"));
+    assert!(Error::write("out/x", io())
+        .to_string()
+        .starts_with("cannot write out/x"));
+}
+
+#[test]
+fn an_unwritable_output_exits_3_and_a_missing_input_2() {
+    // A regular file where a folder should be: nothing can be created below it.
+    let dir = scratch("unwritable");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let below = file.join("sub");
+    let below = below.to_str().unwrap();
+    let ok_out = dir.join("out");
+    let ok_out = ok_out.to_str().unwrap();
+    let run = [
+        "--scenario",
+        "circle",
+        "--plant",
+        "ideal",
+        "--time-limit",
+        "0.02",
+    ];
+    for (args, what) in [
+        (vec!["--out", below], "--out"),
+        (vec!["--out", ok_out, "--export-qp", below], "--export-qp"),
+        (
+            vec!["workspace", "--step", "1.0", "--out", below],
+            "workspace --out",
+        ),
+    ] {
+        let args: Vec<&str> = if args[0] == "workspace" {
+            args
+        } else {
+            run.iter().copied().chain(args).collect()
+        };
+        let (code, _, err) = twin(&args);
+        assert_eq!(code, 3, "{what}: {err}");
+        let last = err.lines().last().unwrap_or("");
+        assert!(
+            last.starts_with("error: cannot write") && last.contains("a-file"),
+            "{what}: {err}"
+        );
+    }
+    let missing = dir.join("missing.toml");
+    let m = missing.to_str().unwrap();
+    let (code, _, err) = twin(&["fk", "--urdf", m, "0", "0", "0", "0", "0", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with("error: cannot read"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fk_at_the_zyz_singularity_gives_psi_zero() {
+    // q2 + q3 + q4 = π/2, q5 = 0: the tool axis points up (θ = 0); −π/2: down (θ = π).
+    for (q4, theta) in [("1.5707963267948966", 0.0), ("-1.5707963267948966", PI)] {
+        let (code, out, err) = twin(&["fk", "--json", "0.3", "0", "0", q4, "0", "0.4"]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let zyz: Vec<f64> = v["zyz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(zyz[1], theta, "{out}");
+        assert_eq!(zyz[2], 0.0, "{out}");
+        // The three angles rebuild the end effector's rotation.
+        let r = twin::robot::kinematics::rotation_from_zyz(&nalgebra::Vector3::new(
+            zyz[0], zyz[1], zyz[2],
+        ));
+        let chain = twin::robot::Chain::mycobot280();
+        let q4: f64 = q4.parse().unwrap();
+        let fk = chain.fk(&twin::robot::JointVector::from_row_slice(&[
+            0.3, 0.0, 0.0, q4, 0.0, 0.4,
+        ]));
+        assert!((r - fk.ee().rotation.matrix()).amax() < 1e-12, "{out}");
+    }
 }
