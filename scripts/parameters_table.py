@@ -33,7 +33,9 @@ def field_docs(path, struct):
             name = s[4:].split(":")[0].strip()
             doc = " ".join(cur)
             # the first sentence
-            first = re.split(r"(?<=[.;])\s", doc, maxsplit=1)[0]
+            first = re.split(r"(?<=\.)\s", doc, maxsplit=1)[0]
+            if ";" in first:
+                first = first.split(";")[0].rstrip() + "."
             docs[name] = first.replace("|", "\\|")
             cur = []
         elif not s.startswith("#"):

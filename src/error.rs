@@ -18,7 +18,9 @@ pub enum Error {
     /// A file could not be read ("cannot read PATH"). Exit status 2.
     #[error("cannot read {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// Why.
         #[source]
         source: std::io::Error,
     },
@@ -26,29 +28,48 @@ pub enum Error {
     /// status 3.
     #[error("cannot write {path}: {source}")]
     Write {
+        /// The file or folder.
         path: PathBuf,
+        /// Why.
         #[source]
         source: std::io::Error,
     },
     /// The URDF text is not valid URDF XML (urdf-rs rejected it). Exit status 2.
     #[error("malformed URDF {origin}: {message}")]
-    UrdfParse { origin: String, message: String },
+    UrdfParse {
+        /// The file (or `<string>`).
+        origin: String,
+        /// urdf-rs's message.
+        message: String,
+    },
     /// The URDF parsed, but its kinematic tree is not a usable 6-revolute-joint serial arm.
     /// Exit status 2.
     #[error("unsupported kinematic chain in {origin}: {message}")]
-    Chain { origin: String, message: String },
+    Chain {
+        /// The file (or `<string>`).
+        origin: String,
+        /// What is wrong with the tree.
+        message: String,
+    },
     /// A joint value handed in from outside is NaN, infinite or outside the joint's limits.
     /// Exit status 2.
     #[error("joint {joint} ({name}): {message}")]
     JointValue {
         /// 1-based joint number, as in the thesis' tables.
         joint: usize,
+        /// The joint's URDF name.
         name: String,
+        /// What is wrong with the value.
         message: String,
     },
     /// A value given on the command line or in a file is not acceptable. Exit status 2.
     #[error("invalid {what}: {message}")]
-    Invalid { what: String, message: String },
+    Invalid {
+        /// The value: a flag, a settings key, a field.
+        what: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A scenario file (or built-in) is malformed or describes an impossible scene. Exit
     /// status 2.
     #[error("scenario {file}: {field}: {message}")]
@@ -57,6 +78,7 @@ pub enum Error {
         file: String,
         /// The offending field, e.g. `obstacles[2] ('shelf').box.size[1]`, or the line and key.
         field: String,
+        /// What is wrong with it.
         message: String,
     },
     /// A geometric computation had no valid answer for the given input (a degenerate or
@@ -75,7 +97,12 @@ pub enum Error {
     /// Our own output (a summary, a report, a workspace, the settings) could not be serialised.
     /// Exit status 3.
     #[error("cannot serialize {what}: {message}")]
-    Serialize { what: String, message: String },
+    Serialize {
+        /// The output.
+        what: String,
+        /// The serialiser's message.
+        message: String,
+    },
     /// A numerical or internal failure that the input did not cause (a bug, or the operating
     /// system refusing a thread). Exit status 3.
     #[error("internal error: {0}")]

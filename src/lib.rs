@@ -19,6 +19,8 @@
 //! Jacobians, ZYZ angles, the feasible workspace), the `twin fk` command, and the [`world`]:
 //! scenarios, the Rapier physics plant, the LiDAR and the collision truth.
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod control;
 pub mod error;

@@ -162,7 +162,9 @@ impl LidarParams {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OrientToward {
+    /// The temporary target (the figures' reading, the default).
     TemporaryTarget,
+    /// The target (the text of Alg. 3.5 line 23).
     Target,
 }
 
@@ -189,9 +191,9 @@ pub struct PlannerParams {
     /// are lengthened until they fit (the MPC needs headroom to correct errors).
     pub limit_fraction: f64,
     /// Joint-space reconfiguration (`planner::reconfigure`): after this long without progress
-    /// towards the goal, look for a straight joint motion to a posture with the end effector
-    /// at the goal (or part of the way) that keeps every link clear of the perceived returns
-    /// [s]; 0 = at every plan, infinite = never (the thesis).
+    /// towards the goal, look for a straight joint motion (else an RRT-Connect route) to a
+    /// posture with the end effector at the goal that keeps every link clear of the perceived
+    /// returns [s]; 0 = at every plan, infinite = never (the thesis).
     pub reconfigure_after: f64,
     /// Seed postures of the reconfiguration's position-only IK.
     pub reconfigure_seeds: usize,

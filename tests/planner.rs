@@ -10,6 +10,10 @@ use twin::perception::Scan;
 use twin::planner::{JointPath, NoFreeSpace, Planner};
 use twin::robot::{Chain, JointVector, Workspace};
 
+/// π/8 as the thesis prints it in q(0) (Table 4.2's configuration).
+#[allow(clippy::approx_constant)]
+const PI_8: f64 = 0.3927;
+
 fn planner(params: PlannerParams) -> Planner {
     Planner::new(
         Chain::mycobot280(),
@@ -140,7 +144,7 @@ fn degenerate_scans_get_defined_results() {
     let chain = Chain::mycobot280();
     let lidar = LidarParams::default();
     let mut pl = planner(PlannerParams::default());
-    let q = JointVector::from_row_slice(&[0.3927, 0.0, 0.3927, 0.0, -2.4435, 0.0]);
+    let q = JointVector::from_row_slice(&[PI_8, 0.0, PI_8, 0.0, -2.4435, 0.0]);
     let p = chain.fk(&q).ee_position();
     let target = Vector3::new(-0.1522, -0.2238, 0.2);
     // No rays at all.
@@ -201,7 +205,7 @@ fn target_inside_relaxes_distances() {
     let chain = Chain::mycobot280();
     let lidar = LidarParams::default();
     let mut pl = planner(PlannerParams::default());
-    let q = JointVector::from_row_slice(&[0.3927, 0.0, 0.3927, 0.0, -2.4435, 0.0]);
+    let q = JointVector::from_row_slice(&[PI_8, 0.0, PI_8, 0.0, -2.4435, 0.0]);
     let p = chain.fk(&q).ee_position();
     let scan = Scene { obstacles: vec![] }.scan(&p, &lidar);
     let target = p + Vector3::new(-0.03, -0.03, -0.05);

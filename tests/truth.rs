@@ -176,12 +176,12 @@ fn clearances_equal_a_brute_force_computation() {
         );
         assert!((d.self_clearance - self_best).abs() < 1e-9);
         for (o, row) in per.iter().enumerate() {
-            for b in 0..=N_JOINTS {
-                if row[b] < params.exact_within {
-                    assert!((d.obstacle[o][b] - row[b]).abs() < 1e-9);
+            for (b, &rb) in row.iter().enumerate().take(N_JOINTS + 1) {
+                if rb < params.exact_within {
+                    assert!((d.obstacle[o][b] - rb).abs() < 1e-9);
                 } else {
-                    assert!(d.obstacle[o][b] <= row[b] + 1e-12, "a lower bound");
-                    assert!(d.obstacle[o][b] >= params.exact_within.min(row[b]) - 1e-12);
+                    assert!(d.obstacle[o][b] <= rb + 1e-12, "a lower bound");
+                    assert!(d.obstacle[o][b] >= params.exact_within.min(rb) - 1e-12);
                 }
             }
         }

@@ -137,9 +137,13 @@ pub struct MpcInput<'a> {
 /// 6), for the body self-collision dampers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SelfWitness {
+    /// The first body (0 = base … 6).
     pub body_a: usize,
+    /// Its closest point in its own body frame [m].
     pub local_a: Vector3<f64>,
+    /// The second body.
     pub body_b: usize,
+    /// Its closest point in its own body frame [m].
     pub local_b: Vector3<f64>,
 }
 
@@ -202,13 +206,17 @@ pub struct MpcOutput {
     pub q_next: JointVector,
     /// Set-point q̇(k+1) = A₁ z(k) + B₁ u(k).
     pub qd_next: JointVector,
+    /// What the step did: timings, solver status, rows, fallback.
     pub diag: MpcDiagnostics,
 }
 
 /// Counters over the controller's lifetime.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MpcCounters {
+    /// MPC steps taken.
     pub steps: usize,
+    /// Steps whose QP failed and fell back to braking (counted in `summary.json`'s
+    /// `qp_failures`).
     pub fallbacks: usize,
     /// Steps whose damper rows were relaxed (see [`MpcDiagnostics::relaxed`]).
     pub relaxed: usize,

@@ -227,7 +227,7 @@ impl PolytopeBuilder {
         // Start strictly inside the ball of radius d_min (the inscribed mesh touches it only at
         // the vertices).
         let r0 = d_min * 0.999;
-        if !(r0 > 1e-3) {
+        if r0.is_nan() || r0 <= 1e-3 {
             return Err(NoFreeSpace::TooClose { d_min });
         }
         self.radius.iter_mut().for_each(|r| *r = r0);

@@ -73,7 +73,7 @@ pub fn polytope_as_printed(
         .map(|q| (q - p).norm())
         .fold(range, f64::min);
     let r0 = 0.999 * d_min;
-    if !(r0 > 1e-3) {
+    if r0.is_nan() || r0 <= 1e-3 {
         return Ok(Err(NoFreeSpace::TooClose { d_min }));
     }
     let returns: Vec<Vector3<f64>> = scan.returns().copied().collect();

@@ -50,6 +50,7 @@ fn clip_toward(
 /// faces (the planner passes d̄_s: the end effector is a body, and aiming it at the very boundary
 /// of the free space puts that body inside the security distance). With no candidate at all
 /// the aim is the target itself (the segment is clipped to the polytope all the same).
+#[allow(clippy::too_many_arguments)] // the inputs of Alg. 3.3, as the thesis lists them
 pub fn temp_target(
     scan: &Scan,
     poly: &Polytope,

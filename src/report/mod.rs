@@ -48,6 +48,9 @@ const BLACK: RGBColor = RGBColor(0, 0, 0);
 const CELL: (u32, u32) = (620, 420);
 
 /// Writes every figure of [`FIGURES`] for the run in `dir`; returns what was written.
+
+/// One body's distance series: the body index and its column.
+type BodySeries<'a> = (usize, &'a [f64]);
 pub fn report(dir: &Path) -> Result<Vec<Written>> {
     let run = RunData::load(dir)?;
     let figures = [
@@ -280,7 +283,7 @@ fn obstacle_distances(run: &RunData) -> Result<Figure> {
     let color = |b: usize| PALETTE[b % PALETTE.len()];
     if let Some(dist) = &run.distances {
         let td = dist.col("t_s")?;
-        let mut groups: Vec<(String, Vec<(usize, &[f64])>)> = obstacle_names(dist)
+        let mut groups: Vec<(String, Vec<BodySeries>)> = obstacle_names(dist)
             .into_iter()
             .map(|n| {
                 let cols = per_body(dist, &format!("obstacle:{n}"));

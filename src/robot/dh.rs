@@ -99,9 +99,9 @@ pub fn dh_jacobian(rows: &[DhRow; N_JOINTS], q: &JointVector) -> Matrix6<f64> {
     let f = dh_frames(rows, q);
     let p = f[N_JOINTS].fixed_view::<3, 1>(0, 3).into_owned();
     let mut j = Matrix6::zeros();
-    for i in 0..N_JOINTS {
-        let z: Vector3<f64> = f[i].fixed_view::<3, 1>(0, 2).into_owned();
-        let o: Vector3<f64> = f[i].fixed_view::<3, 1>(0, 3).into_owned();
+    for (i, fi) in f.iter().enumerate().take(N_JOINTS) {
+        let z: Vector3<f64> = fi.fixed_view::<3, 1>(0, 2).into_owned();
+        let o: Vector3<f64> = fi.fixed_view::<3, 1>(0, 3).into_owned();
         j.fixed_view_mut::<3, 1>(0, i).copy_from(&z.cross(&(p - o)));
         j.fixed_view_mut::<3, 1>(3, i).copy_from(&z);
     }

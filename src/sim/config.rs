@@ -23,6 +23,7 @@ pub enum PlantKind {
 }
 
 impl PlantKind {
+    /// The name as `--plant` and `summary.json` write it.
     pub fn name(self) -> &'static str {
         match self {
             PlantKind::Physics => "physics",

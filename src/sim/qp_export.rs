@@ -192,7 +192,7 @@ impl QpExporter {
 
     /// Writes `DIR/qp_KKKKK.json` for control step `k` when it is due.
     pub fn record(&mut self, k: usize, t_s: f64, view: &MpcStepView) -> Result<()> {
-        if k % self.every != 0 || self.written >= self.max {
+        if !k.is_multiple_of(self.every) || self.written >= self.max {
             return Ok(());
         }
         let rec = QpRecord::of(k, t_s, view);
