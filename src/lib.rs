@@ -15,9 +15,13 @@
 //! Data flows one way: world → scan → planner → controller → plant. Modules on the robot's side
 //! import [`robot`] and each other's plain data, never the world.
 //!
-//! This crate currently provides the foundation: [`robot`] (URDF loading, forward kinematics,
-//! Jacobians, ZYZ angles, the feasible workspace), the `twin fk` command, and the [`world`]:
-//! scenarios, the Rapier physics plant, the LiDAR and the collision truth.
+//! The modules, one per layer: [`robot`] (URDF, chain, kinematics, workspace W), [`world`]
+//! (scenarios, the Rapier plant, the LiDAR, the collision truth), [`perception`] (clusters,
+//! return memory, moving returns, closest points), [`planner`] (polytopes, temporary targets,
+//! segments, reconfiguration), [`control`] (the IK-MPC and its QP solvers), [`sim`] (the loop of
+//! Fig. 3.14 as stages, the run settings and presets, records, batches), [`render`] (off-screen
+//! frames), [`report`] (figures of a finished run) and [`bench`] (`twin bench`). The design and
+//! its invariants: docs/design.md; the commands and file formats: docs/reference.md.
 
 #![warn(missing_docs)]
 

@@ -1,4 +1,4 @@
-//! `twin`: the command line of the MyCobot280 digital twin (see INTERFACE.md). It parses, calls
+//! `twin`: the command line of the MyCobot280 digital twin (docs/reference.md). It parses, calls
 //! the library, prints a short summary (or JSON with `--json`) and maps errors to exit codes:
 //! 0 success, 1 task failed, 2 bad input, 3 a failure that is not the input's fault (writing
 //! output, a render failing mid-run, an internal error; the table: `twin::error`).
@@ -77,10 +77,10 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Table 4.2 of the thesis reproduced on the ideal plant (the `arc` reference of NOTES.md):
+    /// Table 4.2 of the thesis reproduced on the ideal plant (the `arc` reference, docs/design.md):
     /// per-axis MSE and time per MPC step, beside the thesis' numbers.
     IkBench {
-        /// Print JSON only: {"rows": [...]} (INTERFACE.md).
+        /// Print JSON only: {"rows": [...]} (docs/reference.md).
         #[arg(long)]
         json: bool,
         /// Only this backend (active-set or clarabel).
@@ -90,7 +90,7 @@ enum Command {
         #[arg(long)]
         horizon: Option<usize>,
     },
-    /// The performance figures: median, unit, goal and a baseline per kernel (INTERFACE.md).
+    /// The performance figures: median, unit, goal and a baseline per kernel (docs/reference.md).
     Bench {
         /// Print JSON only: {"figures": [{"name", "median", "unit", "goal", "baseline"}]}.
         #[arg(long)]
