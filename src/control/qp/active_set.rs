@@ -20,6 +20,15 @@ const FEAS_TOL: f64 = 1e-12;
 /// Relative threshold below which a step direction or a new R diagonal counts as zero.
 const EPS: f64 = 1e-14;
 
+/// Counters of one solve: active rows, the largest |R| diagonal so far, iterations and their
+/// limit.
+struct Progress {
+    iq: usize,
+    r_norm: f64,
+    iterations: usize,
+    max_it: usize,
+}
+
 /// The Goldfarb–Idnani backend with its buffers (no allocation once warmed up).
 #[derive(Debug, Default)]
 pub struct ActiveSet {
@@ -126,6 +135,8 @@ impl ActiveSet {
         }
     }
 
+    /// The dual method (Goldfarb & Idnani 1983): from the unconstrained minimum, adds violated
+    /// rows one by one (step 1 chooses, steps 2a–2c add it) until none is violated.
     fn run(&mut self, h: &[f64], c: &[f64], a: &[f64], x: &mut [f64]) -> QpStats {
         let n = self.n;
         let mrow = self.rhs.len();
@@ -134,23 +145,62 @@ impl ActiveSet {
             iterations: 0,
             active: 0,
         };
-        if h.len() != n * n
-            || x.len() != n
-            || h.iter()
-                .chain(c)
-                .chain(&self.rhs)
-                .chain(a)
-                .any(|v| !v.is_finite())
-        {
+        if !self.inputs_valid(h, c, a, x) || !self.factor_hessian(h) {
             x.iter_mut().for_each(|v| *v = 0.0);
             return fail(QpStatus::NumericalError);
         }
-        // 1. H = L Lᵀ, J = L⁻ᵀ.
+        self.unconstrained_minimum(c, x);
+        self.reset_working_set(mrow);
+        let mut st = Progress {
+            iq: 0,
+            r_norm: 1.0,
+            iterations: 0,
+            max_it: if self.max_iterations > 0 {
+                self.max_iterations
+            } else {
+                10 * (n + mrow)
+            },
+        };
+        let mut warm_pos = 0usize;
+
+        loop {
+            let Some(p) = self.choose_violated_row(a, x, &mut warm_pos) else {
+                return QpStats {
+                    status: QpStatus::Solved,
+                    iterations: st.iterations,
+                    active: st.iq,
+                };
+            };
+            if let Err(status) = self.add_violated_row(p, a, x, &mut st) {
+                return QpStats {
+                    status,
+                    iterations: st.iterations,
+                    active: st.iq,
+                };
+            }
+        }
+    }
+
+    /// Whether the problem's sizes match and every number in it is finite.
+    fn inputs_valid(&self, h: &[f64], c: &[f64], a: &[f64], x: &[f64]) -> bool {
+        let n = self.n;
+        h.len() == n * n
+            && x.len() == n
+            && h.iter()
+                .chain(c)
+                .chain(&self.rhs)
+                .chain(a)
+                .all(|v| v.is_finite())
+    }
+
+    /// Initialisation, part 1: H = L Lᵀ (into `self.l`) and J = L⁻ᵀ (into `self.j`); false when
+    /// H is not positive definite.
+    fn factor_hessian(&mut self, h: &[f64]) -> bool {
+        let n = self.n;
         self.l.clear();
         self.l.extend_from_slice(h);
         if !cholesky_lower(&mut self.l, n) {
-            x.iter_mut().for_each(|v| *v = 0.0);
-            return fail(QpStatus::NumericalError);
+            return false;
         }
         self.j.clear();
         self.j.resize(n * n, 0.0);
@@ -170,7 +220,12 @@ impl ActiveSet {
                 self.j[k * n + col] = *yk;
             }
         }
-        // 2. Unconstrained minimum x = −H⁻¹ c = −J Jᵀ c.
+        true
+    }
+
+    /// Initialisation, part 2: the unconstrained minimum x = −H⁻¹ c = −J Jᵀ c.
+    fn unconstrained_minimum(&mut self, c: &[f64], x: &mut [f64]) {
+        let n = self.n;
         self.d.clear();
         self.d.resize(n, 0.0);
         for k in 0..n {
@@ -187,6 +242,11 @@ impl ActiveSet {
                 *xi -= jv * dk;
             }
         }
+    }
+
+    /// Initialisation, part 3: an empty active set (R, u and the scratch vectors zeroed).
+    fn reset_working_set(&mut self, mrow: usize) {
+        let n = self.n;
         self.r.clear();
         self.r.resize(n * n, 0.0);
         self.u.clear();
@@ -200,145 +260,150 @@ impl ActiveSet {
         self.act.clear();
         self.is_active.clear();
         self.is_active.resize(mrow, false);
-        let mut iq = 0usize;
-        let mut r_norm = 1.0f64;
-        let mut iterations = 0usize;
-        let max_it = if self.max_iterations > 0 {
-            self.max_iterations
-        } else {
-            10 * (n + mrow)
-        };
-        let mut warm_pos = 0usize;
+    }
 
-        loop {
-            // Step 1: choose a violated row (warm-start rows first, then the most violated).
-            let mut p = usize::MAX;
-            while warm_pos < self.warm.len() {
-                let i = self.warm[warm_pos];
-                warm_pos += 1;
-                if !self.is_active[i]
-                    && self.norms[i] > 0.0
-                    && self.slack(a, i, x) < -FEAS_TOL * self.norms[i]
-                {
-                    p = i;
-                    break;
-                }
-            }
-            if p == usize::MAX {
-                let mut worst = 0.0;
-                for i in 0..mrow {
-                    if self.is_active[i] || self.norms[i] == 0.0 {
-                        continue;
-                    }
-                    let s = self.slack(a, i, x) / self.norms[i];
-                    if s < -FEAS_TOL && s < worst {
-                        worst = s;
-                        p = i;
-                    }
-                }
-            }
-            if p == usize::MAX {
-                return QpStats {
-                    status: QpStatus::Solved,
-                    iterations,
-                    active: iq,
-                };
-            }
-            // n⁺ = −a_p (GI's rows are nᵀx ≥ b′).
-            self.load_normal(a, p);
-            self.u[iq] = 0.0;
-            let mut sp = self.slack(a, p, x); // < 0
-            loop {
-                iterations += 1;
-                if iterations > max_it {
-                    return QpStats {
-                        status: QpStatus::MaxIterations,
-                        iterations,
-                        active: iq,
-                    };
-                }
-                // Step 2a: d = Jᵀ n⁺, z = J₂ d₂, r = R⁻¹ d₁.
-                for k in 0..n {
-                    let col = &self.j[k * n..(k + 1) * n];
-                    self.d[k] = col.iter().zip(&self.np).map(|(a, b)| a * b).sum();
-                }
-                self.z.iter_mut().for_each(|v| *v = 0.0);
-                for k in iq..n {
-                    let dk = self.d[k];
-                    let col = &self.j[k * n..(k + 1) * n];
-                    for (zi, jv) in self.z.iter_mut().zip(col) {
-                        *zi += jv * dk;
-                    }
-                }
-                for i in (0..iq).rev() {
-                    let mut s = self.d[i];
-                    for k in i + 1..iq {
-                        s -= self.r[k * n + i] * self.rv[k];
-                    }
-                    self.rv[i] = s / self.r[i * n + i];
-                }
-                // Step 2b: partial step t1 (a row leaves), full step t2.
-                let mut t1 = f64::INFINITY;
-                let mut l = usize::MAX;
-                for k in 0..iq {
-                    if self.rv[k] > 0.0 {
-                        let t = self.u[k] / self.rv[k];
-                        if t < t1 {
-                            t1 = t;
-                            l = k;
-                        }
-                    }
-                }
-                let zz: f64 = self.z.iter().map(|v| v * v).sum();
-                let zn: f64 = self.z.iter().zip(&self.np).map(|(a, b)| a * b).sum();
-                let t2 = if zz > EPS * EPS && zn > 0.0 {
-                    -sp / zn
-                } else {
-                    f64::INFINITY
-                };
-                let t = t1.min(t2);
-                if !t.is_finite() {
-                    return QpStats {
-                        status: QpStatus::Infeasible,
-                        iterations,
-                        active: iq,
-                    };
-                }
-                if !t2.is_finite() {
-                    // Dual step only: drop row l.
-                    for k in 0..iq {
-                        self.u[k] -= t * self.rv[k];
-                    }
-                    self.u[iq] += t;
-                    self.delete(l, &mut iq);
-                    continue;
-                }
-                // Primal and dual step.
-                for (xi, zi) in x.iter_mut().zip(&self.z) {
-                    *xi += t * zi;
-                }
-                for k in 0..iq {
-                    self.u[k] -= t * self.rv[k];
-                }
-                self.u[iq] += t;
-                if t2 <= t1 {
-                    // Full step: p joins the active set.
-                    if !self.add(&mut iq, &mut r_norm) {
-                        return QpStats {
-                            status: QpStatus::Infeasible,
-                            iterations,
-                            active: iq,
-                        };
-                    }
-                    self.act.push(p);
-                    self.is_active[p] = true;
-                    break;
-                }
-                // Partial step: row l leaves, p is retried.
-                self.delete(l, &mut iq);
-                sp = self.slack(a, p, x);
+    /// Step 1: the row to add — the next violated warm-start row, else the most violated row
+    /// (scaled by its norm); `None` when x satisfies every row.
+    fn choose_violated_row(&self, a: &[f64], x: &[f64], warm_pos: &mut usize) -> Option<usize> {
+        let mrow = self.rhs.len();
+        let mut p = usize::MAX;
+        while *warm_pos < self.warm.len() {
+            let i = self.warm[*warm_pos];
+            *warm_pos += 1;
+            if !self.is_active[i]
+                && self.norms[i] > 0.0
+                && self.slack(a, i, x) < -FEAS_TOL * self.norms[i]
+            {
+                p = i;
+                break;
             }
         }
+        if p == usize::MAX {
+            let mut worst = 0.0;
+            for i in 0..mrow {
+                if self.is_active[i] || self.norms[i] == 0.0 {
+                    continue;
+                }
+                let s = self.slack(a, i, x) / self.norms[i];
+                if s < -FEAS_TOL && s < worst {
+                    worst = s;
+                    p = i;
+                }
+            }
+        }
+        (p != usize::MAX).then_some(p)
+    }
+
+    /// Steps 2a–2c for row `p`: partial steps drop the blocking active rows until the full step
+    /// makes `p` active. `Err` with the status to stop with (iteration limit, infeasible).
+    fn add_violated_row(
+        &mut self,
+        p: usize,
+        a: &[f64],
+        x: &mut [f64],
+        st: &mut Progress,
+    ) -> Result<(), QpStatus> {
+        // n⁺ = −a_p (GI's rows are nᵀx ≥ b′).
+        self.load_normal(a, p);
+        self.u[st.iq] = 0.0;
+        let mut sp = self.slack(a, p, x); // < 0
+        loop {
+            st.iterations += 1;
+            if st.iterations > st.max_it {
+                return Err(QpStatus::MaxIterations);
+            }
+            self.step_directions(st.iq);
+            let (t1, l) = self.blocking_row(st.iq);
+            let t2 = self.full_step_length(sp);
+            let t = t1.min(t2);
+            if !t.is_finite() {
+                return Err(QpStatus::Infeasible);
+            }
+            if !t2.is_finite() {
+                // Dual step only: drop row l.
+                self.dual_step(t, st.iq);
+                self.delete(l, &mut st.iq);
+                continue;
+            }
+            // Primal and dual step.
+            for (xi, zi) in x.iter_mut().zip(&self.z) {
+                *xi += t * zi;
+            }
+            self.dual_step(t, st.iq);
+            if t2 <= t1 {
+                // Full step: p joins the active set.
+                if !self.add(&mut st.iq, &mut st.r_norm) {
+                    return Err(QpStatus::Infeasible);
+                }
+                self.act.push(p);
+                self.is_active[p] = true;
+                return Ok(());
+            }
+            // Partial step: row l leaves, p is retried.
+            self.delete(l, &mut st.iq);
+            sp = self.slack(a, p, x);
+        }
+    }
+
+    /// Step 2a: d = Jᵀ n⁺, the primal direction z = J₂ d₂ and the dual one r = R⁻¹ d₁.
+    fn step_directions(&mut self, iq: usize) {
+        let n = self.n;
+        for k in 0..n {
+            let col = &self.j[k * n..(k + 1) * n];
+            self.d[k] = col.iter().zip(&self.np).map(|(a, b)| a * b).sum();
+        }
+        self.z.iter_mut().for_each(|v| *v = 0.0);
+        for k in iq..n {
+            let dk = self.d[k];
+            let col = &self.j[k * n..(k + 1) * n];
+            for (zi, jv) in self.z.iter_mut().zip(col) {
+                *zi += jv * dk;
+            }
+        }
+        for i in (0..iq).rev() {
+            let mut s = self.d[i];
+            for k in i + 1..iq {
+                s -= self.r[k * n + i] * self.rv[k];
+            }
+            self.rv[i] = s / self.r[i * n + i];
+        }
+    }
+
+    /// Step 2b, partial step: the largest t1 keeping every active multiplier ≥ 0 and the
+    /// position `l` of the row that blocks it (∞ and `usize::MAX` when none does).
+    fn blocking_row(&self, iq: usize) -> (f64, usize) {
+        let mut t1 = f64::INFINITY;
+        let mut l = usize::MAX;
+        for k in 0..iq {
+            if self.rv[k] > 0.0 {
+                let t = self.u[k] / self.rv[k];
+                if t < t1 {
+                    t1 = t;
+                    l = k;
+                }
+            }
+        }
+        (t1, l)
+    }
+
+    /// Step 2b, full step: t2 = −s_p / zᵀn⁺, which makes row p (slack `sp`) active; ∞ when z
+    /// is zero or does not reduce the violation.
+    fn full_step_length(&self, sp: f64) -> f64 {
+        let zz: f64 = self.z.iter().map(|v| v * v).sum();
+        let zn: f64 = self.z.iter().zip(&self.np).map(|(a, b)| a * b).sum();
+        if zz > EPS * EPS && zn > 0.0 {
+            -sp / zn
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Step 2c, the multipliers' part: u ← u + t (−r, 1).
+    fn dual_step(&mut self, t: f64, iq: usize) {
+        for k in 0..iq {
+            self.u[k] -= t * self.rv[k];
+        }
+        self.u[iq] += t;
     }
 
     /// Adds the row whose d = Jᵀn⁺ is in `self.d` (Givens rotations on J, new column of R).
