@@ -460,22 +460,7 @@ impl Planner {
         let poly = match poly {
             Ok(p) => p,
             Err(reason) => {
-                return Plan {
-                    segment: Segment::hold(t, pp.t_min, pose),
-                    temp_target: p_ee,
-                    target_inside: false,
-                    visible: false,
-                    polytope: None,
-                    no_free_space: Some(reason),
-                    d_influence: pp.d_influence,
-                    d_security: pp.d_security,
-                    max_cos: pp.max_cos,
-                    time_law_s: pp.t_min,
-                    ik_residual: 0.0,
-                    polytope_time_s,
-                    total_time_s: t_start.elapsed().as_secs_f64(),
-                    reconfiguration: false,
-                };
+                return hold_plan(&pp, t, pose, p_ee, reason, polytope_time_s, t_start);
             }
         };
         let inside = poly.contains(p_target, 0.0);
@@ -485,67 +470,21 @@ impl Planner {
         } else {
             self.retrace(&poly, &p_ee, p_target)
         };
-        if self
-            .trail
-            .last()
-            .is_none_or(|w| (Vector3::new(w[0], w[1], w[2]) - p_ee).norm() >= 0.005)
-        {
-            self.trail.push(pose);
-        }
-        let (temp, visible, max_cos, d_i, d_s, tau) = if let Some(w) = &retraced {
-            let p = Vector3::new(w[0], w[1], w[2]);
-            let tau = trajectory::time_law((p - p_ee).norm(), pp.d_tot, pp.t_f_bar);
-            (p, false, pp.max_cos, pp.d_influence, pp.d_security, tau)
+        self.extend_trail(&p_ee, &pose);
+        let Aim {
+            temp,
+            visible,
+            max_cos,
+            d_influence: d_i,
+            d_security: d_s,
+            tau,
+        } = if let Some(w) = &retraced {
+            Aim::retraced(w, &p_ee, &pp)
         } else if !inside {
-            // Lines 9–13: the end effector keeps ending up near an obstacle → shift further.
-            let p_obs6 = scan
-                .returns()
-                .map(|r| (r - p_ee).norm())
-                .fold(f64::INFINITY, f64::min);
-            let mut max_cos = pp.max_cos;
-            if p_obs6 < pp.d_obs_bar || stalled {
-                max_cos = 0.5f64.powf(0.8 * self.flag1 as f64);
-                self.flag1 += 1;
-            } else {
-                self.flag1 = 1;
-            }
-            let tt = temp_target(
-                scan,
-                &poly,
-                &p_ee,
-                p_target,
-                pp.eps_bar,
-                pp.tol_sc,
-                max_cos,
-                // flag₁ allows the direct approach only when not stuck; while stalled, a
-                // direct attempt that made no progress is followed by a shifted one and vice
-                // versa (a path blocked by a moving obstacle may clear; `dynamic`).
-                if stalled {
-                    !self.last_direct
-                } else {
-                    self.flag1 == 1
-                },
-                pp.d_security,
-            );
-            let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
-            (
-                tt.point,
-                tt.visible,
-                max_cos,
-                pp.d_influence,
-                pp.d_security,
-                tau,
-            )
+            self.select_temp_target(scan, &poly, &p_ee, p_target, stalled, &pp)
         } else {
             self.flag1 = 1;
-            (
-                *p_target,
-                true,
-                pp.max_cos,
-                pp.d_influence - pp.relax_inside,
-                pp.d_security - pp.relax_inside,
-                pp.t_inside,
-            )
+            Aim::inside(p_target, &pp)
         };
         self.last_direct = visible && retraced.is_none();
         let toward = match pp.orient_toward {
@@ -559,12 +498,114 @@ impl Planner {
             Some(w) => Vector3::new(w[3], w[4], w[5]),
             None => orientation_toward(&p_ee, &toward).unwrap_or(here),
         };
+        let Candidate { end, path, need } = self.time_segment(t, q, &pose, &temp, pointing, here);
+        let base = tau.max(pp.t_min);
+        let duration = base.max(need);
+        let segment = Segment::new(t, duration, pose, end);
+        self.map.add(poly.clone(), scan.time);
+        Plan {
+            segment,
+            temp_target: temp,
+            target_inside: inside,
+            visible,
+            polytope: Some(poly),
+            no_free_space: None,
+            d_influence: d_i,
+            d_security: d_s,
+            max_cos,
+            time_law_s: tau,
+            ik_residual: path.residual,
+            polytope_time_s,
+            total_time_s: t_start.elapsed().as_secs_f64(),
+            reconfiguration: false,
+        }
+    }
+
+    /// Appends the current pose to the trail when it lies 5 mm or more from the last point.
+    fn extend_trail(&mut self, p_ee: &Vector3<f64>, pose: &Vector6<f64>) {
+        if self
+            .trail
+            .last()
+            .is_none_or(|w| (Vector3::new(w[0], w[1], w[2]) - p_ee).norm() >= 0.005)
+        {
+            self.trail.push(*pose);
+        }
+    }
+
+    /// The target outside the polytope: Algorithm 3.5 lines 9–13 (max_cos decays while the end
+    /// effector stays near an obstacle or stalls) and the shifted temporary target of
+    /// Algorithm 3.3, with its time law (line 16).
+    fn select_temp_target(
+        &mut self,
+        scan: &Scan,
+        poly: &Polytope,
+        p_ee: &Vector3<f64>,
+        p_target: &Vector3<f64>,
+        stalled: bool,
+        pp: &PlannerParams,
+    ) -> Aim {
+        // Lines 9–13: the end effector keeps ending up near an obstacle → shift further.
+        let p_obs6 = scan
+            .returns()
+            .map(|r| (r - p_ee).norm())
+            .fold(f64::INFINITY, f64::min);
+        let mut max_cos = pp.max_cos;
+        if p_obs6 < pp.d_obs_bar || stalled {
+            max_cos = 0.5f64.powf(0.8 * self.flag1 as f64);
+            self.flag1 += 1;
+        } else {
+            self.flag1 = 1;
+        }
+        let tt = temp_target(
+            scan,
+            poly,
+            p_ee,
+            p_target,
+            pp.eps_bar,
+            pp.tol_sc,
+            max_cos,
+            // flag₁ allows the direct approach only when not stuck; while stalled, a
+            // direct attempt that made no progress is followed by a shifted one and vice
+            // versa (a path blocked by a moving obstacle may clear; `dynamic`).
+            if stalled {
+                !self.last_direct
+            } else {
+                self.flag1 == 1
+            },
+            pp.d_security,
+        );
+        let tau = trajectory::time_law((tt.point - p_ee).norm(), pp.d_tot, pp.t_f_bar);
+        Aim {
+            temp: tt.point,
+            visible: tt.visible,
+            max_cos,
+            d_influence: pp.d_influence,
+            d_security: pp.d_security,
+            tau,
+        }
+    }
+
+    /// The end pose at `temp` and its duration within the joint limits (Alg. 3.5 lines 23–27):
+    /// the segment from `pose` (at `q`, time `t`) is resolved in joint space and timed with the
+    /// end angles `pointing`, then `here`, then pointing directions over the sphere, until one
+    /// can be followed; otherwise the one followed best.
+    fn time_segment(
+        &self,
+        t: f64,
+        q: &JointVector,
+        pose: &Vector6<f64>,
+        temp: &Vector3<f64>,
+        pointing: Vector3<f64>,
+        here: Vector3<f64>,
+    ) -> Candidate {
+        let (pose, temp) = (*pose, *temp);
         let limits = &self.limits;
+        let limit_fraction = self.params.limit_fraction;
         let timed = |end: Vector6<f64>, path: JointPath| {
             let need = path.min_duration(
                 &limits.qd_max,
                 &limits.qdd_max,
-                pp.limit_fraction,
+                limit_fraction,
                 IK_TOLERANCE,
             );
             Candidate { end, path, need }
@@ -602,26 +643,75 @@ impl Planner {
                 }
             }
         }
-        let Candidate { end, path, need } = best.expect("two candidates were tried");
-        let base = tau.max(pp.t_min);
-        let duration = base.max(need);
-        let segment = Segment::new(t, duration, pose, end);
-        self.map.add(poly.clone(), scan.time);
-        Plan {
-            segment,
-            temp_target: temp,
-            target_inside: inside,
-            visible,
-            polytope: Some(poly),
-            no_free_space: None,
-            d_influence: d_i,
-            d_security: d_s,
-            max_cos,
-            time_law_s: tau,
-            ik_residual: path.residual,
-            polytope_time_s,
-            total_time_s: t_start.elapsed().as_secs_f64(),
-            reconfiguration: false,
+        best.expect("two candidates were tried")
+    }
+}
+
+/// The temporary target one plan aims at, with the distances, max_cos and time-law duration
+/// that go with it.
+struct Aim {
+    temp: Vector3<f64>,
+    visible: bool,
+    max_cos: f64,
+    d_influence: f64,
+    d_security: f64,
+    /// Duration from the time law (Alg. 3.5 line 16) or t_inside [s].
+    tau: f64,
+}
+
+impl Aim {
+    /// A trail point found by retracing (no visibility claimed, the usual distances).
+    fn retraced(w: &Vector6<f64>, p_ee: &Vector3<f64>, pp: &PlannerParams) -> Aim {
+        let p = Vector3::new(w[0], w[1], w[2]);
+        let tau = trajectory::time_law((p - p_ee).norm(), pp.d_tot, pp.t_f_bar);
+        Aim {
+            temp: p,
+            visible: false,
+            max_cos: pp.max_cos,
+            d_influence: pp.d_influence,
+            d_security: pp.d_security,
+            tau,
         }
+    }
+
+    /// The target itself, inside the polytope: distances relaxed by `relax_inside`, duration
+    /// t_inside.
+    fn inside(p_target: &Vector3<f64>, pp: &PlannerParams) -> Aim {
+        Aim {
+            temp: *p_target,
+            visible: true,
+            max_cos: pp.max_cos,
+            d_influence: pp.d_influence - pp.relax_inside,
+            d_security: pp.d_security - pp.relax_inside,
+            tau: pp.t_inside,
+        }
+    }
+}
+
+/// The plan when no polytope could be grown: hold the current pose for t_min.
+fn hold_plan(
+    pp: &PlannerParams,
+    t: f64,
+    pose: Vector6<f64>,
+    p_ee: Vector3<f64>,
+    reason: NoFreeSpace,
+    polytope_time_s: f64,
+    t_start: Instant,
+) -> Plan {
+    Plan {
+        segment: Segment::hold(t, pp.t_min, pose),
+        temp_target: p_ee,
+        target_inside: false,
+        visible: false,
+        polytope: None,
+        no_free_space: Some(reason),
+        d_influence: pp.d_influence,
+        d_security: pp.d_security,
+        max_cos: pp.max_cos,
+        time_law_s: pp.t_min,
+        ik_residual: 0.0,
+        polytope_time_s,
+        total_time_s: t_start.elapsed().as_secs_f64(),
+        reconfiguration: false,
     }
 }
