@@ -347,69 +347,12 @@ impl Planner {
         if !pp.reconfigure_after.is_finite() {
             return None;
         }
-        // The rest of a route found earlier, leg by leg, while its next leg is still free.
-        let mut leg = None;
-        if let Some(route) = &mut self.route {
-            if (route.goal - goal).norm() < 1e-9 && !route.legs.is_empty() {
-                let next = route.legs[0];
-                let mut motions = reconfigure::Motions::new(&self.chain, check, q, 0.03);
-                if motions.edge_free(q, &next) {
-                    route.legs.remove(0);
-                    leg = Some((next, self.chain.fk(&next).ee_position()));
-                }
-            }
-        }
-        if leg.is_none() {
-            self.route = None;
-            let due = match &self.stall {
-                Some((g, _, since)) => {
-                    (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after
-                }
-                None => pp.reconfigure_after <= 0.0,
-            };
-            if !due || t - self.last_reconfigure < pp.reconfigure_retry {
-                return None;
-            }
-            self.last_reconfigure = t;
-            let p_ee = self.chain.fk(q).ee_position();
-            // The goal as p_EE plus the displacement (rounding as the search always has).
-            let points: Vec<Vector3<f64>> = [p_ee + (goal - p_ee)]
-                .into_iter()
-                .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
-                .collect();
-            // The first configuration the planner saw seeds the IK too: it is a posture the
-            // arm held, with the end effector at p_init.
-            let seeds: Vec<JointVector> = self
-                .first_q
-                .iter()
-                .chain(self.reconfigure_seeds.iter())
-                .copied()
-                .collect();
-            // A failed RRT is tried again with twice the iterations (and another seed), up to
-            // `reconfigure_rrt_doublings` times: a stuck arm has nothing better to do.
-            let found = (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| {
-                self.searches += 1;
-                reconfigure::search(
-                    &self.chain,
-                    q,
-                    &points,
-                    &seeds,
-                    check,
-                    (&self.limits.qd_max, &self.limits.qdd_max),
-                    pp.limit_fraction,
-                    0.03,
-                    pp.reconfigure_speed,
-                    pp.reconfigure_rrt << k,
-                    self.searches,
-                )
-            });
-            let found = found?;
-            let mut legs = found.route;
-            let first = legs.remove(0);
-            leg = Some((first, found.p_goal));
-            self.route = Some(Route { goal: *goal, legs });
-        }
-        let (next, p_next) = leg?;
+        // The rest of a route found earlier, leg by leg, while its next leg is still free;
+        // otherwise a new route, when it is time to look for one.
+        let (next, p_next) = match self.next_route_leg(q, goal, check) {
+            Some(leg) => leg,
+            None => self.search_route(q, goal, t, check, &pp)?,
+        };
         // The trail's consecutive poses are joined by pose segments inside polytopes; a joint
         // motion breaks that chain, so retracing must not jump across it (`cluttered` seed 80
         // retraced straight from the target to p_init after a route and drove link 3 into
@@ -444,6 +387,87 @@ impl Planner {
             total_time_s: t_start.elapsed().as_secs_f64(),
             reconfiguration: true,
         })
+    }
+
+    /// The next leg of the route found earlier for `goal`, taken off the route while it is
+    /// still free, with the end-effector position at its end.
+    fn next_route_leg(
+        &mut self,
+        q: &JointVector,
+        goal: &Vector3<f64>,
+        check: &mut BodyCheck,
+    ) -> Option<(JointVector, Vector3<f64>)> {
+        let mut leg = None;
+        if let Some(route) = &mut self.route {
+            if (route.goal - goal).norm() < 1e-9 && !route.legs.is_empty() {
+                let next = route.legs[0];
+                let mut motions = reconfigure::Motions::new(&self.chain, check, q, 0.03);
+                if motions.edge_free(q, &next) {
+                    route.legs.remove(0);
+                    leg = Some((next, self.chain.fk(&next).ee_position()));
+                }
+            }
+        }
+        leg
+    }
+
+    /// A new route when the end effector has stalled for `reconfigure_after` and the last try
+    /// is `reconfigure_retry` ago: the RRT search of [`reconfigure::search`], retried with
+    /// doubled iterations. Keeps the route and returns its first leg.
+    fn search_route(
+        &mut self,
+        q: &JointVector,
+        goal: &Vector3<f64>,
+        t: f64,
+        check: &mut BodyCheck,
+        pp: &PlannerParams,
+    ) -> Option<(JointVector, Vector3<f64>)> {
+        self.route = None;
+        let due = match &self.stall {
+            Some((g, _, since)) => (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after,
+            None => pp.reconfigure_after <= 0.0,
+        };
+        if !due || t - self.last_reconfigure < pp.reconfigure_retry {
+            return None;
+        }
+        self.last_reconfigure = t;
+        let p_ee = self.chain.fk(q).ee_position();
+        // The goal as p_EE plus the displacement (rounding as the search always has).
+        let points: Vec<Vector3<f64>> = [p_ee + (goal - p_ee)]
+            .into_iter()
+            .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
+            .collect();
+        // The first configuration the planner saw seeds the IK too: it is a posture the
+        // arm held, with the end effector at p_init.
+        let seeds: Vec<JointVector> = self
+            .first_q
+            .iter()
+            .chain(self.reconfigure_seeds.iter())
+            .copied()
+            .collect();
+        // A failed RRT is tried again with twice the iterations (and another seed), up to
+        // `reconfigure_rrt_doublings` times: a stuck arm has nothing better to do.
+        let found = (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| {
+            self.searches += 1;
+            reconfigure::search(
+                &self.chain,
+                q,
+                &points,
+                &seeds,
+                check,
+                (&self.limits.qd_max, &self.limits.qdd_max),
+                pp.limit_fraction,
+                0.03,
+                pp.reconfigure_speed,
+                pp.reconfigure_rrt << k,
+                self.searches,
+            )
+        });
+        let found = found?;
+        let mut legs = found.route;
+        let first = legs.remove(0);
+        self.route = Some(Route { goal: *goal, legs });
+        Some((first, found.p_goal))
     }
 
     /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards
