@@ -45,60 +45,111 @@ pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
         origin: origin.to_string(),
         message,
     };
-    let links: HashMap<&str, &urdf_rs::Link> =
-        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let links = index_links(robot).map_err(fail)?;
+    let tree = collect_joints(robot, &links).map_err(fail)?;
+    let root = root_link(robot, &tree.parent_of).map_err(fail)?;
+    let best = arm_path(robot, root, &tree.children).map_err(fail)?;
+    let arm = walk_arm(robot, &best, root).map_err(fail)?;
+    let bodies = merge_bodies(robot, &links, &tree.children, &arm.body_links).map_err(fail)?;
+    Ok(Chain {
+        name: robot.name.clone(),
+        origin: origin.to_string(),
+        joints: arm.joints,
+        bodies,
+        tool: arm.tool,
+        ee_link: arm.ee_link.to_string(),
+    })
+}
+
+type Links<'a> = HashMap<&'a str, &'a urdf_rs::Link>;
+
+/// The links by name: at least one, no name twice.
+fn index_links(robot: &urdf_rs::Robot) -> std::result::Result<Links<'_>, String> {
+    let links: Links = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     if links.len() != robot.links.len() {
-        return Err(fail("two links share a name".into()));
+        return Err("two links share a name".into());
     }
     if robot.links.is_empty() {
-        return Err(fail("the URDF has no links".into()));
+        return Err("the URDF has no links".into());
     }
-    // Parent joint of each link, children joints of each link (in file order).
+    Ok(links)
+}
+
+/// The kinematic tree: the parent joint of each link and the children joints of each link (in
+/// file order).
+struct JointTree<'a> {
+    parent_of: HashMap<&'a str, usize>,
+    children: HashMap<&'a str, Vec<usize>>,
+}
+
+/// Collects the joint tree, checking every joint in file order: known links, one parent joint
+/// per link, valid numbers.
+fn collect_joints<'a>(
+    robot: &'a urdf_rs::Robot,
+    links: &Links,
+) -> std::result::Result<JointTree<'a>, String> {
     let mut parent_of: HashMap<&str, usize> = HashMap::new();
     let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
     for (ji, j) in robot.joints.iter().enumerate() {
         for l in [&j.parent.link, &j.child.link] {
             if !links.contains_key(l.as_str()) {
-                return Err(fail(format!(
+                return Err(format!(
                     "joint '{}' refers to an unknown link '{}'",
                     j.name, l
-                )));
+                ));
             }
         }
         if parent_of.insert(j.child.link.as_str(), ji).is_some() {
-            return Err(fail(format!(
+            return Err(format!(
                 "link '{}' is the child of more than one joint",
                 j.child.link
-            )));
+            ));
         }
         children.entry(j.parent.link.as_str()).or_default().push(ji);
-        validate_joint(j).map_err(|m| fail(format!("joint '{}': {m}", j.name)))?;
+        validate_joint(j).map_err(|m| format!("joint '{}': {m}", j.name))?;
     }
+    Ok(JointTree {
+        parent_of,
+        children,
+    })
+}
+
+/// The one link that is no joint's child.
+fn root_link<'a>(
+    robot: &'a urdf_rs::Robot,
+    parent_of: &HashMap<&str, usize>,
+) -> std::result::Result<&'a str, String> {
     let roots: Vec<&str> = robot
         .links
         .iter()
         .map(|l| l.name.as_str())
         .filter(|n| !parent_of.contains_key(n))
         .collect();
-    let root = match roots.as_slice() {
-        [r] => *r,
-        [] => return Err(fail("the joints form a cycle: no root link".into())),
-        many => {
-            return Err(fail(format!(
-                "the URDF has {} root links ({}), expected one tree",
-                many.len(),
-                many.join(", ")
-            )))
-        }
-    };
+    match roots.as_slice() {
+        [r] => Ok(*r),
+        [] => Err("the joints form a cycle: no root link".into()),
+        many => Err(format!(
+            "the URDF has {} root links ({}), expected one tree",
+            many.len(),
+            many.join(", ")
+        )),
+    }
+}
 
+/// The root-to-leaf path (joint indices) with the most revolute joints, which must be at least
+/// [`N_JOINTS`].
+fn arm_path(
+    robot: &urdf_rs::Robot,
+    root: &str,
+    children: &HashMap<&str, Vec<usize>>,
+) -> std::result::Result<Vec<usize>, String> {
     // All root-to-leaf paths, as lists of joint indices. Single parent per link + one root means
     // a tree, but guard the depth against a cycle that is not connected to the root.
     let mut paths: Vec<Vec<usize>> = Vec::new();
     let mut stack: Vec<(&str, Vec<usize>)> = vec![(root, Vec::new())];
     while let Some((link, path)) = stack.pop() {
         if path.len() > robot.joints.len() {
-            return Err(fail("the joints form a cycle".into()));
+            return Err("the joints form a cycle".into());
         }
         match children.get(link) {
             Some(js) if !js.is_empty() => {
@@ -123,13 +174,29 @@ pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
         .expect("a tree with a root has at least one path");
     let n_rev = best.iter().filter(|&&ji| is_rev(ji)).count();
     if n_rev < N_JOINTS {
-        return Err(fail(format!(
+        return Err(format!(
             "the longest chain has {n_rev} revolute joints, the twin needs exactly {N_JOINTS}"
-        )));
+        ));
     }
+    Ok(best.clone())
+}
 
-    // Walk the path: fixed joints compose into the next joint's origin; the 6 revolute joints
-    // become the chain; after joint 6, fixed joints form the tool transform.
+/// The arm along its path: the six joints, the tool transform, the link of each body (the root,
+/// then each joint's child) and the end-effector link.
+struct Arm<'a> {
+    joints: [Joint; N_JOINTS],
+    tool: Iso,
+    body_links: Vec<&'a str>,
+    ee_link: &'a str,
+}
+
+/// Walks the path: fixed joints compose into the next joint's origin; the 6 revolute joints
+/// become the chain; after joint 6, fixed joints form the tool transform.
+fn walk_arm<'a>(
+    robot: &'a urdf_rs::Robot,
+    best: &[usize],
+    root: &'a str,
+) -> std::result::Result<Arm<'a>, String> {
     let mut acc = Iso::identity(); // pose of the current link in the current body frame
     let mut joints: Vec<Joint> = Vec::with_capacity(N_JOINTS);
     let mut body_links: Vec<&str> = vec![root];
@@ -144,45 +211,23 @@ pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
             }
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
                 if joints.len() == N_JOINTS {
-                    return Err(fail(format!(
+                    return Err(format!(
                         "more than {N_JOINTS} revolute joints in the chain (joint '{}' is the {}th)",
                         j.name,
                         N_JOINTS + 1
-                    )));
+                    ));
                 }
-                let axis = Vector3::from(j.axis.xyz.0);
-                let continuous = j.joint_type == urdf_rs::JointType::Continuous;
-                joints.push(Joint {
-                    name: j.name.clone(),
-                    origin: acc * o,
-                    axis: Unit::new_normalize(axis),
-                    limits: JointLimits {
-                        lower: if continuous {
-                            f64::NEG_INFINITY
-                        } else {
-                            j.limit.lower
-                        },
-                        upper: if continuous {
-                            f64::INFINITY
-                        } else {
-                            j.limit.upper
-                        },
-                        velocity: (j.limit.velocity > 0.0).then_some(j.limit.velocity),
-                        effort: (j.limit.effort > 0.0).then_some(j.limit.effort),
-                    },
-                    damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
-                    friction: j.dynamics.as_ref().map_or(0.0, |d| d.friction),
-                });
+                joints.push(chain_joint(j, acc * o));
                 acc = Iso::identity();
                 body_links.push(j.child.link.as_str());
                 ee_link = j.child.link.as_str();
             }
             _ => {
                 if joints.len() < N_JOINTS {
-                    return Err(fail(format!(
+                    return Err(format!(
                         "joint '{}' is of type {:?}: only revolute, continuous and fixed joints are supported",
                         j.name, j.joint_type
-                    )));
+                    ));
                 }
                 break; // a movable joint after the arm (e.g. a gripper): not part of the arm
             }
@@ -191,16 +236,58 @@ pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
     let tool = acc;
     let joints: [Joint; N_JOINTS] = joints
         .try_into()
-        .map_err(|_| fail("internal: wrong number of joints".into()))?;
+        .map_err(|_| String::from("internal: wrong number of joints"))?;
+    Ok(Arm {
+        joints,
+        tool,
+        body_links,
+        ee_link,
+    })
+}
 
-    // Bodies: each chain body link plus everything hanging from it by fixed joints only.
+/// A revolute or continuous URDF joint as a chain joint at `origin` (in its body's frame);
+/// continuous joints get infinite limits, a zero velocity or effort limit reads as none.
+fn chain_joint(j: &urdf_rs::Joint, origin: Iso) -> Joint {
+    let axis = Vector3::from(j.axis.xyz.0);
+    let continuous = j.joint_type == urdf_rs::JointType::Continuous;
+    Joint {
+        name: j.name.clone(),
+        origin,
+        axis: Unit::new_normalize(axis),
+        limits: JointLimits {
+            lower: if continuous {
+                f64::NEG_INFINITY
+            } else {
+                j.limit.lower
+            },
+            upper: if continuous {
+                f64::INFINITY
+            } else {
+                j.limit.upper
+            },
+            velocity: (j.limit.velocity > 0.0).then_some(j.limit.velocity),
+            effort: (j.limit.effort > 0.0).then_some(j.limit.effort),
+        },
+        damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
+        friction: j.dynamics.as_ref().map_or(0.0, |d| d.friction),
+    }
+}
+
+/// The bodies: each chain body link plus everything hanging from it by fixed joints only, with
+/// their geometry, colours and mass merged.
+fn merge_bodies(
+    robot: &urdf_rs::Robot,
+    links: &Links,
+    children: &HashMap<&str, Vec<usize>>,
+    body_links: &[&str],
+) -> std::result::Result<[Body; N_JOINTS + 1], String> {
     let materials: HashMap<&str, [f64; 4]> = robot
         .materials
         .iter()
         .filter_map(|m| m.color.as_ref().map(|c| (m.name.as_str(), c.rgba.0)))
         .collect();
     let mut bodies: Vec<Body> = Vec::with_capacity(N_JOINTS + 1);
-    for &bl in &body_links {
+    for &bl in body_links {
         let mut body = Body {
             name: bl.to_string(),
             ..Body::default()
@@ -212,7 +299,7 @@ pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
                 body.merged.push(ln.to_string());
             }
             add_link(&mut body, link, &pose, &materials)
-                .map_err(|m| fail(format!("link '{ln}': {m}")))?;
+                .map_err(|m| format!("link '{ln}': {m}"))?;
             for &ji in children.get(ln).map(|v| v.as_slice()).unwrap_or(&[]) {
                 let j = &robot.joints[ji];
                 if j.joint_type == urdf_rs::JointType::Fixed {
@@ -222,18 +309,9 @@ pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
         }
         bodies.push(body);
     }
-    let bodies: [Body; N_JOINTS + 1] = bodies
+    bodies
         .try_into()
-        .map_err(|_| fail("internal: wrong number of bodies".into()))?;
-
-    Ok(Chain {
-        name: robot.name.clone(),
-        origin: origin.to_string(),
-        joints,
-        bodies,
-        tool,
-        ee_link: ee_link.to_string(),
-    })
+        .map_err(|_| String::from("internal: wrong number of bodies"))
 }
 
 fn finite3(v: &[f64; 3]) -> bool {
