@@ -1,7 +1,7 @@
 //! Debugging aid: how the servos follow a constant commanded acceleration when every set-point
 //! is planned from the measured state, as the loop does.
 //! `cargo run --release --example servo_accel -- [SUBSTEPS] [STEPS] [KEY=VALUE…]` (physics.* keys
-//! without the prefix, e.g. `gravity=0 joint_dynamics=false`).
+//! without the prefix, e.g. `gravity=0 substeps=10`).
 use twin::robot::{Chain, JointVector};
 use twin::sim::RunConfig;
 use twin::world::Plant;

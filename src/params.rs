@@ -225,10 +225,6 @@ pub struct PlannerParams {
     pub d_security: f64,
     /// Both distances are reduced by this much once the target is inside the polytope [m].
     pub relax_inside: f64,
-    /// d̄_obs of Alg. 3.5 line 9: when link 6's closest obstacle point is nearer than this, the
-    /// end effector is "stuck near an obstacle" and max_cos decays (not given in the thesis;
-    /// our choice: the influence distance) [m].
-    pub d_obs_bar: f64,
     /// Stall detection (beyond the thesis, which keys flag₁ to proximity alone): when the end
     /// effector has come no closer than `stall_progress` to the goal for `stall_time`, the next
     /// plans count as stuck too (flag₁ grows, max_cos decays, the target is shifted further).
@@ -273,7 +269,6 @@ impl Default for PlannerParams {
             d_influence: 0.05,
             d_security: 0.04,
             relax_inside: 0.01,
-            d_obs_bar: 0.05,
             stall_time: 1.5,
             stall_progress: 0.005,
             retrace: false,
@@ -333,7 +328,6 @@ impl PlannerParams {
         }
         for (what, v) in [
             ("eps_bar", self.eps_bar),
-            ("d_obs_bar", self.d_obs_bar),
             ("retrace_within", self.retrace_within),
             ("d_security", self.d_security),
             ("relax_inside", self.relax_inside),

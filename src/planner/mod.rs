@@ -574,7 +574,9 @@ impl Planner {
             .map(|r| (r - p_ee).norm())
             .fold(f64::INFINITY, f64::min);
         let mut max_cos = pp.max_cos;
-        if p_obs6 < pp.d_obs_bar || stalled {
+        // d̄_obs of Alg. 3.5 line 9 (not given in the thesis): the influence distance. Nearer,
+        // the end effector is "stuck near an obstacle" and max_cos decays.
+        if p_obs6 < pp.d_influence || stalled {
             max_cos = 0.5f64.powf(0.8 * self.flag1 as f64);
             self.flag1 += 1;
         } else {

@@ -63,8 +63,6 @@ pub struct PhysicsParams {
     pub max_torque: Option<[f64; N_JOINTS]>,
     /// Gravity along −z [m/s²].
     pub gravity: f64,
-    /// Apply the URDF `<dynamics>` damping and friction to the joints.
-    pub joint_dynamics: bool,
     /// Contact friction coefficient of every collider.
     pub contact_friction: f64,
     /// Rapier's length unit [m]: scales its contact tolerances (allowed penetration 0.005 and
@@ -83,7 +81,6 @@ impl Default for PhysicsParams {
             motor_damping: 300.0,
             max_torque: None,
             gravity: 9.81,
-            joint_dynamics: true,
             contact_friction: 0.5,
             length_unit: 0.1,
         }
@@ -416,9 +413,8 @@ impl Plant {
                 .1
         });
         plant.map_dofs()?;
-        if params.joint_dynamics {
-            plant.add_joint_dynamics(chain);
-        }
+        // The URDF `<dynamics>` damping and friction of the joints.
+        plant.add_joint_dynamics(chain);
         plant.teleport(q);
         Ok(plant)
     }
