@@ -133,9 +133,10 @@ pub struct Plan {
     pub polytope: Option<Polytope>,
     /// Why no polytope could be grown.
     pub no_free_space: Option<NoFreeSpace>,
-    /// Influence and security distances the MPC must use with this segment (relaxed when the
-    /// target is inside).
+    /// Influence distance d_i the MPC must use with this segment (relaxed when the target is
+    /// inside) [m].
     pub d_influence: f64,
+    /// Security distance d_s the MPC must use with this segment, likewise [m].
     pub d_security: f64,
     /// max_cos used (decays while the end effector is stuck near an obstacle).
     pub max_cos: f64,
@@ -143,8 +144,9 @@ pub struct Plan {
     pub time_law_s: f64,
     /// Largest IK residual found while checking the segment against the joint limits.
     pub ik_residual: f64,
-    /// Wall time of the polytope and of the whole call [s].
+    /// Wall time of the polytope [s].
     pub polytope_time_s: f64,
+    /// Wall time of the whole call [s].
     pub total_time_s: f64,
     /// A joint-space reconfiguration ([`Planner::reconfigure`]) instead of Alg. 3.5's segment.
     pub reconfiguration: bool,
@@ -163,8 +165,11 @@ struct Route {
 /// between calls (flag₁) plus the free-space map.
 #[derive(Clone, Debug)]
 pub struct Planner {
+    /// The planner's settings.
     pub params: PlannerParams,
+    /// The LiDAR the scans come from (its ray spacing inflates the returns).
     pub lidar: LidarParams,
+    /// The controller's joint limits the segments are timed within.
     pub limits: MotionLimits,
     chain: Chain,
     workspace: Workspace,
@@ -172,6 +177,7 @@ pub struct Planner {
     inflation: Vec<f64>,
     /// flag₁ of Algorithm 3.5 (1 = not stuck).
     pub flag1: u32,
+    /// Every polytope grown so far (the free space seen, for drawing).
     pub map: FreeSpaceMap,
     /// Stall clock: the goal it runs for, the closest distance to it so far and when it was
     /// reached (see `PlannerParams::stall_time`).
@@ -199,6 +205,8 @@ pub struct Planner {
 }
 
 impl Planner {
+    /// A planner for `chain` within the workspace W, with its settings, the LiDAR and the
+    /// controller's limits (all validated).
     pub fn new(
         chain: Chain,
         workspace: Workspace,

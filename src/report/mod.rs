@@ -47,10 +47,10 @@ const BLACK: RGBColor = RGBColor(0, 0, 0);
 /// Size of one chart in a grid [px].
 const CELL: (u32, u32) = (620, 420);
 
-/// Writes every figure of [`FIGURES`] for the run in `dir`; returns what was written.
-
 /// One body's distance series: the body index and its column.
 type BodySeries<'a> = (usize, &'a [f64]);
+
+/// Writes every figure of [`FIGURES`] for the run in `dir`; returns what was written.
 pub fn report(dir: &Path) -> Result<Vec<Written>> {
     let run = RunData::load(dir)?;
     let figures = [

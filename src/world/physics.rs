@@ -140,6 +140,7 @@ pub enum Owner {
     Link(usize),
     /// Obstacle index in the world's list.
     Obstacle(usize),
+    /// The ground plane.
     Ground,
 }
 
@@ -500,6 +501,7 @@ impl Plant {
         Ok(())
     }
 
+    /// The plant's settings.
     pub fn params(&self) -> &PhysicsParams {
         &self.params
     }
