@@ -135,7 +135,10 @@ impl LidarParams {
         if !(self.period.is_finite() && self.period >= 0.0) {
             return Err(crate::Error::invalid(
                 "lidar.period",
-                format!("{} must be a number of seconds ≥ 0 (0 = every control step)", self.period),
+                format!(
+                    "{} must be a number of seconds ≥ 0 (0 = every control step)",
+                    self.period
+                ),
             ));
         }
         if !(self.elevation_half_fov_deg.is_finite()
@@ -300,7 +303,10 @@ impl PlannerParams {
         if self.stall_time.is_nan() || self.stall_time <= 0.0 {
             return Err(crate::Error::invalid(
                 "planner.stall_time",
-                format!("{} must be a positive number of seconds (inf: off)", self.stall_time),
+                format!(
+                    "{} must be a positive number of seconds (inf: off)",
+                    self.stall_time
+                ),
             ));
         }
         pos("stall_progress", self.stall_progress)?;
@@ -424,7 +430,11 @@ impl PerceptionParams {
         if self.n_obs == 0 || self.n_obs > crate::perception::closest::MAX_CLUSTERS {
             return Err(crate::Error::invalid(
                 "perception.n_obs",
-                format!("{} must be in 1..={}", self.n_obs, crate::perception::closest::MAX_CLUSTERS),
+                format!(
+                    "{} must be in 1..={}",
+                    self.n_obs,
+                    crate::perception::closest::MAX_CLUSTERS
+                ),
             ));
         }
         let bad = |what: &str, v: f64| {
@@ -453,8 +463,7 @@ impl PerceptionParams {
 }
 
 /// Which points of each link the obstacle velocity dampers act on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[derive(clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum LinkModel {
     /// The thesis' link points: the origin of frame i (i = 1…6) with its Jacobian.

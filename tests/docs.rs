@@ -36,7 +36,11 @@ fn keys(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
 fn every_setting_is_in_the_parameters_table() {
     let doc = read("docs/parameters.md");
     let mut all = Vec::new();
-    keys(&toml::Value::try_from(RunConfig::default()).unwrap(), "", &mut all);
+    keys(
+        &toml::Value::try_from(RunConfig::default()).unwrap(),
+        "",
+        &mut all,
+    );
     assert!(all.len() > 50, "{} keys", all.len());
     let missing: Vec<_> = all
         .iter()
@@ -90,7 +94,11 @@ fn relative_links_of_the_docs_resolve() {
 fn no_file_cites_a_document_the_repository_does_not_hold() {
     let mut files = vec![root().join("README.md"), root().join("CHANGELOG.md")];
     for dir in ["src", "tests", "benches", "examples", "docs", "scripts"] {
-        files_under(&root().join(dir), &["rs", "md", "py", "toml", "sh"], &mut files);
+        files_under(
+            &root().join(dir),
+            &["rs", "md", "py", "toml", "sh"],
+            &mut files,
+        );
     }
     let mut found = Vec::new();
     for f in &files {
@@ -98,11 +106,19 @@ fn no_file_cites_a_document_the_repository_does_not_hold() {
             continue;
         }
         let text = std::fs::read_to_string(f).unwrap();
-        for name in ["INTERFACE.md", "NOTES.md", "ARCHITECTURE.md", "WORLD-MODEL-NOTES.md"] {
+        for name in [
+            "INTERFACE.md",
+            "NOTES.md",
+            "ARCHITECTURE.md",
+            "WORLD-MODEL-NOTES.md",
+        ] {
             if text.contains(name) {
                 found.push(format!("{}: {name}", f.display()));
             }
         }
     }
-    assert!(found.is_empty(), "citations of absent documents: {found:#?}");
+    assert!(
+        found.is_empty(),
+        "citations of absent documents: {found:#?}"
+    );
 }

@@ -978,8 +978,7 @@ fn mpc_params_default_to_the_thesis_and_read_from_json() {
     let back: MpcParams = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
     assert_eq!(back, p);
     let partial: MpcParams =
-        serde_json::from_str(r#"{"horizon": 10, "link_model": "segments"}"#)
-            .unwrap();
+        serde_json::from_str(r#"{"horizon": 10, "link_model": "segments"}"#).unwrap();
     assert_eq!(partial.horizon, 10);
     assert_eq!(partial.link_model, LinkModel::Segments);
     assert_eq!(partial.w, p.w);

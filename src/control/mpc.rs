@@ -308,7 +308,12 @@ impl IkMpc {
     /// A controller for `chain` with `params`, the active-set backend and the motion limits of
     /// Table 1.1.
     pub fn new(chain: Chain, params: MpcParams) -> Result<Self> {
-        Self::with(chain, params, MotionLimits::default(), SolverKind::ActiveSet)
+        Self::with(
+            chain,
+            params,
+            MotionLimits::default(),
+            SolverKind::ActiveSet,
+        )
     }
 
     /// A controller with explicit limits and backend.
@@ -568,7 +573,6 @@ impl IkMpc {
         for s in 0..=m {
             self.chain.fk_into(&self.q_hat[s], &mut self.fk[s]);
         }
-
     }
 
     /// The stage cost (eq. 3.22–3.26) at every predicted step, from the pose reference or the
@@ -631,7 +635,6 @@ impl IkMpc {
         }
         qp.r_u = Vector6::from_column_slice(&p.r) * 2.0;
         qp.r_du = Vector6::from_column_slice(&p.r_jerk) * 2.0;
-
     }
 
     /// The condensed objective H, c (eq. 3.29), normalised to a largest diagonal of 1.
@@ -690,7 +693,6 @@ impl IkMpc {
         qp.stage_g.iter_mut().for_each(|v| *v *= scale);
         qp.r_u *= scale;
         qp.r_du *= scale;
-
     }
 
     /// The bounds on U (the acceleration rows of eq. 3.31).
@@ -704,7 +706,6 @@ impl IkMpc {
                 qp.ub.push(self.amax[k]);
             }
         }
-
     }
 
     /// Empties the inequality rows; the diagnostics the row stages fill in.
@@ -773,63 +774,23 @@ impl IkMpc {
                     );
                 };
                 if qc + rq > self.qmax[k] - 1e-9 {
-                    push(
-                        RowKind::PositionUpper,
-                        k,
-                        0,
-                        ek,
-                        z6,
-                        self.qmax[k],
-                        diag,
-                    );
+                    push(RowKind::PositionUpper, k, 0, ek, z6, self.qmax[k], diag);
                 }
                 if -qc + rq > -self.qmin[k] - 1e-9 {
-                    push(
-                        RowKind::PositionLower,
-                        k,
-                        0,
-                        -ek,
-                        z6,
-                        -self.qmin[k],
-                        diag,
-                    );
+                    push(RowKind::PositionLower, k, 0, -ek, z6, -self.qmin[k], diag);
                 }
                 if vc + rv > self.vmax[k] - 1e-9 {
-                    push(
-                        RowKind::VelocityUpper,
-                        k,
-                        0,
-                        z6,
-                        ek,
-                        self.vmax[k],
-                        diag,
-                    );
+                    push(RowKind::VelocityUpper, k, 0, z6, ek, self.vmax[k], diag);
                 }
                 if -vc + rv > self.vmax[k] - 1e-9 {
-                    push(
-                        RowKind::VelocityLower,
-                        k,
-                        0,
-                        z6,
-                        -ek,
-                        self.vmax[k],
-                        diag,
-                    );
+                    push(RowKind::VelocityLower, k, 0, z6, -ek, self.vmax[k], diag);
                 }
                 for (pi, pc) in self.pieces[k].iter().enumerate() {
                     // q + c v ≤ q_max − margin − offset;  −q − c v ≤ −q_min − margin − offset
                     let reach = rq + pc.slope * rv;
                     let up = self.qmax[k] - margin - pc.offset;
                     if qc + pc.slope * vc + reach > up - 1e-9 {
-                        push(
-                            RowKind::ViabilityUpper,
-                            k,
-                            pi,
-                            ek,
-                            ek * pc.slope,
-                            up,
-                            diag,
-                        );
+                        push(RowKind::ViabilityUpper, k, pi, ek, ek * pc.slope, up, diag);
                     }
                     let lo = -self.qmin[k] - margin - pc.offset;
                     if -qc - pc.slope * vc + reach > lo - 1e-9 {
@@ -863,7 +824,13 @@ impl IkMpc {
     /// The obstacle velocity dampers (eq. 3.34) of predicted step `s`, escape-limited, for
     /// every link and its obstacle points; points seen moving in grow towards the link at their
     /// assumed speed.
-    fn obstacle_dampers(&mut self, inp: &MpcInput, s: usize, rb: &mut [f64], diag: &mut MpcDiagnostics) {
+    fn obstacle_dampers(
+        &mut self,
+        inp: &MpcInput,
+        s: usize,
+        rb: &mut [f64],
+        diag: &mut MpcDiagnostics,
+    ) {
         let (m, ts, p) = (self.params.horizon, self.params.ts, &self.params);
         let qp = &mut self.qp;
         let segments = p.link_model == LinkModel::Segments;
@@ -891,8 +858,7 @@ impl IkMpc {
                         vd.escape_limited(s, ts, &self.amax, p.escape_share)
                     };
                     let tag = RowTag::new(RowKind::Obstacle, link, j, s);
-                    diag.obstacle_rows +=
-                        push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
+                    diag.obstacle_rows += push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
                 }
             }
         }
@@ -960,8 +926,7 @@ impl IkMpc {
             if let Some(vd) = vd {
                 let vd = vd.escape_limited(s, ts, &self.amax, p.escape_share);
                 let tag = RowTag::new(RowKind::SelfCollision, pi, 0, s);
-                diag.self_rows +=
-                    push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
+                diag.self_rows += push_damper(qp, rb, &self.amax, s, &vd, tag, diag);
             }
         }
     }

@@ -11,8 +11,7 @@ use crate::world::{PhysicsParams, TruthParams};
 use crate::{Error, Result};
 
 /// Which plant closes the loop.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[derive(clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum PlantKind {
     /// The Rapier multibody with servo motors (the twin).
@@ -251,7 +250,10 @@ impl RunConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Error::invalid(key, format!("{v} must be a positive number")))
+                Err(Error::invalid(
+                    key,
+                    format!("{v} must be a positive number"),
+                ))
             }
         };
         positive("goal_tolerance", self.goal_tolerance)?;
@@ -261,8 +263,14 @@ impl RunConfig {
             positive("time_limit", t)?;
         }
         for (key, f) in [
-            ("controller_velocity_fraction", self.controller_velocity_fraction),
-            ("controller_acceleration_fraction", self.controller_acceleration_fraction),
+            (
+                "controller_velocity_fraction",
+                self.controller_velocity_fraction,
+            ),
+            (
+                "controller_acceleration_fraction",
+                self.controller_acceleration_fraction,
+            ),
         ] {
             if !(f.is_finite() && f > 0.0 && f <= 1.0) {
                 return Err(Error::invalid(key, format!("{f} must be in (0, 1]")));

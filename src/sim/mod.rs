@@ -4,14 +4,14 @@
 
 pub mod config;
 pub mod ikbench_physics;
-pub mod qp_export;
 pub mod plant;
+pub mod qp_export;
 pub mod record;
 pub mod runner;
 pub mod self_model;
 pub mod validate;
 
-pub use record::{RunSummary, Stats, StepRow};
 pub use config::{PlantKind, Preset, RunConfig};
 pub use plant::{ContactSource, LoopPlant};
+pub use record::{RunSummary, Stats, StepRow};
 pub use runner::{run, Loop, MpcStepView, RunResult, StepView};

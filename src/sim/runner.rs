@@ -218,14 +218,25 @@ impl<'a> Loop<'a> {
             &mut self.judge.stats,
         );
         let cur = self.planning.current();
-        let out = self
-            .control
-            .control(t, q, qd, &self.fk, cur, &self.perception, &mut self.judge.stats)?;
+        let out = self.control.control(
+            t,
+            q,
+            qd,
+            &self.fk,
+            cur,
+            &self.perception,
+            &mut self.judge.stats,
+        )?;
         self.perception.fresh = false;
         self.actuate(&out);
         self.world.set_time(t + ts);
-        self.judge
-            .queue(t + ts, &self.fk_next, &out, self.planning.current(), &self.perception);
+        self.judge.queue(
+            t + ts,
+            &self.fk_next,
+            &out,
+            self.planning.current(),
+            &self.perception,
+        );
         self.judge.stats.sim_time = t + ts;
         let q1 = self.judge.next.0;
         if !on_step(&StepView {
@@ -257,7 +268,8 @@ impl<'a> Loop<'a> {
     fn sense(&mut self, t: f64, p_ee: &Vector3<f64>) {
         let due = self.sensing.due(t);
         let pend = self.judge.pending.take();
-        let (sensing, finder, world) = (&mut self.sensing, &mut self.perception.finder, &self.world);
+        let (sensing, finder, world) =
+            (&mut self.sensing, &mut self.perception.finder, &self.world);
         let truth = &mut self.judge.truth;
         let mut scan_now = || due.then(|| sensing.scan(finder, world, p_ee, t));
         let lidar_us = match &pend {
@@ -388,9 +400,16 @@ impl Sensing {
     }
 
     /// Scans at `origin` into the back buffer and clusters it; the scan's wall time [µs].
-    fn scan(&mut self, finder: &mut ObstacleFinder, world: &World, origin: &Vector3<f64>, t: f64) -> f64 {
+    fn scan(
+        &mut self,
+        finder: &mut ObstacleFinder,
+        world: &World,
+        origin: &Vector3<f64>,
+        t: f64,
+    ) -> f64 {
         let t0 = Instant::now();
-        self.lidar.scan_into(&world.geometry, origin, t, &mut self.back);
+        self.lidar
+            .scan_into(&world.geometry, origin, t, &mut self.back);
         let us = t0.elapsed().as_secs_f64() * 1e6;
         finder.cluster(&self.back);
         us
@@ -448,7 +467,12 @@ impl Perception {
             }
         }
         if !self.percept.moved.is_empty() {
-            for (i, p) in self.percept.moved_closest_to_segments(&segs).iter().enumerate() {
+            for (i, p) in self
+                .percept
+                .moved_closest_to_segments(&segs)
+                .iter()
+                .enumerate()
+            {
                 if let Some(p) = p {
                     if self.points.has_room(i + 1) {
                         self.points
@@ -551,7 +575,9 @@ impl Planning {
         let planner = &mut self.planner;
         let p_new = self
             .body_view
-            .with_check(&perception.percept.cloud, |check| planner.reconfigure(q, goal, t, check))
+            .with_check(&perception.percept.cloud, |check| {
+                planner.reconfigure(q, goal, t, check)
+            })
             .unwrap_or_else(|| planner.plan(scan, q, goal, t));
         stats.planner_ms.push(p_new.total_time_s * 1e3);
         self.plans.push(p_new.clone());
@@ -710,7 +736,14 @@ impl Judge {
     /// Stage 7, judge: queues the state this step ended in (at `time`) for the truth, which
     /// records it at the start of the next step beside the scan (it reads the same world at the
     /// same time, and the plant does not move in between), with its trajectory row.
-    fn queue(&mut self, time: f64, fk_next: &Fk, out: &MpcOutput, plan: &Plan, perception: &Perception) {
+    fn queue(
+        &mut self,
+        time: f64,
+        fk_next: &Fk,
+        out: &MpcOutput,
+        plan: &Plan,
+        perception: &Perception,
+    ) {
         debug_assert!(self.pending.is_none(), "the last step's truth is recorded");
         let (q1, qd1, bodies) = self.next;
         let row = self.keep_rows.then(|| StepRow {
@@ -798,7 +831,13 @@ impl Mission {
 
     /// Books whether the end effector at `p_ee` reached the current goal (within
     /// `goal_tolerance`) and the stuck clock (paused while `on_route`).
-    fn update(&mut self, t: f64, p_ee: &Vector3<f64>, on_route: bool, config: &RunConfig) -> Progress {
+    fn update(
+        &mut self,
+        t: f64,
+        p_ee: &Vector3<f64>,
+        on_route: bool,
+        config: &RunConfig,
+    ) -> Progress {
         let dist = (p_ee - self.goal()).norm();
         let mut progress = Progress::Going;
         if dist <= config.goal_tolerance {

@@ -3,8 +3,8 @@
 
 use serde::Serialize;
 
-use super::record::{RunSummary, Spread};
 use super::config::RunConfig;
+use super::record::{RunSummary, Spread};
 use super::runner::run;
 use crate::world::Scenario;
 use crate::{Error, Result};

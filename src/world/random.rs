@@ -25,7 +25,9 @@ use crate::Result;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RandomShape {
+    /// A box with random edge lengths and orientation.
     Box,
+    /// A sphere with a random diameter.
     Sphere,
 }
 
@@ -38,6 +40,7 @@ pub struct RandomSpec {
     /// Range of box edge lengths and sphere diameters [m].
     #[serde(default = "default_size")]
     pub size: [f64; 2],
+    /// The shapes drawn from, uniformly (default: boxes and spheres).
     #[serde(default = "default_shapes")]
     pub shapes: Vec<RandomShape>,
     /// Minimum distance to the arm's bodies at q_init [m] (default 0.05 = d̄_i of Table 4.3).
