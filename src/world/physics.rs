@@ -205,6 +205,173 @@ fn mat3_to_glam(m: &nalgebra::Matrix3<f64>) -> rapier3d_f64::math::Matrix {
     )
 }
 
+/// An empty Rapier world with gravity and the integration settings of `params` (one pipeline
+/// step = T_s / substeps).
+fn new_world(params: &PhysicsParams) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -params.gravity);
+    world.integration_parameters.dt = params.control_period / params.substeps as f64;
+    world.integration_parameters.num_solver_iterations = params.solver_iterations;
+    world.integration_parameters.num_internal_pgs_iterations = params.pgs_iterations;
+    world.integration_parameters.length_unit = params.length_unit;
+    world.integration_parameters.contact_recycling = false;
+    world
+}
+
+/// The arm's bodies at the FK of `q`: body 0 fixed, 1..=6 dynamic with the URDF mass properties,
+/// each with its primitive colliders (density 0, tagged with the link index).
+fn add_arm_bodies(
+    world: &mut PhysicsWorld,
+    chain: &Chain,
+    params: &PhysicsParams,
+    q: &JointVector,
+) -> Result<[RigidBodyHandle; N_JOINTS + 1]> {
+    let fk = chain.fk(q);
+    // Bodies: 0 fixed, 1..=6 dynamic.
+    let mut link_bodies = Vec::with_capacity(N_JOINTS + 1);
+    for (k, body) in chain.bodies.iter().enumerate() {
+        let pose = iso_to_pose(&fk.bodies[k]);
+        let rb = if k == 0 {
+            RigidBodyBuilder::fixed().pose(pose)
+        } else {
+            let inertial = body.inertial.as_ref().ok_or_else(|| {
+                Error::Geometry(format!(
+                    "link '{}' has no <inertial>: the physics needs mass properties",
+                    body.name
+                ))
+            })?;
+            if inertial.mass.is_nan() || inertial.mass <= 0.0 {
+                return Err(Error::Geometry(format!(
+                    "link '{}' has mass {} kg: the physics needs a positive mass",
+                    body.name, inertial.mass
+                )));
+            }
+            RigidBodyBuilder::dynamic()
+                .pose(pose)
+                .can_sleep(false)
+                .additional_mass_properties(MassProperties::with_inertia_matrix(
+                    vec_to_glam(&inertial.com),
+                    inertial.mass,
+                    mat3_to_glam(&inertial.inertia),
+                ))
+        };
+        let h = world.bodies.insert(rb);
+        for (i, c) in body.collisions.iter().enumerate() {
+            let (shape, fix, _) =
+                robot_shape(&c.shape, &format!("link '{}' collision {i}", body.name))?;
+            let col = ColliderBuilder::new(shape)
+                .position(iso_to_pose(&(c.pose * fix)))
+                .density(0.0)
+                .friction(params.contact_friction)
+                .user_data(TAG_LINK | k as u128);
+            world
+                .colliders
+                .insert_with_parent(col, h, &mut world.bodies);
+        }
+        link_bodies.push(h);
+    }
+    Ok(link_bodies.try_into().expect("seven bodies"))
+}
+
+/// The arm's multibody: one revolute joint per URDF joint (frames `origin · R` and `R`, R taking
+/// X to the joint axis) with its limits and a force-based motor holding `q`, limited to the
+/// effort (`physics.max_torque` or the URDF's).
+fn build_arm_multibody(
+    world: &mut PhysicsWorld,
+    chain: &Chain,
+    link_bodies: &[RigidBodyHandle; N_JOINTS + 1],
+    params: &PhysicsParams,
+    q: &JointVector,
+) -> Result<[MultibodyJointHandle; N_JOINTS]> {
+    let mut joints = Vec::with_capacity(N_JOINTS);
+    for (k, j) in chain.joints.iter().enumerate() {
+        let axis = vec_to_glam(&j.axis.into_inner());
+        let r = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, axis));
+        let frame1 = iso_to_pose(&j.origin) * r;
+        let effort = match &params.max_torque {
+            Some(t) => t[k],
+            None => j.limits.effort.ok_or_else(|| {
+                Error::Geometry(format!(
+                    "joint '{}' has no effort limit: give physics.max_torque",
+                    j.name
+                ))
+            })?,
+        };
+        let mut gj = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+            .local_frame1(frame1)
+            .local_frame2(r)
+            .contacts_enabled(false)
+            .build();
+        if j.limits.lower.is_finite() && j.limits.upper.is_finite() {
+            gj.set_limits(JointAxis::AngX, [j.limits.lower, j.limits.upper]);
+        }
+        gj.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
+        gj.set_motor(
+            JointAxis::AngX,
+            q[k],
+            0.0,
+            params.motor_stiffness,
+            params.motor_damping,
+        );
+        gj.set_motor_max_force(JointAxis::AngX, effort);
+        let h = world
+            .multibody_joints
+            .insert(link_bodies[k], link_bodies[k + 1], gj, true)
+            .ok_or_else(|| Error::Geometry(format!("joint '{}': invalid multibody", j.name)))?;
+        joints.push(h);
+    }
+    Ok(joints.try_into().expect("six joints"))
+}
+
+/// The ground: a fixed slab whose top face is the plane z = `ground_z`.
+fn add_ground(world: &mut PhysicsWorld, ground_z: f64, params: &PhysicsParams) {
+    let ground = world
+        .bodies
+        .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, ground_z - 0.5)));
+    world.colliders.insert_with_parent(
+        ColliderBuilder::cuboid(5.0, 5.0, 0.5)
+            .friction(params.contact_friction)
+            .user_data(TAG_GROUND),
+        ground,
+        &mut world.bodies,
+    );
+}
+
+/// The obstacles at t = 0: kinematic bodies when they move, fixed ones otherwise. Rapier keeps
+/// every kinematic body active, moving its colliders and refreshing their bounding boxes in
+/// every substep even when it stands still (cluttered's 16 obstacles: a sixth of the physics
+/// step); contacts with a fixed body are the same as with a kinematic one at rest.
+fn add_obstacles(
+    world: &mut PhysicsWorld,
+    obstacles: &[Obstacle],
+    params: &PhysicsParams,
+) -> Vec<RigidBodyHandle> {
+    let mut obstacle_bodies = Vec::with_capacity(obstacles.len());
+    for (i, o) in obstacles.iter().enumerate() {
+        let builder = if o.is_moving() {
+            RigidBodyBuilder::kinematic_position_based()
+        } else {
+            RigidBodyBuilder::fixed()
+        };
+        let h = world
+            .bodies
+            .insert(builder.pose(iso_to_pose(&o.pose_at(0.0))));
+        for p in &o.parts {
+            let (shape, fix) = primitive_shape(&p.primitive);
+            world.colliders.insert_with_parent(
+                ColliderBuilder::new(shape)
+                    .position(iso_to_pose(&(p.pose * fix)))
+                    .friction(params.contact_friction)
+                    .user_data(TAG_OBSTACLE | i as u128),
+                h,
+                &mut world.bodies,
+            );
+        }
+        obstacle_bodies.push(h);
+    }
+    obstacle_bodies
+}
+
 impl Plant {
     /// Builds the plant for `chain` among `obstacles` (at t = 0) over the ground at `ground_z`,
     /// with the arm at `q` at rest.
@@ -217,140 +384,11 @@ impl Plant {
     ) -> Result<Plant> {
         params.validate()?;
         chain.check_configuration(q.as_slice())?;
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, 0.0, -params.gravity);
-        world.integration_parameters.dt = params.control_period / params.substeps as f64;
-        world.integration_parameters.num_solver_iterations = params.solver_iterations;
-        world.integration_parameters.num_internal_pgs_iterations = params.pgs_iterations;
-        world.integration_parameters.length_unit = params.length_unit;
-        world.integration_parameters.contact_recycling = false;
-
-        let fk = chain.fk(q);
-        // Bodies: 0 fixed, 1..=6 dynamic.
-        let mut link_bodies = Vec::with_capacity(N_JOINTS + 1);
-        for (k, body) in chain.bodies.iter().enumerate() {
-            let pose = iso_to_pose(&fk.bodies[k]);
-            let rb = if k == 0 {
-                RigidBodyBuilder::fixed().pose(pose)
-            } else {
-                let inertial = body.inertial.as_ref().ok_or_else(|| {
-                    Error::Geometry(format!(
-                        "link '{}' has no <inertial>: the physics needs mass properties",
-                        body.name
-                    ))
-                })?;
-                if inertial.mass.is_nan() || inertial.mass <= 0.0 {
-                    return Err(Error::Geometry(format!(
-                        "link '{}' has mass {} kg: the physics needs a positive mass",
-                        body.name, inertial.mass
-                    )));
-                }
-                RigidBodyBuilder::dynamic()
-                    .pose(pose)
-                    .can_sleep(false)
-                    .additional_mass_properties(MassProperties::with_inertia_matrix(
-                        vec_to_glam(&inertial.com),
-                        inertial.mass,
-                        mat3_to_glam(&inertial.inertia),
-                    ))
-            };
-            let h = world.bodies.insert(rb);
-            for (i, c) in body.collisions.iter().enumerate() {
-                let (shape, fix, _) =
-                    robot_shape(&c.shape, &format!("link '{}' collision {i}", body.name))?;
-                let col = ColliderBuilder::new(shape)
-                    .position(iso_to_pose(&(c.pose * fix)))
-                    .density(0.0)
-                    .friction(params.contact_friction)
-                    .user_data(TAG_LINK | k as u128);
-                world
-                    .colliders
-                    .insert_with_parent(col, h, &mut world.bodies);
-            }
-            link_bodies.push(h);
-        }
-        let link_bodies: [RigidBodyHandle; N_JOINTS + 1] =
-            link_bodies.try_into().expect("seven bodies");
-
-        // Joints.
-        let mut joints = Vec::with_capacity(N_JOINTS);
-        for (k, j) in chain.joints.iter().enumerate() {
-            let axis = vec_to_glam(&j.axis.into_inner());
-            let r = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, axis));
-            let frame1 = iso_to_pose(&j.origin) * r;
-            let effort = match &params.max_torque {
-                Some(t) => t[k],
-                None => j.limits.effort.ok_or_else(|| {
-                    Error::Geometry(format!(
-                        "joint '{}' has no effort limit: give physics.max_torque",
-                        j.name
-                    ))
-                })?,
-            };
-            let mut gj = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                .local_frame1(frame1)
-                .local_frame2(r)
-                .contacts_enabled(false)
-                .build();
-            if j.limits.lower.is_finite() && j.limits.upper.is_finite() {
-                gj.set_limits(JointAxis::AngX, [j.limits.lower, j.limits.upper]);
-            }
-            gj.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
-            gj.set_motor(
-                JointAxis::AngX,
-                q[k],
-                0.0,
-                params.motor_stiffness,
-                params.motor_damping,
-            );
-            gj.set_motor_max_force(JointAxis::AngX, effort);
-            let h = world
-                .multibody_joints
-                .insert(link_bodies[k], link_bodies[k + 1], gj, true)
-                .ok_or_else(|| Error::Geometry(format!("joint '{}': invalid multibody", j.name)))?;
-            joints.push(h);
-        }
-        let joints: [MultibodyJointHandle; N_JOINTS] = joints.try_into().expect("six joints");
-
-        // Ground: a fixed slab whose top face is the plane z = ground_z.
-        let ground = world
-            .bodies
-            .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, ground_z - 0.5)));
-        world.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(5.0, 5.0, 0.5)
-                .friction(params.contact_friction)
-                .user_data(TAG_GROUND),
-            ground,
-            &mut world.bodies,
-        );
-
-        // Obstacles: kinematic bodies when they move, fixed ones otherwise. Rapier keeps every
-        // kinematic body active, moving its colliders and refreshing their bounding boxes in
-        // every substep even when it stands still (cluttered's 16 obstacles: a sixth of the
-        // physics step); contacts with a fixed body are the same as with a kinematic one at rest.
-        let mut obstacle_bodies = Vec::with_capacity(obstacles.len());
-        for (i, o) in obstacles.iter().enumerate() {
-            let builder = if o.is_moving() {
-                RigidBodyBuilder::kinematic_position_based()
-            } else {
-                RigidBodyBuilder::fixed()
-            };
-            let h = world
-                .bodies
-                .insert(builder.pose(iso_to_pose(&o.pose_at(0.0))));
-            for p in &o.parts {
-                let (shape, fix) = primitive_shape(&p.primitive);
-                world.colliders.insert_with_parent(
-                    ColliderBuilder::new(shape)
-                        .position(iso_to_pose(&(p.pose * fix)))
-                        .friction(params.contact_friction)
-                        .user_data(TAG_OBSTACLE | i as u128),
-                    h,
-                    &mut world.bodies,
-                );
-            }
-            obstacle_bodies.push(h);
-        }
+        let mut world = new_world(params);
+        let link_bodies = add_arm_bodies(&mut world, chain, params, q)?;
+        let joints = build_arm_multibody(&mut world, chain, &link_bodies, params, q)?;
+        add_ground(&mut world, ground_z, params);
+        let obstacle_bodies = add_obstacles(&mut world, obstacles, params);
 
         let mut plant = Plant {
             params: params.clone(),
@@ -379,16 +417,21 @@ impl Plant {
         });
         plant.map_dofs()?;
         if params.joint_dynamics {
-            let dof = plant.dof;
-            let (mb, _) = plant.multibody_mut();
-            for (k, j) in chain.joints.iter().enumerate() {
-                let d = dof[k];
-                mb.damping_mut()[d] += j.damping;
-                mb.frictions_mut()[d] = j.friction;
-            }
+            plant.add_joint_dynamics(chain);
         }
         plant.teleport(q);
         Ok(plant)
+    }
+
+    /// The URDF joints' viscous damping and Coulomb friction, added to the multibody's DOFs.
+    fn add_joint_dynamics(&mut self, chain: &Chain) {
+        let dof = self.dof;
+        let (mb, _) = self.multibody_mut();
+        for (k, j) in chain.joints.iter().enumerate() {
+            let d = dof[k];
+            mb.damping_mut()[d] += j.damping;
+            mb.frictions_mut()[d] = j.friction;
+        }
     }
 
     /// The plant of an instantiated scene, the arm at the scenario's q_init at rest.
