@@ -171,15 +171,34 @@ impl Clarabel {
 
     /// Writes P, q, A, b of the stage form into the buffers.
     fn assemble(&mut self, qp: &MpcQp) {
-        let m = qp.horizon;
-        let nu = 6 * m;
-        let nx = 18 * m;
-        let ts = qp.ts;
-        let iu = |j: usize, k: usize| 6 * j + k;
-        let iq = |s: usize, k: usize| nu + 12 * (s - 1) + k;
-        let iv = |s: usize, k: usize| nu + 12 * (s - 1) + 6 + k;
+        let nx = 18 * qp.horizon;
+        let cols = Columns { nu: 6 * qp.horizon };
+        self.assemble_cost(qp, cols);
 
-        // P (upper triangle) and q.
+        // A and b: dynamics (zero cone), stage rows, bounds on u (nonnegative cone).
+        self.ti.clear();
+        self.tj.clear();
+        self.tv.clear();
+        self.b.clear();
+        let row = self.dynamics_rows(qp, cols);
+        let row = self.stage_rows(qp, cols, row);
+        let row = self.input_bounds(qp, cols, row);
+        self.a_csc
+            .fill_from_triplets(row, nx, &self.ti, &self.tj, &self.tv);
+    }
+
+    /// One triplet (row i, column j, value v) of the matrix being assembled.
+    fn triplet(&mut self, i: usize, j: usize, v: f64) {
+        self.ti.push(i);
+        self.tj.push(j);
+        self.tv.push(v);
+    }
+
+    /// P (upper triangle) and q: the input and input-rate weights on u (tridiagonal per joint)
+    /// and each step's condensed state cost on q̇ (`stage_p`, `stage_g`).
+    fn assemble_cost(&mut self, qp: &MpcQp, cols: Columns) {
+        let m = qp.horizon;
+        let nx = 18 * m;
         self.ti.clear();
         self.tj.clear();
         self.tv.clear();
@@ -189,55 +208,40 @@ impl Clarabel {
             for k in 0..6 {
                 let extra = if j + 1 < m { qp.r_du[k] } else { 0.0 };
                 if j > 0 {
-                    self.ti.push(iu(j - 1, k));
-                    self.tj.push(iu(j, k));
-                    self.tv.push(-qp.r_du[k]);
+                    self.triplet(cols.u(j - 1, k), cols.u(j, k), -qp.r_du[k]);
                 }
-                self.ti.push(iu(j, k));
-                self.tj.push(iu(j, k));
-                self.tv.push(qp.r_u[k] + qp.r_du[k] + extra);
+                self.triplet(cols.u(j, k), cols.u(j, k), qp.r_u[k] + qp.r_du[k] + extra);
             }
         }
         for k in 0..6 {
-            self.q[iu(0, k)] = -qp.r_du[k] * qp.u_prev[k];
+            self.q[cols.u(0, k)] = -qp.r_du[k] * qp.u_prev[k];
         }
         for s in 1..=m {
             let p = &qp.stage_p[s - 1];
             for c in 0..6 {
                 for r in 0..=c {
-                    self.ti.push(iv(s, r));
-                    self.tj.push(iv(s, c));
-                    self.tv.push(p[(r, c)]);
+                    self.triplet(cols.v(s, r), cols.v(s, c), p[(r, c)]);
                 }
-                self.q[iv(s, c)] = qp.stage_g[s - 1][c];
+                self.q[cols.v(s, c)] = qp.stage_g[s - 1][c];
             }
         }
         self.p_csc
             .fill_from_triplets(nx, nx, &self.ti, &self.tj, &self.tv);
+    }
 
-        // A and b: dynamics (zero cone), stage rows, bounds on u (nonnegative cone).
-        self.ti.clear();
-        self.tj.clear();
-        self.tv.clear();
-        self.b.clear();
+    /// The double integrator (eq. 3.5) as 12M equality rows from row 0; returns the next row.
+    fn dynamics_rows(&mut self, qp: &MpcQp, cols: Columns) -> usize {
+        let ts = qp.ts;
         let mut row = 0usize;
-        for s in 1..=m {
+        for s in 1..=qp.horizon {
             for k in 0..6 {
                 // q_s − q_{s−1} − T q̇_{s−1} − ½T² u_{s−1} = 0
-                self.ti.push(row);
-                self.tj.push(iq(s, k));
-                self.tv.push(1.0);
+                self.triplet(row, cols.q(s, k), 1.0);
                 if s > 1 {
-                    self.ti.push(row);
-                    self.tj.push(iq(s - 1, k));
-                    self.tv.push(-1.0);
-                    self.ti.push(row);
-                    self.tj.push(iv(s - 1, k));
-                    self.tv.push(-ts);
+                    self.triplet(row, cols.q(s - 1, k), -1.0);
+                    self.triplet(row, cols.v(s - 1, k), -ts);
                 }
-                self.ti.push(row);
-                self.tj.push(iu(s - 1, k));
-                self.tv.push(-0.5 * ts * ts);
+                self.triplet(row, cols.u(s - 1, k), -0.5 * ts * ts);
                 self.b.push(if s == 1 {
                     qp.q0[k] + ts * qp.v0[k]
                 } else {
@@ -245,21 +249,21 @@ impl Clarabel {
                 });
                 row += 1;
                 // q̇_s − q̇_{s−1} − T u_{s−1} = 0
-                self.ti.push(row);
-                self.tj.push(iv(s, k));
-                self.tv.push(1.0);
+                self.triplet(row, cols.v(s, k), 1.0);
                 if s > 1 {
-                    self.ti.push(row);
-                    self.tj.push(iv(s - 1, k));
-                    self.tv.push(-1.0);
+                    self.triplet(row, cols.v(s - 1, k), -1.0);
                 }
-                self.ti.push(row);
-                self.tj.push(iu(s - 1, k));
-                self.tv.push(-ts);
+                self.triplet(row, cols.u(s - 1, k), -ts);
                 self.b.push(if s == 1 { qp.v0[k] } else { 0.0 });
                 row += 1;
             }
         }
+        row
+    }
+
+    /// The inequality rows of [`MpcQp::stage_rows`] from `row` on, each on one step's q and/or
+    /// q̇ (joint-limit rows on their one joint); returns the next row.
+    fn stage_rows(&mut self, qp: &MpcQp, cols: Columns, mut row: usize) -> usize {
         for (sr, tag) in qp.stage_rows.iter().zip(&qp.tags) {
             let kind = tag.kind();
             let uses_q = kind == RowKind::PositionUpper as u8
@@ -275,35 +279,55 @@ impl Clarabel {
                     continue;
                 }
                 if uses_q {
-                    self.ti.push(row);
-                    self.tj.push(iq(sr.step, k));
-                    self.tv.push(sr.alpha[k]);
+                    self.triplet(row, cols.q(sr.step, k), sr.alpha[k]);
                 }
                 if uses_v {
-                    self.ti.push(row);
-                    self.tj.push(iv(sr.step, k));
-                    self.tv.push(sr.beta[k]);
+                    self.triplet(row, cols.v(sr.step, k), sr.beta[k]);
                 }
             }
             self.b.push(sr.rhs);
             row += 1;
         }
-        for j in 0..nu {
-            self.ti.push(row);
-            self.tj.push(j);
-            self.tv.push(1.0);
+        row
+    }
+
+    /// The bounds u ≤ ub, then −u ≤ −lb, from `row` on; returns the next row.
+    fn input_bounds(&mut self, qp: &MpcQp, cols: Columns, mut row: usize) -> usize {
+        for j in 0..cols.nu {
+            self.triplet(row, j, 1.0);
             self.b.push(qp.ub[j]);
             row += 1;
         }
-        for j in 0..nu {
-            self.ti.push(row);
-            self.tj.push(j);
-            self.tv.push(-1.0);
+        for j in 0..cols.nu {
+            self.triplet(row, j, -1.0);
             self.b.push(-qp.lb[j]);
             row += 1;
         }
-        self.a_csc
-            .fill_from_triplets(row, nx, &self.ti, &self.tj, &self.tv);
+        row
+    }
+}
+
+/// Column indices of the stage form's variables x = [u₀ … u_{M−1}, q₁, q̇₁, …, q_M, q̇_M].
+#[derive(Clone, Copy)]
+struct Columns {
+    /// Number of inputs, 6M.
+    nu: usize,
+}
+
+impl Columns {
+    /// Input k of step j (0-based).
+    fn u(self, j: usize, k: usize) -> usize {
+        6 * j + k
+    }
+
+    /// Position k of step s (1-based).
+    fn q(self, s: usize, k: usize) -> usize {
+        self.nu + 12 * (s - 1) + k
+    }
+
+    /// Velocity k of step s (1-based).
+    fn v(self, s: usize, k: usize) -> usize {
+        self.nu + 12 * (s - 1) + 6 + k
     }
 }
 
