@@ -305,6 +305,51 @@ impl Clarabel {
         }
         row
     }
+
+    /// Whether every assembled number is finite.
+    fn assembled_finite(&self) -> bool {
+        self.q
+            .iter()
+            .chain(&self.b)
+            .chain(&self.p_csc.nzval)
+            .chain(&self.a_csc.nzval)
+            .all(|v| v.is_finite())
+    }
+
+    /// Loads the assembled problem: Clarabel's data updates when the horizon and row tags are
+    /// those of the kept solver, else a new solver. False when Clarabel refuses the problem.
+    fn load_solver(&mut self, qp: &MpcQp, n_eq: usize, n_ineq: usize) -> bool {
+        let m = qp.horizon;
+        let same = self.solver.is_some() && self.pattern_m == m && self.pattern == qp.tags;
+        let mut updated = false;
+        if same {
+            if let Some(s) = self.solver.as_mut() {
+                updated = s.update_P(&self.p_csc.nzval).is_ok()
+                    && s.update_q(&self.q).is_ok()
+                    && s.update_A(&self.a_csc.nzval).is_ok()
+                    && s.update_b(&self.b).is_ok();
+            }
+        }
+        if !updated {
+            let cones = [
+                SupportedConeT::ZeroConeT(n_eq),
+                SupportedConeT::NonnegativeConeT(n_ineq),
+            ];
+            let p = self.p_csc.matrix();
+            let a = self.a_csc.matrix();
+            match DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, self.settings.clone()) {
+                Ok(s) => self.solver = Some(s),
+                Err(_) => {
+                    self.solver = None;
+                    return false;
+                }
+            }
+            self.pattern.clear();
+            self.pattern.extend_from_slice(&qp.tags);
+            self.pattern_m = m;
+        }
+        true
+    }
 }
 
 /// Column indices of the stage form's variables x = [u₀ … u_{M−1}, q₁, q̇₁, …, q_M, q̇_M].
@@ -331,6 +376,18 @@ impl Columns {
     }
 }
 
+/// Clarabel's status as the backend's: almost solved counts as solved.
+fn qp_status(status: SolverStatus) -> QpStatus {
+    match status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => QpStatus::Solved,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            QpStatus::Infeasible
+        }
+        SolverStatus::MaxIterations | SolverStatus::MaxTime => QpStatus::MaxIterations,
+        _ => QpStatus::NumericalError,
+    }
+}
+
 impl QpSolver for Clarabel {
     fn name(&self) -> &'static str {
         "clarabel"
@@ -346,46 +403,14 @@ impl QpSolver for Clarabel {
             return fail(QpStatus::NumericalError);
         }
         self.assemble(qp);
-        if self
-            .q
-            .iter()
-            .chain(&self.b)
-            .chain(&self.p_csc.nzval)
-            .chain(&self.a_csc.nzval)
-            .any(|v| !v.is_finite())
-        {
+        if !self.assembled_finite() {
             return fail(QpStatus::NumericalError);
         }
         let m = qp.horizon;
         let n_eq = 12 * m;
         let n_ineq = self.b.len() - n_eq;
-        let same = self.solver.is_some() && self.pattern_m == m && self.pattern == qp.tags;
-        let mut updated = false;
-        if same {
-            if let Some(s) = self.solver.as_mut() {
-                updated = s.update_P(&self.p_csc.nzval).is_ok()
-                    && s.update_q(&self.q).is_ok()
-                    && s.update_A(&self.a_csc.nzval).is_ok()
-                    && s.update_b(&self.b).is_ok();
-            }
-        }
-        if !updated {
-            let cones = [
-                SupportedConeT::ZeroConeT(n_eq),
-                SupportedConeT::NonnegativeConeT(n_ineq),
-            ];
-            let p = self.p_csc.matrix();
-            let a = self.a_csc.matrix();
-            match DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, self.settings.clone()) {
-                Ok(s) => self.solver = Some(s),
-                Err(_) => {
-                    self.solver = None;
-                    return fail(QpStatus::NumericalError);
-                }
-            }
-            self.pattern.clear();
-            self.pattern.extend_from_slice(&qp.tags);
-            self.pattern_m = m;
+        if !self.load_solver(qp, n_eq, n_ineq) {
+            return fail(QpStatus::NumericalError);
         }
         let Some(solver) = self.solver.as_mut() else {
             return fail(QpStatus::NumericalError);
@@ -393,14 +418,7 @@ impl QpSolver for Clarabel {
         solver.solve();
         let sol = &solver.solution;
         let iterations = sol.iterations as usize;
-        let status = match sol.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => QpStatus::Solved,
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                QpStatus::Infeasible
-            }
-            SolverStatus::MaxIterations | SolverStatus::MaxTime => QpStatus::MaxIterations,
-            _ => QpStatus::NumericalError,
-        };
+        let status = qp_status(sol.status);
         if status != QpStatus::Solved || sol.x.iter().any(|v| !v.is_finite()) {
             // A failed solver object may be in a bad state: rebuild next time.
             self.solver = None;
