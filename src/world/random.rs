@@ -151,113 +151,21 @@ pub fn generate(
     chain: &Chain,
     ws: &Workspace,
 ) -> Result<Vec<Obstacle>> {
-    use parry3d_f64::query::distance;
-    use parry3d_f64::shape::Segment;
-
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let arm = ArmGeometry::new(chain)?;
-    let fk = chain.fk(&scenario.q_init);
-    let mut arm_poses = Vec::new();
-    arm.world_poses(&fk.bodies, &mut arm_poses);
-    let sight = Segment::new(vec_to_glam(&scenario.p_init), vec_to_glam(&scenario.target));
-
-    // Bounding box of W to sample centres from.
-    let mut lo = Vector3::repeat(f64::INFINITY);
-    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
-    for v in &ws.vertices {
-        let v = Vector3::new(v[0], v[1], v[2]);
-        lo = lo.inf(&v);
-        hi = hi.sup(&v);
-    }
-
-    // Placed parts (fixed obstacles at t = 0, then the new ones), as Parry shapes.
-    let mut placed: Vec<(parry3d_f64::shape::SharedShape, parry3d_f64::math::Pose)> = Vec::new();
-    for o in &scenario.obstacles {
-        for p in &o.parts {
-            let (s, fix) = primitive_shape(&p.primitive);
-            placed.push((s, iso_to_pose(&(o.pose * p.pose * fix))));
-        }
-    }
-
+    let mut keep_clear = KeepClear::new(scenario, chain)?;
+    let bounds = bounding_box(ws);
     let mut out = Vec::with_capacity(spec.count);
     for i in 0..spec.count {
         let mut found = None;
         for _ in 0..spec.max_attempts {
-            let kind = spec.shapes[rng.random_range(0..spec.shapes.len())];
-            let mut size = || rng.random_range(spec.size[0]..=spec.size[1]);
-            let (primitive, rot) = match kind {
-                RandomShape::Box => {
-                    let h = Vector3::new(size(), size(), size()) / 2.0;
-                    (
-                        Primitive::Box { half_extents: h },
-                        random_rotation(&mut rng),
-                    )
-                }
-                RandomShape::Sphere => (
-                    Primitive::Sphere {
-                        radius: size() / 2.0,
-                    },
-                    nalgebra::Rotation3::identity(),
-                ),
+            let Some(candidate) = draw_candidate(&mut rng, spec, i, &bounds, ws, scenario) else {
+                continue;
             };
-            let c = Vector3::new(
-                rng.random_range(lo.x..=hi.x),
-                rng.random_range(lo.y..=hi.y),
-                rng.random_range(lo.z..=hi.z),
-            );
-            if !ws.contains(&c, 0.0) {
-                continue;
+            if let Some(part) = keep_clear.admits(&candidate, spec) {
+                keep_clear.placed.push(part);
+                found = Some(candidate);
+                break;
             }
-            // Lowest point of the shape.
-            let depth = match &primitive {
-                Primitive::Box { half_extents } => (0..3)
-                    .map(|k| rot[(2, k)].abs() * half_extents[k])
-                    .sum::<f64>(),
-                Primitive::Sphere { radius } => *radius,
-                Primitive::Cylinder { .. } => primitive.bounding_radius(),
-            };
-            if c.z - depth < scenario.ground_z + spec.min_height {
-                continue;
-            }
-            let pose = Iso::from_parts(Translation3::from(c), rot);
-            let candidate = Obstacle {
-                name: format!("random{}", i + 1),
-                pose,
-                parts: vec![Part {
-                    pose: Iso::identity(),
-                    primitive,
-                }],
-                motion: Motion::Static,
-            };
-            if point_obstacle_distance(&scenario.target, &candidate) < spec.target_clearance {
-                continue;
-            }
-            let (shape, fix) = primitive_shape(&candidate.parts[0].primitive);
-            let pw = iso_to_pose(&(pose * fix));
-            let dist = |pa: &parry3d_f64::math::Pose, sa: &dyn parry3d_f64::shape::Shape| {
-                distance(pa, sa, &pw, shape.as_ref())
-                    .map(|d| d.distance)
-                    .unwrap_or(0.0)
-            };
-            if arm
-                .shapes
-                .iter()
-                .zip(&arm_poses)
-                .any(|(s, p)| dist(p, s.shape.as_ref()) < spec.arm_clearance)
-            {
-                continue;
-            }
-            if spec.line_of_sight_clearance > 0.0
-                && dist(&parry3d_f64::math::Pose::IDENTITY, &sight) < spec.line_of_sight_clearance
-            {
-                continue;
-            }
-            if placed.iter().any(|(s, p)| dist(p, s.as_ref()) < spec.gap) {
-                continue;
-            }
-            placed.push((shape, pw));
-            found = Some(candidate);
-            break;
         }
         match found {
             Some(o) => out.push(o),
@@ -276,4 +184,152 @@ pub fn generate(
         }
     }
     Ok(out)
+}
+
+/// Bounding box of W to sample centres from.
+fn bounding_box(ws: &Workspace) -> (Vector3<f64>, Vector3<f64>) {
+    let mut lo = Vector3::repeat(f64::INFINITY);
+    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+    for v in &ws.vertices {
+        let v = Vector3::new(v[0], v[1], v[2]);
+        lo = lo.inf(&v);
+        hi = hi.sup(&v);
+    }
+    (lo, hi)
+}
+
+/// Candidate `i` (0-based) from one attempt's draws: a shape of `spec` with its orientation, at
+/// a centre in the bounding box `bounds`; `None` when the centre lies outside W or the shape
+/// floats less than `min_height` above the ground.
+fn draw_candidate(
+    rng: &mut ChaCha8Rng,
+    spec: &RandomSpec,
+    i: usize,
+    bounds: &(Vector3<f64>, Vector3<f64>),
+    ws: &Workspace,
+    scenario: &Scenario,
+) -> Option<Obstacle> {
+    let (lo, hi) = bounds;
+    let kind = spec.shapes[rng.random_range(0..spec.shapes.len())];
+    let mut size = || rng.random_range(spec.size[0]..=spec.size[1]);
+    let (primitive, rot) = match kind {
+        RandomShape::Box => {
+            let h = Vector3::new(size(), size(), size()) / 2.0;
+            (Primitive::Box { half_extents: h }, random_rotation(rng))
+        }
+        RandomShape::Sphere => (
+            Primitive::Sphere {
+                radius: size() / 2.0,
+            },
+            nalgebra::Rotation3::identity(),
+        ),
+    };
+    let c = Vector3::new(
+        rng.random_range(lo.x..=hi.x),
+        rng.random_range(lo.y..=hi.y),
+        rng.random_range(lo.z..=hi.z),
+    );
+    if !ws.contains(&c, 0.0) {
+        return None;
+    }
+    // Lowest point of the shape.
+    let depth = match &primitive {
+        Primitive::Box { half_extents } => (0..3)
+            .map(|k| rot[(2, k)].abs() * half_extents[k])
+            .sum::<f64>(),
+        Primitive::Sphere { radius } => *radius,
+        Primitive::Cylinder { .. } => primitive.bounding_radius(),
+    };
+    if c.z - depth < scenario.ground_z + spec.min_height {
+        return None;
+    }
+    let pose = Iso::from_parts(Translation3::from(c), rot);
+    Some(Obstacle {
+        name: format!("random{}", i + 1),
+        pose,
+        parts: vec![Part {
+            pose: Iso::identity(),
+            primitive,
+        }],
+        motion: Motion::Static,
+    })
+}
+
+type PlacedPart = (parry3d_f64::shape::SharedShape, parry3d_f64::math::Pose);
+
+/// What a candidate must keep clear of: the target, the arm at q_init, the line of sight
+/// p_init → target and the parts placed so far (fixed obstacles at t = 0, then the new ones).
+struct KeepClear {
+    target: Vector3<f64>,
+    arm: ArmGeometry,
+    arm_poses: Vec<parry3d_f64::math::Pose>,
+    sight: parry3d_f64::shape::Segment,
+    placed: Vec<PlacedPart>,
+}
+
+impl KeepClear {
+    fn new(scenario: &Scenario, chain: &Chain) -> Result<KeepClear> {
+        let arm = ArmGeometry::new(chain)?;
+        let fk = chain.fk(&scenario.q_init);
+        let mut arm_poses = Vec::new();
+        arm.world_poses(&fk.bodies, &mut arm_poses);
+        let sight = parry3d_f64::shape::Segment::new(
+            vec_to_glam(&scenario.p_init),
+            vec_to_glam(&scenario.target),
+        );
+        // Placed parts (fixed obstacles at t = 0, then the new ones), as Parry shapes.
+        let mut placed: Vec<PlacedPart> = Vec::new();
+        for o in &scenario.obstacles {
+            for p in &o.parts {
+                let (s, fix) = primitive_shape(&p.primitive);
+                placed.push((s, iso_to_pose(&(o.pose * p.pose * fix))));
+            }
+        }
+        Ok(KeepClear {
+            target: scenario.target,
+            arm,
+            arm_poses,
+            sight,
+            placed,
+        })
+    }
+
+    /// The candidate's part as placed when it keeps the clearances of `spec` from everything,
+    /// `None` otherwise.
+    fn admits(&self, candidate: &Obstacle, spec: &RandomSpec) -> Option<PlacedPart> {
+        use parry3d_f64::query::distance;
+
+        if point_obstacle_distance(&self.target, candidate) < spec.target_clearance {
+            return None;
+        }
+        let (shape, fix) = primitive_shape(&candidate.parts[0].primitive);
+        let pw = iso_to_pose(&(candidate.pose * fix));
+        let dist = |pa: &parry3d_f64::math::Pose, sa: &dyn parry3d_f64::shape::Shape| {
+            distance(pa, sa, &pw, shape.as_ref())
+                .map(|d| d.distance)
+                .unwrap_or(0.0)
+        };
+        if self
+            .arm
+            .shapes
+            .iter()
+            .zip(&self.arm_poses)
+            .any(|(s, p)| dist(p, s.shape.as_ref()) < spec.arm_clearance)
+        {
+            return None;
+        }
+        if spec.line_of_sight_clearance > 0.0
+            && dist(&parry3d_f64::math::Pose::IDENTITY, &self.sight) < spec.line_of_sight_clearance
+        {
+            return None;
+        }
+        if self
+            .placed
+            .iter()
+            .any(|(s, p)| dist(p, s.as_ref()) < spec.gap)
+        {
+            return None;
+        }
+        Some((shape, pw))
+    }
 }
