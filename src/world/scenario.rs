@@ -466,6 +466,32 @@ impl ScenarioFile {
         if self.name.trim().is_empty() {
             return Err(err(file, "name", "must not be empty"));
         }
+        let q_init = self.checked_q_init(file, chain)?;
+        self.check_ground_and_time(file)?;
+        let target = self.checked_target(file, ws)?;
+        let obstacles = self.checked_obstacles(file, chain, &q_init, &target)?;
+        if let Some(r) = &self.random {
+            r.validate(file)?;
+        }
+        let p_init = chain.fk(&q_init).ee_position();
+        Ok(Scenario {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            source: file.to_string(),
+            q_init,
+            p_init,
+            target,
+            task: self.task,
+            ground_z: self.ground_z,
+            time_limit: self.time_limit,
+            default_seed: self.seed,
+            obstacles,
+            random: self.random.clone(),
+        })
+    }
+
+    /// q_init: one finite value per joint, within the joint's limits.
+    fn checked_q_init(&self, file: &str, chain: &Chain) -> Result<JointVector> {
         if self.q_init.len() != N_JOINTS {
             return Err(err(
                 file,
@@ -497,7 +523,11 @@ impl ScenarioFile {
                 ));
             }
         }
-        let q_init = JointVector::from_column_slice(&self.q_init);
+        Ok(JointVector::from_column_slice(&self.q_init))
+    }
+
+    /// A finite ground height and a positive finite time limit.
+    fn check_ground_and_time(&self, file: &str) -> Result<()> {
         if !self.ground_z.is_finite() {
             return Err(err(
                 file,
@@ -512,6 +542,11 @@ impl ScenarioFile {
                 format!("{} s must be a positive finite time", self.time_limit),
             ));
         }
+        Ok(())
+    }
+
+    /// The target: finite, inside the workspace W and above the ground.
+    fn checked_target(&self, file: &str, ws: &Workspace) -> Result<Vector3<f64>> {
         let target = finite3(file, "target", &self.target)?;
         if !ws.contains(&target, 0.0) {
             return Err(err(
@@ -536,19 +571,30 @@ impl ScenarioFile {
                 ),
             ));
         }
+        Ok(target)
+    }
+
+    /// The fixed obstacles, each clear of the target and of the arm at `q_init`.
+    fn checked_obstacles(
+        &self,
+        file: &str,
+        chain: &Chain,
+        q_init: &JointVector,
+        target: &Vector3<f64>,
+    ) -> Result<Vec<Obstacle>> {
         let arm = ArmGeometry::new(chain)?;
         let mut obstacles = Vec::new();
         for (i, spec) in self.obstacles.iter().enumerate() {
             let field = format!("obstacles[{i}]");
             let o = spec.build(file, &field, i)?;
-            if point_obstacle_distance(&target, &o) <= 0.0 {
+            if point_obstacle_distance(target, &o) <= 0.0 {
                 return Err(err(
                     file,
                     "target",
                     format!("lies inside obstacle '{}' ({field})", o.name),
                 ));
             }
-            let (d, body) = arm_obstacle_distance(&arm, chain, &q_init, &o);
+            let (d, body) = arm_obstacle_distance(&arm, chain, q_init, &o);
             if d <= 0.0 {
                 return Err(err(
                     file,
@@ -561,24 +607,7 @@ impl ScenarioFile {
             }
             obstacles.push(o);
         }
-        if let Some(r) = &self.random {
-            r.validate(file)?;
-        }
-        let p_init = chain.fk(&q_init).ee_position();
-        Ok(Scenario {
-            name: self.name.clone(),
-            description: self.description.clone(),
-            source: file.to_string(),
-            q_init,
-            p_init,
-            target,
-            task: self.task,
-            ground_z: self.ground_z,
-            time_limit: self.time_limit,
-            default_seed: self.seed,
-            obstacles,
-            random: self.random.clone(),
-        })
+        Ok(obstacles)
     }
 }
 
