@@ -50,6 +50,7 @@ pub enum Task {
 }
 
 impl Task {
+    /// The name as scenario files and `summary.json` write it.
     pub fn as_str(&self) -> &'static str {
         match self {
             Task::ReachAndReturn => "reach_and_return",
@@ -58,17 +59,20 @@ impl Task {
     }
 }
 
-/// A scenario file as written (TOML). See the README for the format.
+/// A scenario file as written (TOML). The format: docs/reference.md.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
+    /// The scenario's name (`--scenario NAME`, `summary.json`'s `scenario`).
     pub name: String,
+    /// One line saying what the scene tests.
     #[serde(default)]
     pub description: String,
     /// Initial joint configuration q(0) [rad], six values.
     pub q_init: Vec<f64>,
     /// Target position p_target [m].
     pub target: [f64; 3],
+    /// What the arm must do (default `reach_and_return`).
     #[serde(default)]
     pub task: Task,
     /// Ground plane height [m] (default −0.05: 5 cm under the base).
@@ -80,6 +84,7 @@ pub struct ScenarioFile {
     /// Seed of the random obstacles when none is given on the command line.
     #[serde(default)]
     pub seed: u64,
+    /// The fixed obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
     /// Random obstacles drawn from a seeded RNG.
@@ -98,28 +103,38 @@ fn default_time_limit() -> f64 {
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObstacleSpec {
+    /// A name for reports and `distances.csv` (default: `obstacle_N`).
     pub name: Option<String>,
     /// Position of the obstacle frame [m].
     pub position: [f64; 3],
     /// Orientation of the obstacle frame, URDF roll-pitch-yaw [rad].
     #[serde(default)]
     pub rpy: [f64; 3],
+    /// A sphere.
     pub sphere: Option<SphereSpec>,
+    /// A box (`box` in the file).
     #[serde(rename = "box")]
     pub cuboid: Option<BoxSpec>,
+    /// A cylinder.
     pub cylinder: Option<CylinderSpec>,
+    /// A table (top and four legs).
     pub table: Option<TableSpec>,
+    /// A compound obstacle made of convex parts.
     pub parts: Option<Vec<PartSpec>>,
+    /// How it moves (default: static).
     #[serde(default)]
     pub motion: MotionSpec,
 }
 
+/// A sphere obstacle or part.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SphereSpec {
+    /// Radius [m].
     pub radius: f64,
 }
 
+/// A box obstacle or part.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoxSpec {
@@ -127,9 +142,11 @@ pub struct BoxSpec {
     pub size: [f64; 3],
 }
 
+/// A cylinder obstacle or part (axis along the local z).
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CylinderSpec {
+    /// Radius [m].
     pub radius: f64,
     /// Full length along the local z axis [m].
     pub length: f64,
@@ -142,6 +159,7 @@ pub struct CylinderSpec {
 pub struct TableSpec {
     /// Top: length x, width y, thickness [m].
     pub top: [f64; 3],
+    /// Height from the floor to the top surface [m].
     pub height: f64,
     /// Square leg section [m].
     pub leg: f64,
@@ -151,13 +169,18 @@ pub struct TableSpec {
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PartSpec {
+    /// Position of the part in the obstacle frame [m].
     #[serde(default)]
     pub position: [f64; 3],
+    /// Orientation of the part in the obstacle frame, URDF roll-pitch-yaw [rad].
     #[serde(default)]
     pub rpy: [f64; 3],
+    /// A sphere part.
     pub sphere: Option<SphereSpec>,
+    /// A box part (`box` in the file).
     #[serde(rename = "box")]
     pub cuboid: Option<BoxSpec>,
+    /// A cylinder part.
     pub cylinder: Option<CylinderSpec>,
 }
 
@@ -166,13 +189,19 @@ pub struct PartSpec {
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum MotionSpec {
+    /// Does not move.
     #[default]
     Static,
+    /// Constant velocity.
     Linear {
+        /// Velocity [m/s].
         velocity: [f64; 3],
     },
+    /// A triangle wave between the start position and `to`.
     BackAndForth {
+        /// The far end of the motion [m].
         to: [f64; 3],
+        /// Speed along the way [m/s].
         speed: f64,
     },
 }
@@ -180,20 +209,29 @@ pub enum MotionSpec {
 /// A validated scenario: the task and the fixed scene; random obstacles still to be drawn.
 #[derive(Clone, Debug)]
 pub struct Scenario {
+    /// The scenario's name.
     pub name: String,
+    /// One line saying what the scene tests.
     pub description: String,
     /// Where it came from: `built-in` or the file path.
     pub source: String,
+    /// Initial joint configuration q(0) [rad].
     pub q_init: JointVector,
     /// End-effector position at q_init (p_init, the home of the return leg).
     pub p_init: Vector3<f64>,
+    /// Target position p_target [m].
     pub target: Vector3<f64>,
+    /// What the arm must do.
     pub task: Task,
+    /// Ground plane height [m].
     pub ground_z: f64,
+    /// Simulated time allowed for the task [s].
     pub time_limit: f64,
+    /// Seed of the random obstacles when none is given (`--seed`).
     pub default_seed: u64,
     /// The obstacles written in the file.
     pub obstacles: Vec<Obstacle>,
+    /// Random obstacles still to be drawn (`[random]`).
     pub random: Option<RandomSpec>,
 }
 
