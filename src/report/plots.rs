@@ -274,13 +274,17 @@ fn decimate(run: &[(f64, f64)], x_range: (f64, f64), buckets: usize) -> Vec<(f64
     out
 }
 
+/// The chart of one panel (f64 axes).
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws panel `p` into `area`: axes and mesh, every series, and the legend box.
 fn draw_panel(area: &Area, p: &Panel) -> std::result::Result<(), String> {
     let e = |x: &dyn std::fmt::Display| x.to_string();
-    let x_range = padded_range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
-    let x_range = (x_range.0.max(0.0).min(x_range.1 - 1e-9), x_range.1);
-    let y_range = p.y_range.unwrap_or_else(|| {
-        padded_range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)))
-    });
+    let (x_range, y_range) = panel_ranges(p);
     let mut chart = ChartBuilder::on(area)
         .caption(&p.title, (FAMILY, CAPTION_PX))
         .margin(12)
@@ -288,6 +292,46 @@ fn draw_panel(area: &Area, p: &Panel) -> std::result::Result<(), String> {
         .y_label_area_size(85)
         .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
         .map_err(|x| e(&x))?;
+    draw_mesh(&mut chart, p, x_range, y_range)?;
+    let (plot_w, plot_h) = chart.plotting_area().dim_in_pixel();
+    // One pixel in data units (thick lines are drawn as parallel 1-pixel lines: plotters'
+    // mitred wide lines spike where dense data turns back on itself).
+    let px = (y_range.1 - y_range.0) / f64::from(plot_h.max(1));
+    for s in &p.series {
+        draw_series(&mut chart, s, x_range, y_range, px, plot_w)?;
+    }
+    let labelled = p.series.iter().filter(|s| !s.label.is_empty()).count();
+    if p.legend.unwrap_or(labelled > 1) {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(120, 120, 120))
+            .label_font((FAMILY, LEGEND_PX))
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    Ok(())
+}
+
+/// The x range (the data's, from t = 0 on) and the y range (fixed or the data's) of a panel.
+fn panel_ranges(p: &Panel) -> ((f64, f64), (f64, f64)) {
+    let x_range = padded_range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
+    let x_range = (x_range.0.max(0.0).min(x_range.1 - 1e-9), x_range.1);
+    let y_range = p.y_range.unwrap_or_else(|| {
+        padded_range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)))
+    });
+    (x_range, y_range)
+}
+
+/// Axis descriptions, tick labels (as many decimals as the span needs, no "-0") and the mesh.
+fn draw_mesh(
+    chart: &mut Chart,
+    p: &Panel,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+) -> std::result::Result<(), String> {
+    let e = |x: &dyn std::fmt::Display| x.to_string();
     let digits = tick_format(y_range.1 - y_range.0);
     let y_fmt = move |v: &f64| {
         let s = format!("{v:.digits$}");
@@ -321,74 +365,71 @@ fn draw_panel(area: &Area, p: &Panel) -> std::result::Result<(), String> {
         .bold_line_style(RGBColor(210, 210, 210))
         .draw()
         .map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// One series, run by run (decimated to the plot's width, clipped to `y_range`), `width`
+/// parallel lines `px` apart; its first run carries the legend entry.
+fn draw_series<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    s: &Series,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    px: f64,
+    plot_w: u32,
+) -> std::result::Result<(), String> {
+    let e = |x: &dyn std::fmt::Display| x.to_string();
     let clip = |(x, y): (f64, f64)| (x, y.clamp(y_range.0, y_range.1));
-    let (plot_w, plot_h) = chart.plotting_area().dim_in_pixel();
-    // One pixel in data units (thick lines are drawn as parallel 1-pixel lines: plotters'
-    // mitred wide lines spike where dense data turns back on itself).
-    let px = (y_range.1 - y_range.0) / f64::from(plot_h.max(1));
-    for s in &p.series {
-        let style = ShapeStyle::from(&s.color).stroke_width(1);
-        let mut labelled = false;
-        for run in s.runs() {
-            let run: Vec<(f64, f64)> = decimate(&run, x_range, 2 * plot_w as usize)
-                .into_iter()
-                .map(clip)
-                .collect();
-            let shifted = |k: u32| {
-                let dy = (f64::from(k) - f64::from(s.width.max(1) - 1) / 2.0) * px;
-                run.iter().map(move |&(x, y)| clip((x, y + dy)))
-            };
-            let anno = match s.stroke {
-                Stroke::Solid => {
-                    for k in 1..s.width.max(1) {
-                        chart
-                            .draw_series(LineSeries::new(shifted(k), style))
-                            .map_err(|x| e(&x))?;
-                    }
+    let style = ShapeStyle::from(&s.color).stroke_width(1);
+    let mut labelled = false;
+    for run in s.runs() {
+        let run: Vec<(f64, f64)> = decimate(&run, x_range, 2 * plot_w as usize)
+            .into_iter()
+            .map(clip)
+            .collect();
+        let shifted = |k: u32| {
+            let dy = (f64::from(k) - f64::from(s.width.max(1) - 1) / 2.0) * px;
+            run.iter().map(move |&(x, y)| clip((x, y + dy)))
+        };
+        let anno = match s.stroke {
+            Stroke::Solid => {
+                for k in 1..s.width.max(1) {
                     chart
-                        .draw_series(LineSeries::new(shifted(0), style))
-                        .map_err(|x| e(&x))?
+                        .draw_series(LineSeries::new(shifted(k), style))
+                        .map_err(|x| e(&x))?;
                 }
-                Stroke::Dashed => {
-                    for k in 1..s.width.max(1) {
-                        chart
-                            .draw_series(DashedLineSeries::new(shifted(k), 10, 6, style))
-                            .map_err(|x| e(&x))?;
-                    }
-                    chart
-                        .draw_series(DashedLineSeries::new(shifted(0), 10, 6, style))
-                        .map_err(|x| e(&x))?
-                }
-                Stroke::Dots => chart
-                    .draw_series(
-                        run.into_iter()
-                            .map(|c| Circle::new(c, 3, style.filled()).into_dyn()),
-                    )
-                    .map_err(|x| e(&x))?,
-            };
-            if !labelled && !s.label.is_empty() {
-                labelled = true;
-                let (c, st) = (s.color, s.stroke);
-                let (line, a, b, dot) = legend_parts(c, st);
-                anno.label(s.label.clone()).legend(move |(x, y)| {
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![a.0, a.1], line)
-                        + PathElement::new(vec![b.0, b.1], line)
-                        + Circle::new((12, 0), 4, dot)
-                });
+                chart
+                    .draw_series(LineSeries::new(shifted(0), style))
+                    .map_err(|x| e(&x))?
             }
+            Stroke::Dashed => {
+                for k in 1..s.width.max(1) {
+                    chart
+                        .draw_series(DashedLineSeries::new(shifted(k), 10, 6, style))
+                        .map_err(|x| e(&x))?;
+                }
+                chart
+                    .draw_series(DashedLineSeries::new(shifted(0), 10, 6, style))
+                    .map_err(|x| e(&x))?
+            }
+            Stroke::Dots => chart
+                .draw_series(
+                    run.into_iter()
+                        .map(|c| Circle::new(c, 3, style.filled()).into_dyn()),
+                )
+                .map_err(|x| e(&x))?,
+        };
+        if !labelled && !s.label.is_empty() {
+            labelled = true;
+            let (c, st) = (s.color, s.stroke);
+            let (line, a, b, dot) = legend_parts(c, st);
+            anno.label(s.label.clone()).legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![a.0, a.1], line)
+                    + PathElement::new(vec![b.0, b.1], line)
+                    + Circle::new((12, 0), 4, dot)
+            });
         }
-    }
-    let labelled = p.series.iter().filter(|s| !s.label.is_empty()).count();
-    if p.legend.unwrap_or(labelled > 1) {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(120, 120, 120))
-            .label_font((FAMILY, LEGEND_PX))
-            .draw()
-            .map_err(|x| e(&x))?;
     }
     Ok(())
 }
