@@ -47,13 +47,13 @@ fn kmeans_recovers_separated_blobs_and_repeats() {
     km.run(&pts, 4, 7, 50, &mut a);
     assert_eq!(a.centroids.len(), 4);
     // Every blob ends up in one cluster of its own.
-    for b in 0..4 {
+    for (b, centre) in centres.iter().enumerate() {
         let l = a.labels[b * 100];
         assert!(
             a.labels[b * 100..(b + 1) * 100].iter().all(|&x| x == l),
             "blob {b} split"
         );
-        assert!((a.centroids[l] - centres[b]).norm() < 0.01);
+        assert!((a.centroids[l] - centre).norm() < 0.01);
     }
     let mut b = Clusters::default();
     KMeans::default().run(&pts, 4, 7, 50, &mut b);
@@ -117,11 +117,11 @@ fn closest_points_equal_brute_force() {
         }
         let pts: [Vector3<f64>; 6] = std::array::from_fn(|i| links[i].1);
         finder.closest_to_points(&pts, &mut out);
-        for i in 0..6 {
-            let d = out.min_distance(i, &pts[i]).unwrap();
+        for (i, p) in pts.iter().enumerate() {
+            let d = out.min_distance(i, p).unwrap();
             let want = cloud
                 .iter()
-                .map(|q| (q - pts[i]).norm())
+                .map(|q| (q - p).norm())
                 .fold(f64::INFINITY, f64::min);
             assert!(
                 (d - want).abs() < 1e-15,

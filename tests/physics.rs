@@ -58,8 +58,8 @@ fn multibody_link_poses_equal_fk_while_holding() {
         );
         let fk = chain.fk(&qm);
         let poses = plant.link_poses();
-        for k in 0..=N_JOINTS {
-            let (dp, dr) = pose_error(&poses[k], &fk.bodies[k]);
+        for (k, pose) in poses.iter().enumerate() {
+            let (dp, dr) = pose_error(pose, &fk.bodies[k]);
             worst_measured = (worst_measured.0.max(dp), worst_measured.1.max(dr));
         }
         // Without gravity nothing loads the joints: the bodies are at FK(q) itself.
@@ -73,8 +73,8 @@ fn multibody_link_poses_equal_fk_while_holding() {
         }
         let fk = chain.fk(&q);
         let poses = plant.link_poses();
-        for k in 0..=N_JOINTS {
-            let (dp, dr) = pose_error(&poses[k], &fk.bodies[k]);
+        for (k, pose) in poses.iter().enumerate() {
+            let (dp, dr) = pose_error(pose, &fk.bodies[k]);
             worst_commanded = (worst_commanded.0.max(dp), worst_commanded.1.max(dr));
         }
     }
@@ -111,6 +111,7 @@ fn joints_track_smooth_trajectories_at_the_table_1_1_limits() {
     let chain = Chain::mycobot280();
     let limits = MotionLimits::default();
     let params = PhysicsParams::default();
+    #[allow(clippy::approx_constant)] // a speed just under Table 1.1's 3.1416 rad/s
     let (v, a) = (3.14, 15.0);
     let w = a / v;
     let amp = v / w;
@@ -182,7 +183,7 @@ fn motor_torque_is_limited_by_the_effort() {
     // With 0.05 N·m motors the shoulder cannot hold the arm out horizontally (about 1.3 N·m of
     // gravity load): it sags; with the URDF efforts it holds.
     let chain = Chain::mycobot280();
-    let q = JointVector::from_row_slice(&[0.0, -1.5707963267948966, 0.0, 0.0, 0.0, 0.0]);
+    let q = JointVector::from_row_slice(&[0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0]);
     let weak = PhysicsParams {
         max_torque: Some([0.05; N_JOINTS]),
         ..PhysicsParams::default()

@@ -320,8 +320,7 @@ fn reconfiguration_parameters_are_checked_by_name() {
             LidarParams::default(),
             MotionLimits::default(),
         )
-        .err()
-        .expect("refused");
+        .expect_err("refused");
         assert!(e.to_string().contains(key), "{e}");
     }
     let e = IkMpc::new(

@@ -15,7 +15,10 @@ fn project_urdf_has_limits_geometry_and_realistic_masses() {
     for k in 0..N_JOINTS {
         assert!((hi[k] - want[k]).abs() < 1e-12 && (lo[k] + want[k]).abs() < 1e-12);
         let l = &chain.joints[k].limits;
-        assert_eq!(l.velocity, Some(3.1416));
+        // Table 1.1 and the URDF write 3.1416 rad/s, not π.
+        #[allow(clippy::approx_constant)]
+        let printed = 3.1416;
+        assert_eq!(l.velocity, Some(printed));
         assert!(l.effort.unwrap() >= 1.0, "joint {} effort", k + 1);
     }
     assert!(

@@ -33,6 +33,7 @@ use crate::Result;
 /// the surface could slope between the two rays — an edge or corner can hide in the gap, up to
 /// one ray gap ρ·2 sin(Δ/2) wide: there δ adds that gap. Inside a surface seen by all four
 /// neighbouring rays the surface between them is known to within d_res.
+#[allow(clippy::needless_range_loop)] // k is the ray index of the grid: row, column, neighbours
 pub fn return_inflation(scan: &Scan, lidar: &LidarParams, out: &mut Vec<f64>) {
     let n = scan.len();
     out.clear();

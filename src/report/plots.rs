@@ -57,7 +57,9 @@ pub const PALETTE: [RGBColor; 10] = [
 /// How a series is stroked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stroke {
+    /// A continuous line.
     Solid,
+    /// A dashed line (limits and thresholds).
     Dashed,
     /// Markers only (e.g. the steps that fell back).
     Dots,
@@ -66,10 +68,15 @@ pub enum Stroke {
 /// One line of a panel.
 #[derive(Clone, Debug)]
 pub struct Series {
+    /// The legend's label.
     pub label: String,
+    /// The (x, y) points; non-finite y values leave gaps.
     pub points: Vec<(f64, f64)>,
+    /// The line colour.
     pub color: RGBColor,
+    /// How the line is stroked.
     pub stroke: Stroke,
+    /// Line width [px].
     pub width: u32,
 }
 
@@ -90,16 +97,19 @@ impl Series {
         Series::new(label, &[t0, t1], &[y, y], color).dashed()
     }
 
+    /// The series dashed.
     pub fn dashed(mut self) -> Self {
         self.stroke = Stroke::Dashed;
         self
     }
 
+    /// The series as markers only.
     pub fn dots(mut self) -> Self {
         self.stroke = Stroke::Dots;
         self
     }
 
+    /// The series `w` pixels wide.
     pub fn width(mut self, w: u32) -> Self {
         self.width = w;
         self
@@ -123,9 +133,13 @@ impl Series {
 /// One chart of a figure.
 #[derive(Clone, Debug, Default)]
 pub struct Panel {
+    /// The chart's title.
     pub title: String,
+    /// The x axis label.
     pub x_label: String,
+    /// The y axis label.
     pub y_label: String,
+    /// The lines drawn.
     pub series: Vec<Series>,
     /// Fixed y range; by default the data's range (with a margin).
     pub y_range: Option<(f64, f64)>,
@@ -136,12 +150,16 @@ pub struct Panel {
 /// A grid cell: a chart, or a legend shared by the charts of the figure.
 #[derive(Clone, Debug)]
 pub enum Cell {
+    /// A chart.
     Chart(Panel),
     /// Keys (label, colour, stroke) listed in a cell of their own, a title over them and
     /// lines of notes under them.
     Legend {
+        /// The legend's title.
         title: String,
+        /// The keys: label, colour, stroke.
         keys: Vec<(String, RGBColor, Stroke)>,
+        /// Lines of notes under the keys.
         notes: Vec<String>,
     },
 }
@@ -149,9 +167,13 @@ pub enum Cell {
 /// A figure: a title over a grid of cells, `cols` wide, each cell `cell` pixels.
 #[derive(Clone, Debug)]
 pub struct Figure {
+    /// The figure's title.
     pub title: String,
+    /// The cells, row by row.
     pub cells: Vec<Cell>,
+    /// Cells per row.
     pub cols: usize,
+    /// Pixel size (width, height) of one cell.
     pub cell: (u32, u32),
 }
 
