@@ -232,17 +232,21 @@ fn add_arm_bodies(
         let rb = if k == 0 {
             RigidBodyBuilder::fixed().pose(pose)
         } else {
-            let inertial = body.inertial.as_ref().ok_or_else(|| {
-                Error::Geometry(format!(
+            let inertial = body.inertial.as_ref().ok_or_else(|| Error::Chain {
+                origin: chain.origin.clone(),
+                message: format!(
                     "link '{}' has no <inertial>: the physics needs mass properties",
                     body.name
-                ))
+                ),
             })?;
             if inertial.mass.is_nan() || inertial.mass <= 0.0 {
-                return Err(Error::Geometry(format!(
-                    "link '{}' has mass {} kg: the physics needs a positive mass",
-                    body.name, inertial.mass
-                )));
+                return Err(Error::Chain {
+                    origin: chain.origin.clone(),
+                    message: format!(
+                        "link '{}' has mass {} kg: the physics needs a positive mass",
+                        body.name, inertial.mass
+                    ),
+                });
             }
             RigidBodyBuilder::dynamic()
                 .pose(pose)
@@ -288,11 +292,12 @@ fn build_arm_multibody(
         let frame1 = iso_to_pose(&j.origin) * r;
         let effort = match &params.max_torque {
             Some(t) => t[k],
-            None => j.limits.effort.ok_or_else(|| {
-                Error::Geometry(format!(
+            None => j.limits.effort.ok_or_else(|| Error::Chain {
+                origin: chain.origin.clone(),
+                message: format!(
                     "joint '{}' has no effort limit: give physics.max_torque",
                     j.name
-                ))
+                ),
             })?,
         };
         let mut gj = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
@@ -315,7 +320,7 @@ fn build_arm_multibody(
         let h = world
             .multibody_joints
             .insert(link_bodies[k], link_bodies[k + 1], gj, true)
-            .ok_or_else(|| Error::Geometry(format!("joint '{}': invalid multibody", j.name)))?;
+            .ok_or_else(|| Error::Internal(format!("joint '{}': invalid multibody", j.name)))?;
         joints.push(h);
     }
     Ok(joints.try_into().expect("six joints"))
@@ -475,7 +480,7 @@ impl Plant {
         let ids = self.link_ids;
         let (mb, _) = self.multibody_mut();
         if mb.ndofs() != N_JOINTS {
-            return Err(Error::Geometry(format!(
+            return Err(Error::Internal(format!(
                 "the arm multibody has {} degrees of freedom, expected {N_JOINTS}",
                 mb.ndofs()
             )));
@@ -493,7 +498,7 @@ impl Plant {
         }
         mb.generalized_velocity_mut().fill(0.0);
         if dof.contains(&usize::MAX) {
-            return Err(Error::Geometry(
+            return Err(Error::Internal(
                 "cannot map the multibody's joint DOFs".into(),
             ));
         }
