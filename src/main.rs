@@ -178,12 +178,21 @@ fn config(preset: Option<twin::sim::Preset>) -> twin::Result<()> {
 /// `twin bench`.
 fn bench(json: bool, quick: bool) -> twin::Result<()> {
     let report = twin::bench::run_all(&twin::bench::BenchOptions { quick })?;
+    print_report(json, "bench", &report, || report.table())
+}
+
+/// `--json`: `value` as one line of JSON; otherwise the `table` text.
+fn print_report<T: serde::Serialize>(
+    json: bool,
+    what: &str,
+    value: &T,
+    table: impl FnOnce() -> String,
+) -> twin::Result<()> {
     if json {
-        let text =
-            serde_json::to_string(&report).map_err(|e| twin::Error::serialize("bench", e))?;
+        let text = serde_json::to_string(value).map_err(|e| twin::Error::serialize(what, e))?;
         println!("{text}");
     } else {
-        print!("{}", report.table());
+        print!("{}", table());
     }
     Ok(())
 }
@@ -357,14 +366,7 @@ fn ik_bench(
                 .extend(twin::sim::ikbench_physics::physics_rows(&chain, 5, s)?);
         }
     }
-    if json {
-        let text =
-            serde_json::to_string(&report).map_err(|e| twin::Error::serialize("ik-bench", e))?;
-        println!("{text}");
-    } else {
-        print!("{}", report.table());
-    }
-    Ok(())
+    print_report(json, "ik-bench", &report, || report.table())
 }
 
 /// A command-line error of clap as one line, like every other error of `twin`: its first

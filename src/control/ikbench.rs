@@ -10,14 +10,9 @@ use super::mpc::{pose_error, IkMpc, MpcInput, ObstaclePoints};
 use super::plant::{IdealPlant, Plant};
 use super::qp::SolverKind;
 use super::reference::{arc, Reference};
-use crate::params::{MotionLimits, MpcParams};
+use crate::params::{MotionLimits, MpcParams, PlannerParams};
 use crate::robot::{Chain, JointVector};
 use crate::Result;
-
-/// Influence distance d̄_i of Table 4.3 [m], for the MPC input (the arc meets no obstacle).
-const D_INFLUENCE: f64 = 0.05;
-/// Security distance d̄_s of Table 4.3 [m], for the MPC input.
-const D_SECURITY: f64 = 0.04;
 
 /// q(0) of §4.2.2.
 pub const Q_INIT: [f64; 6] = [
@@ -280,6 +275,7 @@ pub fn track_on(
     plant: &mut dyn Plant,
 ) -> Result<TrackingRun> {
     let mut mpc = IkMpc::with(chain.clone(), params.clone(), limits, solver)?;
+    let distances = PlannerParams::default();
     let m = params.horizon;
     let n = reference.len();
     let mut sums = Vector6::zeros();
@@ -310,9 +306,9 @@ pub fn track_on(
             x_d: &reference.x[k + 1..hi],
             xd_d: &reference.xd[k + 1..hi],
             obstacles,
-            // No obstacles here: Table 4.3's distances, which no row reaches.
-            d_i: D_INFLUENCE,
-            d_s: D_SECURITY,
+            // Table 4.3's d̄_i and d̄_s, the planner's defaults.
+            d_i: distances.d_influence,
+            d_s: distances.d_security,
         };
         let out = mpc.step(&inp)?;
         violations += count_violations(&mpc, &out.q_next, &out.qd_next, Some(&out.qdd));

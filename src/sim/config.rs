@@ -44,16 +44,6 @@ pub enum Preset {
     Thesis,
 }
 
-impl Preset {
-    /// The preset's name as `--preset` takes it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Preset::Default => "default",
-            Preset::Thesis => "thesis",
-        }
-    }
-}
-
 /// Everything a run depends on besides the scenario and the seed. Serialisable, so that any
 /// field can be set from the command line (`--set planner.d_security=0.03`, see
 /// [`RunConfig::set`]). [`RunConfig::thesis`] is the thesis as printed; [`RunConfig::default`]

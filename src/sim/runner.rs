@@ -228,9 +228,11 @@ impl<'a> Loop<'a> {
             &mut self.judge.stats,
         )?;
         self.perception.fresh = false;
-        self.actuate(&out);
+        let ended = self.actuate(&out);
         self.world.set_time(t + ts);
+        let q1 = ended.q;
         self.judge.queue(
+            ended,
             t + ts,
             &self.fk_next,
             &out,
@@ -238,7 +240,6 @@ impl<'a> Loop<'a> {
             &self.perception,
         );
         self.judge.stats.sim_time = t + ts;
-        let q1 = self.judge.next.0;
         if !on_step(&StepView {
             k,
             n_max: self.n_max,
@@ -327,14 +328,19 @@ impl<'a> Loop<'a> {
     }
 
     /// Stage 6, actuate: the plant takes the MPC's set-points for one T_s; the contacts its
-    /// engine reports and the kinematics of the new state are kept for the judge.
-    fn actuate(&mut self, out: &MpcOutput) {
+    /// engine reports go to the judge, the kinematics of the new state to `fk_next`; the
+    /// measured state and the plant's body poses it ended in.
+    fn actuate(&mut self, out: &MpcOutput) -> EndState {
         self.plant.apply(out, self.config.mpc.ts);
         self.plant
             .contacts(self.config.truth.contact_distance, &mut self.judge.contacts);
         let (q1, qd1) = self.plant.measure();
         self.chain.fk_into(&q1, &mut self.fk_next);
-        self.judge.next = (q1, qd1, self.plant.body_poses(&self.fk_next));
+        EndState {
+            q: q1,
+            qd: qd1,
+            bodies: self.plant.body_poses(&self.fk_next),
+        }
     }
 
     /// Books the last step's truth and builds the result.
@@ -711,8 +717,13 @@ struct Judge {
     /// The contacts the plant reported after this step's actuation, and a spare buffer.
     contacts: Vec<Contact>,
     spare_contacts: Vec<Contact>,
-    /// The measured state and the plant's body poses after this step's actuation.
-    next: (JointVector, JointVector, [Iso; N_JOINTS + 1]),
+}
+
+/// The state a step's actuation ended in: measured joints and the plant's body poses.
+struct EndState {
+    q: JointVector,
+    qd: JointVector,
+    bodies: [Iso; N_JOINTS + 1],
 }
 
 impl Judge {
@@ -725,11 +736,6 @@ impl Judge {
             pending: None,
             contacts: Vec::new(),
             spare_contacts: Vec::new(),
-            next: (
-                JointVector::zeros(),
-                JointVector::zeros(),
-                [Iso::identity(); N_JOINTS + 1],
-            ),
         })
     }
 
@@ -738,6 +744,7 @@ impl Judge {
     /// same time, and the plant does not move in between), with its trajectory row.
     fn queue(
         &mut self,
+        ended: EndState,
         time: f64,
         fk_next: &Fk,
         out: &MpcOutput,
@@ -745,7 +752,11 @@ impl Judge {
         perception: &Perception,
     ) {
         debug_assert!(self.pending.is_none(), "the last step's truth is recorded");
-        let (q1, qd1, bodies) = self.next;
+        let EndState {
+            q: q1,
+            qd: qd1,
+            bodies,
+        } = ended;
         let row = self.keep_rows.then(|| StepRow {
             t: time,
             q: q1,
