@@ -4,6 +4,7 @@
 
 pub mod chain;
 pub mod dh;
+pub mod geometry;
 pub mod kinematics;
 pub mod urdf;
 pub mod workspace;

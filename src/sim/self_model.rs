@@ -15,8 +15,8 @@ use parry3d_f64::math::Pose;
 use parry3d_f64::query;
 
 use crate::control::mpc::SelfWitness;
+use crate::robot::geometry::ArmGeometry;
 use crate::robot::{Chain, Iso, N_JOINTS};
-use crate::world::geometry::ArmGeometry;
 use crate::Result;
 
 /// The arm's collision primitives and the pairs of shapes on non-adjacent bodies.
