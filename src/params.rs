@@ -462,6 +462,110 @@ impl PerceptionParams {
     }
 }
 
+/// The world model (`perception::occupancy`): a three-state voxel map built from every ray;
+/// the bodies keep from its occupied cells and from the boundary of its unknown space.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapParams {
+    /// Use the world model (off = the thesis: the current scan only, unknown space is free).
+    pub enabled: bool,
+    /// Cell side [m].
+    pub voxel: f64,
+    /// Log-odds added by a return (OctoMap: logit(0.7) = 0.85).
+    pub hit: f32,
+    /// Log-odds taken by a ray passing through (OctoMap: −logit(0.4) = 0.41).
+    pub miss: f32,
+    /// Lowest log-odds (OctoMap: logit(0.12) = −2.0).
+    pub clamp_min: f32,
+    /// Highest log-odds (OctoMap: logit(0.97) = 3.5).
+    pub clamp_max: f32,
+    /// The grid covers the workspace's bounding box grown by this, for the bodies [m].
+    pub reach_margin: f64,
+    /// The prior: the space within this of the arm at q_init is free before the first scan.
+    /// The scenario guarantees it (random obstacles keep `arm_clearance`, fixed ones are
+    /// refused closer) [m].
+    pub prior_margin: f64,
+    /// Where things move, a free observation is trusted this long: d_s / v for an obstacle at
+    /// the assumed top speed v (0.04 m / 0.1 m/s) [s].
+    pub free_trust: f64,
+    /// Free observations expire within this of a return seen moving in [m].
+    pub motion_radius: f64,
+    /// The dampers see the map's barrier within this of the links' bounding box [m].
+    pub reach: f64,
+    /// Influence distance of the boundary of unknown space, beyond `body_margin`: the dampers
+    /// start to act this far from it [m].
+    pub unknown_d_i: f64,
+    /// Security distance of the boundary of unknown space, beyond `body_margin`: a body keeps
+    /// this far from the centres of the unknown cells next to free space (the boundary itself
+    /// lies within half a cell diagonal of them) [m].
+    pub unknown_d_s: f64,
+    /// The self-filter drops returns within d_res + the noise margin + this of the arm's
+    /// collision shapes (calibration and latency; MoveIt pads by a few mm to cm) [m].
+    pub self_padding: f64,
+}
+
+impl Default for MapParams {
+    fn default() -> Self {
+        MapParams {
+            enabled: false,
+            voxel: 0.015,
+            hit: 0.85,
+            miss: 0.41,
+            clamp_min: -2.0,
+            clamp_max: 3.5,
+            reach_margin: 0.08,
+            prior_margin: 0.03,
+            free_trust: 0.4,
+            motion_radius: 0.15,
+            reach: 0.1,
+            unknown_d_i: 0.03,
+            unknown_d_s: 0.012,
+            self_padding: 0.005,
+        }
+    }
+}
+
+impl MapParams {
+    /// Checks every field; names the first bad one.
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |what: &str, v: f64, why: &str| {
+            Err(crate::Error::invalid(format!("map.{what}"), format!("{v} {why}")))
+        };
+        if !(self.voxel.is_finite() && (0.002..=0.1).contains(&self.voxel)) {
+            return bad("voxel", self.voxel, "must be in [0.002, 0.1] m");
+        }
+        for (what, v) in [("hit", self.hit), ("miss", self.miss), ("clamp_max", self.clamp_max)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(what, v as f64, "must be a positive number");
+            }
+        }
+        if !(self.clamp_min.is_finite() && self.clamp_min < 0.0) {
+            return bad("clamp_min", self.clamp_min as f64, "must be a negative number");
+        }
+        for (what, v) in [
+            ("reach_margin", self.reach_margin),
+            ("prior_margin", self.prior_margin),
+            ("free_trust", self.free_trust),
+            ("reach", self.reach),
+            ("motion_radius", self.motion_radius),
+            ("self_padding", self.self_padding),
+            ("unknown_d_s", self.unknown_d_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(what, v, "must be a number ≥ 0");
+            }
+        }
+        if !(self.unknown_d_i.is_finite() && self.unknown_d_i > self.unknown_d_s) {
+            return bad(
+                "unknown_d_i",
+                self.unknown_d_i,
+                &format!("must be a finite number above map.unknown_d_s = {}", self.unknown_d_s),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Which points of each link the obstacle velocity dampers act on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]

@@ -30,6 +30,9 @@ pub struct ObstaclePoints {
     points: [[Vector3<f64>; MAX_OBSTACLE_POINTS]; N_JOINTS],
     /// Speed at which each point may approach [m/s] (0: static; see `push_moving`).
     speeds: [[f64; MAX_OBSTACLE_POINTS]; N_JOINTS],
+    /// Each point's own (d_i, d_s), for points of the boundary of unknown space (see
+    /// `push_bounded`); `None`: the input's.
+    bounds: [[Option<(f64, f64)>; MAX_OBSTACLE_POINTS]; N_JOINTS],
     counts: [usize; N_JOINTS],
 }
 
@@ -38,6 +41,7 @@ impl Default for ObstaclePoints {
         ObstaclePoints {
             points: [[Vector3::zeros(); MAX_OBSTACLE_POINTS]; N_JOINTS],
             speeds: [[0.0; MAX_OBSTACLE_POINTS]; N_JOINTS],
+            bounds: [[None; MAX_OBSTACLE_POINTS]; N_JOINTS],
             counts: [0; N_JOINTS],
         }
     }
@@ -59,6 +63,27 @@ impl ObstaclePoints {
     /// Adds an obstacle point for link `link` (1…6) that may approach at up to `speed` [m/s]
     /// (its dampers assume so).
     pub fn push_moving(&mut self, link: usize, p: Vector3<f64>, speed: f64) -> Result<()> {
+        self.push_with(link, p, speed, None)
+    }
+    /// Adds a static point for link `link` (1…6) with its own influence and security distances
+    /// (the boundary of unknown space: the body must not enter it, but need not keep an
+    /// obstacle's distance from it).
+    pub fn push_bounded(&mut self, link: usize, p: Vector3<f64>, d_i: f64, d_s: f64) -> Result<()> {
+        if !(d_s.is_finite() && d_s >= 0.0 && d_i.is_finite() && d_i > d_s) {
+            return Err(Error::invalid(
+                "obstacle point distances",
+                format!("need 0 ≤ d_s < d_i, got d_s = {d_s}, d_i = {d_i}"),
+            ));
+        }
+        self.push_with(link, p, 0.0, Some((d_i, d_s)))
+    }
+    fn push_with(
+        &mut self,
+        link: usize,
+        p: Vector3<f64>,
+        speed: f64,
+        bounds: Option<(f64, f64)>,
+    ) -> Result<()> {
         if !(speed.is_finite() && speed >= 0.0) {
             return Err(Error::invalid(
                 "obstacle speed",
@@ -86,6 +111,7 @@ impl ObstaclePoints {
         }
         self.points[link - 1][*c] = p;
         self.speeds[link - 1][*c] = speed;
+        self.bounds[link - 1][*c] = bounds;
         *c += 1;
         Ok(())
     }
@@ -96,6 +122,10 @@ impl ObstaclePoints {
     /// The approach speeds of the points of link `link` (1…6), in the order of [`Self::get`].
     pub fn speeds(&self, link: usize) -> &[f64] {
         &self.speeds[link - 1][..self.counts[link - 1]]
+    }
+    /// The own (d_i, d_s) of the points of link `link` (1…6), in the order of [`Self::get`].
+    pub fn bounds(&self, link: usize) -> &[Option<(f64, f64)>] {
+        &self.bounds[link - 1][..self.counts[link - 1]]
     }
     /// Whether link `link` (1…6) has room for another point.
     pub fn has_room(&self, link: usize) -> bool {
@@ -814,7 +844,11 @@ impl IkMpc {
         let p = &self.params;
         let segments = p.link_model == LinkModel::Segments;
         for link in 1..=N_JOINTS {
-            for o in inp.obstacles.get(link) {
+            let bounds = inp.obstacles.bounds(link);
+            for (o, b) in inp.obstacles.get(link).iter().zip(bounds) {
+                if b.is_some() {
+                    continue; // the boundary of unknown space is not an obstacle
+                }
                 let (pt, _) = link_point(&self.fk[0], link, o, segments);
                 diag.min_obstacle_distance = diag.min_obstacle_distance.min((pt - o).norm());
             }
@@ -841,12 +875,14 @@ impl IkMpc {
             // point may have come `grow` closer, and it may keep approaching at its
             // assumed speed, which the link must outrun (0 for static points).
             let speeds = inp.obstacles.speeds(link);
+            let bounds = inp.obstacles.bounds(link);
             for (j, o) in inp.obstacles.get(link).iter().enumerate() {
                 let speed = speeds[j];
                 let grow = speed * s as f64 * ts;
+                let (d_i, d_s) = bounds[j].unwrap_or((inp.d_i, inp.d_s));
                 let (pt, jac) = link_point(fk, link, o, segments);
                 if let Some(mut vd) =
-                    VelocityDamper::new(&pt, o, &jac, zeta, inp.d_i + grow, inp.d_s + grow)
+                    VelocityDamper::new(&pt, o, &jac, zeta, d_i + grow, d_s + grow)
                 {
                     vd.rhs -= speed;
                     // Escapes from moving points build up from the current velocity; for

@@ -6,18 +6,24 @@ pub mod closest;
 pub mod cluster;
 pub mod memory;
 pub mod motion;
+pub mod occupancy;
 pub mod scan;
+pub mod self_filter;
+pub mod world_model;
 
 pub use closest::{closest_on_segment, closest_to_points, closest_to_segments, ObstaclePoints};
 pub use cluster::{Clusters, KMeans};
 pub use memory::ReturnMemory;
 pub use motion::MotionDetector;
+pub use occupancy::OccupancyMap;
 pub use scan::Scan;
+pub use self_filter::SelfFilter;
+pub use world_model::WorldModel;
 
 use nalgebra::Vector3;
 
 use crate::params::{LidarParams, PerceptionParams};
-use crate::robot::N_JOINTS;
+use crate::robot::{Iso, N_JOINTS};
 
 /// Seed of the k-means++ initialisation: fixed, so that runs repeat.
 pub const KMEANS_SEED: u64 = 0x5eed;
@@ -31,6 +37,8 @@ pub struct Percept {
     pub clusters: Clusters,
     /// Returns that moved into space an earlier scan saw free (empty without motion detection).
     pub moved: Vec<Vector3<f64>>,
+    /// The boundary of unknown space near the arm (empty without the world model).
+    pub frontier: Vec<Vector3<f64>>,
 }
 
 impl Percept {
@@ -60,6 +68,7 @@ pub struct ObstacleFinder {
     pub params: PerceptionParams,
     kmeans: KMeans,
     cloud: Vec<Vector3<f64>>,
+    frontier: Vec<Vector3<f64>>,
     /// The clusters of the last published cloud.
     pub clusters: Clusters,
     /// Returns of past scans (when `params.memory_time` > 0 and a LiDAR grid was given).
@@ -69,6 +78,8 @@ pub struct ObstacleFinder {
     prev_centroids: Vec<Vector3<f64>>,
     /// Moving-obstacle detection (when `params.motion_lag` > 0 and a LiDAR grid was given).
     pub motion: Option<MotionDetector>,
+    /// The world model (`map.enabled`): it replaces the return memory.
+    pub world_model: Option<WorldModel>,
 }
 
 impl ObstacleFinder {
@@ -93,15 +104,32 @@ impl ObstacleFinder {
         Ok(f)
     }
 
-    /// Clusters the real returns of `scan`, and the remembered returns it did not see
-    /// (k-means, N_obs clusters).
+    /// [`ObstacleFinder::cluster_at`] for a finder without a world model (which alone needs the
+    /// arm's pose, for the self-filter).
     pub fn cluster(&mut self, scan: &Scan) {
+        self.cluster_at(scan, &[Iso::identity(); N_JOINTS + 1]);
+    }
+
+    /// Clusters the real returns of `scan` (taken with the arm's bodies at `bodies`), and the
+    /// remembered returns it did not see, or with the world model the map's barrier near the
+    /// arm (k-means, N_obs clusters).
+    pub fn cluster_at(&mut self, scan: &Scan, bodies: &[Iso; N_JOINTS + 1]) {
         self.cloud.clear();
-        self.cloud.extend(scan.returns().copied());
-        if let Some(m) = &mut self.motion {
-            m.update(scan);
+        self.frontier.clear();
+        if let Some(wm) = &mut self.world_model {
+            wm.integrate(scan, bodies);
+            if let Some(m) = &mut self.motion {
+                m.update_masked(scan, &wm.on_arm);
+                wm.map.note_motion(&m.moved);
+            }
+            wm.cloud(scan, bodies, scan.time, &mut self.cloud, &mut self.frontier);
+        } else {
+            self.cloud.extend(scan.returns().copied());
+            if let Some(m) = &mut self.motion {
+                m.update(scan);
+            }
         }
-        if let Some(m) = &mut self.memory {
+        if let (Some(m), None) = (&mut self.memory, &self.world_model) {
             if scan.time - self.last_memory_update >= self.params.memory_period - 1e-9 {
                 m.update(scan);
                 self.last_memory_update = scan.time;
@@ -139,6 +167,7 @@ impl ObstacleFinder {
     /// the controller can use one scan's results while the next scan is clustered.
     pub fn publish(&mut self, out: &mut Percept) {
         std::mem::swap(&mut self.cloud, &mut out.cloud);
+        std::mem::swap(&mut self.frontier, &mut out.frontier);
         std::mem::swap(&mut self.clusters, &mut out.clusters);
         match &mut self.motion {
             Some(m) => std::mem::swap(&mut m.moved, &mut out.moved),

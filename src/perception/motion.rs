@@ -55,15 +55,28 @@ impl MotionDetector {
     /// Compares `scan` with the reference at least `lag` old (none yet: nothing moved), then
     /// keeps `scan` as a future reference when the newest is `lag / 2` old.
     pub fn update(&mut self, scan: &Scan) {
+        self.update_masked(scan, &[]);
+    }
+
+    /// [`MotionDetector::update`] leaving out the returns flagged in `skip` (per ray: the
+    /// self-filter's returns on the arm, which move with it).
+    pub fn update_masked(&mut self, scan: &Scan, skip: &[bool]) {
         self.moved.clear();
         while self.references.len() > 1 && scan.time - self.references[1].time >= self.lag - 1e-9 {
             self.references.pop_front();
         }
+        let returns = || {
+            scan.points
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| scan.hit[*k] && !skip.get(*k).copied().unwrap_or(false))
+                .map(|(_, p)| p)
+        };
         if let Some(r) = self.references.front() {
             if scan.time - r.time >= self.lag - 1e-9 {
                 self.flags.clear();
                 let (grid, slack) = (&self.grid, self.slack);
-                self.flags.extend(scan.returns().map(|p| {
+                self.flags.extend(returns().map(|p| {
                     let v = *p - r.origin;
                     let n = v.norm();
                     n > 1e-9
@@ -72,7 +85,7 @@ impl MotionDetector {
                 }));
                 if self.flags.iter().filter(|f| **f).count() >= self.min_returns {
                     self.moved.extend(
-                        scan.returns()
+                        returns()
                             .zip(&self.flags)
                             .filter(|(_, f)| **f)
                             .map(|(p, _)| *p),

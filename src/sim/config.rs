@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::SolverKind;
 use crate::params::{
-    LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
+    LidarParams, LinkModel, MapParams, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
 };
 use crate::world::{PhysicsParams, TruthParams};
 use crate::{Error, Result};
@@ -91,6 +91,8 @@ pub struct RunConfig {
     pub planner: PlannerParams,
     /// Clustering, the return memory and the moving-obstacle detection.
     pub perception: PerceptionParams,
+    /// The world model: the three-state voxel map.
+    pub map: MapParams,
     /// The IK-MPC.
     pub mpc: MpcParams,
     /// The Rapier plant.
@@ -148,6 +150,11 @@ impl Default for RunConfig {
                 // Moving-obstacle detection against the scan 0.3 s before.
                 motion_lag: 0.3,
                 ..thesis.perception
+            },
+            // The world model: unknown space is not free.
+            map: MapParams {
+                enabled: true,
+                ..thesis.map
             },
             mpc: MpcParams {
                 // Link bodies, not joint origins.
@@ -208,6 +215,7 @@ impl RunConfig {
                 ..PlannerParams::default()
             },
             perception: PerceptionParams::default(),
+            map: MapParams::default(),
             mpc: MpcParams {
                 escape_share: 0.0,
                 viability_pieces: 0,
@@ -278,6 +286,7 @@ impl RunConfig {
         self.lidar.validate()?;
         self.planner.validate()?;
         self.perception.validate()?;
+        self.map.validate()?;
         self.mpc.validate()?;
         self.physics.validate()?;
         self.truth.validate()?;

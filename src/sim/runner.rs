@@ -27,7 +27,8 @@ use super::self_model::SelfModel;
 use crate::control::mpc::{SelfWitness, MAX_OBSTACLE_POINTS};
 use crate::control::{IkMpc, MpcInput, MpcOutput, ObstaclePoints as MpcObstacles};
 use crate::params::LinkModel;
-use crate::perception::{ObstacleFinder, ObstaclePoints, Percept, Scan};
+use crate::perception::world_model::frontier_points;
+use crate::perception::{WorldModel, ObstacleFinder, ObstaclePoints, Percept, Scan};
 use crate::planner::{BodyCheck, Plan, Planner};
 use crate::robot::{Chain, Fk, Iso, JointVector, Workspace, N_JOINTS};
 use crate::world::physics::Contact;
@@ -143,7 +144,17 @@ impl<'a> Loop<'a> {
             &q0,
         )?;
         let sensing = Sensing::new(config)?;
-        let perception = Perception::new(config)?;
+        let mut perception = Perception::new(config)?;
+        if config.map.enabled {
+            let bodies0 = chain.fk(&q0).bodies;
+            perception.finder.world_model = Some(WorldModel::new(
+                config.map.clone(),
+                &config.lidar,
+                &chain,
+                &ws,
+                &bodies0,
+            )?);
+        }
         let planning = Planning::new(&chain, ws, config)?;
         let control = Control::new(&chain, config)?;
         let judge = Judge::new(&chain, config)?;
@@ -272,7 +283,8 @@ impl<'a> Loop<'a> {
         let (sensing, finder, world) =
             (&mut self.sensing, &mut self.perception.finder, &self.world);
         let truth = &mut self.judge.truth;
-        let mut scan_now = || due.then(|| sensing.scan(finder, world, p_ee, t));
+        let bodies = &self.fk.bodies;
+        let mut scan_now = || due.then(|| sensing.scan(finder, world, p_ee, bodies, t));
         let lidar_us = match &pend {
             Some(pd) if due => in_parallel(|| pd.record(truth, &world.geometry), scan_now).1,
             Some(pd) => {
@@ -411,13 +423,14 @@ impl Sensing {
         finder: &mut ObstacleFinder,
         world: &World,
         origin: &Vector3<f64>,
+        bodies: &[Iso; N_JOINTS + 1],
         t: f64,
     ) -> f64 {
         let t0 = Instant::now();
         self.lidar
             .scan_into(&world.geometry, origin, t, &mut self.back);
         let us = t0.elapsed().as_secs_f64() * 1e6;
-        finder.cluster(&self.back);
+        finder.cluster_at(&self.back, bodies);
         us
     }
 
@@ -470,6 +483,34 @@ impl Perception {
             for p in list.iter().take(MAX_OBSTACLE_POINTS) {
                 self.points.push(i + 1, *p)?;
                 self.perceived = self.perceived.min((p - fk.frame_origin(i + 1)).norm());
+            }
+        }
+        if std::env::var("TWIN_DEBUG").is_ok() && (fk.ee_position().x * 1e4) as i64 % 7 == 0 {
+            let fp = frontier_points(&self.percept.frontier, &segs);
+            let dist: Vec<String> = (0..6)
+                .map(|i| {
+                    let (a, b) = segs[i];
+                    let f = fp[i][0].map_or(9.0, |p| (p - crate::perception::closest_on_segment(&a, &b, &p)).norm());
+                    let o = self.obs.per_link[i].iter().map(|p| (p - crate::perception::closest_on_segment(&a, &b, p)).norm()).fold(9.0, f64::min);
+                    format!("L{}:f{:.3}/o{:.3}", i + 1, f, o)
+                })
+                .collect();
+            eprintln!("cloud {} frontier {} {}", self.percept.cloud.len(), self.percept.frontier.len(), dist.join(" "));
+        }
+        if !self.percept.frontier.is_empty() {
+            let (d_i, d_s) = (
+                config.body_margin + config.map.unknown_d_i,
+                config.body_margin + config.map.unknown_d_s,
+            );
+            for (i, pts) in frontier_points(&self.percept.frontier, &segs)
+                .iter()
+                .enumerate()
+            {
+                for p in pts.iter().flatten() {
+                    if self.points.has_room(i + 1) {
+                        self.points.push_bounded(i + 1, *p, d_i, d_s)?;
+                    }
+                }
             }
         }
         if !self.percept.moved.is_empty() {
@@ -527,6 +568,7 @@ impl Planning {
             body_view: BodyView {
                 model: SelfModel::new(chain)?,
                 clearance: config.planner.reconfigure_clearance + config.body_margin,
+                unknown_clearance: config.map.unknown_d_s + config.body_margin,
                 ground_clearance: config.body_margin,
                 self_clearance: config.mpc.self_body_d_s + 0.005,
             },
@@ -579,11 +621,19 @@ impl Planning {
             return;
         }
         let planner = &mut self.planner;
+        // Routes may swing the arm anywhere: they see the whole map's barrier.
+        let (mut cloud, mut unknown) = (Vec::new(), Vec::new());
+        let (cloud, unknown) = match &perception.finder.world_model {
+            Some(wm) if planner.may_reconfigure(goal, t) => {
+                cloud.extend_from_slice(&perception.percept.cloud);
+                wm.map.barrier_all(t, &mut cloud, &mut unknown);
+                (&cloud[..], &unknown[..])
+            }
+            _ => (&perception.percept.cloud[..], &perception.percept.frontier[..]),
+        };
         let p_new = self
             .body_view
-            .with_check(&perception.percept.cloud, |check| {
-                planner.reconfigure(q, goal, t, check)
-            })
+            .with_check(cloud, unknown, |check| planner.reconfigure(q, goal, t, check))
             .unwrap_or_else(|| planner.plan(scan, q, goal, t));
         stats.planner_ms.push(p_new.total_time_s * 1e3);
         self.plans.push(p_new.clone());
@@ -596,19 +646,27 @@ impl Planning {
 struct BodyView {
     model: SelfModel,
     clearance: f64,
+    unknown_clearance: f64,
     ground_clearance: f64,
     self_clearance: f64,
 }
 
 impl BodyView {
     /// Runs `f` with a [`BodyCheck`] over `cloud`.
-    fn with_check<R>(&mut self, cloud: &[Vector3<f64>], f: impl FnOnce(&mut BodyCheck) -> R) -> R {
+    fn with_check<R>(
+        &mut self,
+        cloud: &[Vector3<f64>],
+        unknown: &[Vector3<f64>],
+        f: impl FnOnce(&mut BodyCheck) -> R,
+    ) -> R {
         let within = self.self_clearance;
         let model = &mut self.model;
         let mut self_distance = |fk: &Fk| model.min_distance(&fk.bodies, within);
         let mut check = BodyCheck {
             cloud,
             clearance: self.clearance,
+            unknown,
+            unknown_clearance: self.unknown_clearance,
             ground_clearance: self.ground_clearance,
             self_clearance: self.self_clearance,
             self_distance: &mut self_distance,

@@ -1,0 +1,466 @@
+//! The world model: a three-state occupancy map (unknown, observed free, occupied) over the
+//! arm's reach, built from every ray of every scan. Unknown is not free: the controller keeps the
+//! bodies from the occupied cells *and* from the boundary of unknown space ([`OccupancyMap::barrier`]).
+//!
+//! **The grid.** A dense voxel grid (1.5 cm by default) over the workspace's bounding box grown by
+//! the bodies' reach; points outside it are unknown. Per cell: a log-odds occupancy (OctoMap's
+//! update, Hornung et al. 2013: a return adds `hit`, a ray passing through subtracts `miss`,
+//! clamped to [`clamp_min`, `clamp_max`], so that a cell can change state again after a few
+//! contradicting scans), a state byte, the time it was last observed, and for occupied cells the
+//! last return that landed in it (the point the dampers act on). Written by hand: the octree crates
+//! for Rust hold occupancy without the three states and the per-scan update order below, and at
+//! 64–120 k cells a flat array (a few hundred kB, in L2) is both simpler and faster than a tree:
+//! one scan updates up to 2232 × 34 cells by 3-D DDA (Amanatides & Woo, 1987).
+//!
+//! **One scan's update** ([`OccupancyMap::integrate`]). First every return marks its cell
+//! occupied; then every valid ray carves the cells it crosses up to `d − d_res − noise_margin`
+//! (the true surface lies up to d_res before the quantised reading; `noise_margin` covers the range
+//! noise), counting only cells the ray *leaves* before that point, so the carve never claims the
+//! cell where the surface may be. A cell is updated at most once per scan and a return wins over a
+//! pass in the same scan (OctoMap's rule). Rays without a return carve to the full range. Returns on
+//! the arm itself (flagged by the self-filter) carve up to the arm and mark nothing.
+//!
+//! **What does not move is kept**: an occupied cell is cleared only by rays that pass through it,
+//! `clamp_max / miss` scans of them (9 with OctoMap's numbers) after a return saturated it, so a
+//! grazing ray does not erase a surface. **Where things move** (once perception has seen a return
+//! move into space seen free, [`OccupancyMap::note_motion`]), a free observation is trusted for
+//! `free_trust` seconds only: an obstacle at the assumed top speed v covers the security distance
+//! d_s in d_s / v (0.04 m / 0.1 m/s = 0.4 s), so space not seen for longer is unknown again.
+//! What a moving obstacle occupied stays occupied until rays show it free, and the moved-in
+//! returns reach the MPC as points that may approach at v.
+//!
+//! **The prior** ([`OccupancyMap::mark_prior`]): before the first scan the only space known free
+//! is the one the arm fills at q_init, grown by the margin the scenario guarantees.
+
+use nalgebra::Vector3;
+
+use super::Scan;
+use crate::params::MapParams;
+use crate::robot::Workspace;
+
+/// A cell never observed (or, where things move, not observed for `free_trust`).
+pub const UNKNOWN: u8 = 0;
+/// A cell rays have passed through more than returned from.
+pub const FREE: u8 = 1;
+/// A cell returns have landed in more than rays passed through.
+pub const OCCUPIED: u8 = 2;
+
+/// The three-state voxel map of the arm's surroundings (module doc).
+#[derive(Clone, Debug)]
+pub struct OccupancyMap {
+    params: MapParams,
+    /// Lower corner of cell (0, 0, 0) [m].
+    lo: Vector3<f64>,
+    h: f64,
+    inv_h: f64,
+    n: [usize; 3],
+    log_odds: Vec<f32>,
+    state: Vec<u8>,
+    /// Time each cell was last observed [s] (−∞ when never).
+    seen: Vec<f32>,
+    /// Scan counter of each cell's last update (one update per cell per scan).
+    stamp: Vec<u32>,
+    /// The last return that landed in each cell.
+    point: Vec<[f32; 3]>,
+    scan_id: u32,
+    /// Cells near where a return was seen moving in: there, free observations expire.
+    dynamic: Vec<bool>,
+    /// Whether any cell is `dynamic`.
+    moving: bool,
+    /// Cell updates of the last [`OccupancyMap::integrate`].
+    pub last_updates: usize,
+}
+
+/// Index steps of the six face neighbours are computed from the dimensions.
+#[inline]
+fn neighbours(n: [usize; 3]) -> [isize; 6] {
+    let (sx, sy) = (1isize, n[0] as isize);
+    let sz = (n[0] * n[1]) as isize;
+    [-sx, sx, -sy, sy, -sz, sz]
+}
+
+impl OccupancyMap {
+    /// A map of cells of side `params.voxel` over the box `lo`..`hi` (all unknown).
+    pub fn new(params: MapParams, lo: Vector3<f64>, hi: Vector3<f64>) -> OccupancyMap {
+        let h = params.voxel;
+        let n = [0, 1, 2].map(|i| (((hi[i] - lo[i]) / h).ceil() as usize).max(1));
+        let len = n[0] * n[1] * n[2];
+        OccupancyMap {
+            params,
+            lo,
+            h,
+            inv_h: 1.0 / h,
+            n,
+            log_odds: vec![0.0; len],
+            state: vec![UNKNOWN; len],
+            seen: vec![f32::NEG_INFINITY; len],
+            stamp: vec![0; len],
+            point: vec![[0.0; 3]; len],
+            scan_id: 0,
+            dynamic: vec![false; len],
+            moving: false,
+            last_updates: 0,
+        }
+    }
+
+    /// A map over the arm's reach: the bounding box of the workspace W (end-effector positions)
+    /// grown by `params.reach_margin` for the bodies around them.
+    pub fn for_workspace(params: MapParams, ws: &Workspace) -> OccupancyMap {
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for v in &ws.vertices {
+            for i in 0..3 {
+                lo[i] = lo[i].min(v[i]);
+                hi[i] = hi[i].max(v[i]);
+            }
+        }
+        let m = Vector3::repeat(params.reach_margin);
+        OccupancyMap::new(params, lo - m, hi + m)
+    }
+
+    /// The settings the map was built with.
+    pub fn params(&self) -> &MapParams {
+        &self.params
+    }
+
+    /// Cell side [m].
+    pub fn voxel(&self) -> f64 {
+        self.h
+    }
+
+    /// Cells along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.n
+    }
+
+    /// Lower corner of the grid [m].
+    pub fn lower(&self) -> Vector3<f64> {
+        self.lo
+    }
+
+    /// Integer cell coordinates of `p` (may lie outside the grid).
+    #[inline]
+    fn coords(&self, p: &Vector3<f64>) -> [i64; 3] {
+        [0, 1, 2].map(|i| ((p[i] - self.lo[i]) * self.inv_h).floor() as i64)
+    }
+
+    #[inline]
+    fn index_of(&self, c: [i64; 3]) -> Option<usize> {
+        if (0..3).all(|i| c[i] >= 0 && (c[i] as usize) < self.n[i]) {
+            Some((c[2] as usize * self.n[1] + c[1] as usize) * self.n[0] + c[0] as usize)
+        } else {
+            None
+        }
+    }
+
+    /// Index of the cell holding `p`, `None` outside the grid.
+    pub fn index(&self, p: &Vector3<f64>) -> Option<usize> {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return None;
+        }
+        self.index_of(self.coords(p))
+    }
+
+    /// Centre of cell `c` [m].
+    pub fn center(&self, c: usize) -> Vector3<f64> {
+        let (nx, ny) = (self.n[0], self.n[1]);
+        let (x, y, z) = (c % nx, (c / nx) % ny, c / (nx * ny));
+        self.lo + Vector3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5) * self.h
+    }
+
+    /// Whether the last [`OccupancyMap::integrate`] updated cell `c`.
+    #[inline]
+    pub fn updated_by_last_scan(&self, c: usize) -> bool {
+        self.stamp[c] == self.scan_id
+    }
+
+    /// Whether motion has been seen somewhere (some free observations expire).
+    pub fn moving(&self) -> bool {
+        self.moving
+    }
+
+    /// Perception saw returns at `points` move into space seen free: from now on, within
+    /// `map.motion_radius` of them, free observations are trusted for `free_trust` only (module
+    /// doc).
+    pub fn note_motion(&mut self, points: &[Vector3<f64>]) {
+        let r = self.params.motion_radius;
+        let k = (r * self.inv_h).ceil() as i64;
+        for p in points {
+            let c0 = self.coords(p);
+            for dz in -k..=k {
+                for dy in -k..=k {
+                    for dx in -k..=k {
+                        let c = [c0[0] + dx, c0[1] + dy, c0[2] + dz];
+                        if let Some(i) = self.index_of(c) {
+                            if (self.center(i) - p).norm() <= r {
+                                self.dynamic[i] = true;
+                                self.moving = true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Marks free, observed at `t`, every cell whose centre `inside` says the arm's bodies fill
+    /// now, within the bounding box `lo`..`hi` of the bodies: no obstacle can be where the arm
+    /// is (the arm's own volume; with the prior the only free space not seen by a ray).
+    pub fn mark_arm(
+        &mut self,
+        t: f64,
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        inside: impl Fn(&Vector3<f64>) -> bool,
+    ) {
+        let a = self.coords(lo).map(|v| v.max(0) as usize);
+        let b = self.coords(hi);
+        let b = [0, 1, 2].map(|i| (b[i].max(-1) + 1).min(self.n[i] as i64) as usize);
+        for z in a[2]..b[2] {
+            for y in a[1]..b[1] {
+                for x in a[0]..b[0] {
+                    let c = (z * self.n[1] + y) * self.n[0] + x;
+                    if self.state[c] != OCCUPIED && inside(&self.center(c)) {
+                        self.state[c] = FREE;
+                        self.log_odds[c] = self.log_odds[c].min(0.0);
+                        self.seen[c] = t as f32;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The state of cell `c` at time `t`: a free cell where things move, not observed for
+    /// `free_trust`, counts as unknown.
+    #[inline]
+    pub fn cell_state(&self, c: usize, t: f64) -> u8 {
+        let s = self.state[c];
+        if s == FREE && self.dynamic[c] && (t - self.seen[c] as f64) > self.params.free_trust {
+            UNKNOWN
+        } else {
+            s
+        }
+    }
+
+    /// The state of the space at `p` at time `t` (unknown outside the grid).
+    pub fn state_at(&self, p: &Vector3<f64>, t: f64) -> u8 {
+        self.index(p).map_or(UNKNOWN, |c| self.cell_state(c, t))
+    }
+
+    /// Number of cells in each state at time `t`: (unknown, free, occupied).
+    pub fn counts(&self, t: f64) -> (usize, usize, usize) {
+        let mut k = [0usize; 3];
+        for c in 0..self.state.len() {
+            k[self.cell_state(c, t) as usize] += 1;
+        }
+        (k[0], k[1], k[2])
+    }
+
+    /// The prior: every cell whose centre lies within `margin` of the arm at q_init is free
+    /// (observed at `t`). `inside(p, margin)` says whether `p` is that close to the arm.
+    pub fn mark_prior(&mut self, t: f64, margin: f64, inside: impl Fn(&Vector3<f64>, f64) -> bool) {
+        for c in 0..self.state.len() {
+            if self.state[c] == UNKNOWN && inside(&self.center(c), margin) {
+                self.state[c] = FREE;
+                self.log_odds[c] = self.params.clamp_min;
+                self.seen[c] = t as f32;
+            }
+        }
+    }
+
+    fn update(&mut self, c: usize, delta: f32, t: f32) {
+        let p = &self.params;
+        let l = (self.log_odds[c] + delta).clamp(p.clamp_min, p.clamp_max);
+        self.log_odds[c] = l;
+        self.state[c] = if l > 0.0 { OCCUPIED } else { FREE };
+        self.seen[c] = t;
+        self.stamp[c] = self.scan_id;
+        self.last_updates += 1;
+    }
+
+    /// One scan's update (module doc). `on_arm[k]` flags the returns the self-filter found on
+    /// the arm (empty: none); `d_res` is the reading quantum and `noise_margin` how far a reading
+    /// may lie beyond the surface through range noise [m]. Returns the moved-in returns: those
+    /// that landed in a cell seen free within `free_trust` before this scan.
+    pub fn integrate(
+        &mut self,
+        scan: &Scan,
+        on_arm: &[bool],
+        d_res: f64,
+        noise_margin: f64,
+        moved: &mut Vec<Vector3<f64>>,
+    ) {
+        moved.clear();
+        self.scan_id = self.scan_id.wrapping_add(1).max(1);
+        self.last_updates = 0;
+        let t = scan.time as f32;
+        let (hit, miss) = (self.params.hit, -self.params.miss);
+        let valid = |k: usize| ray_valid(scan, k);
+        let self_hit = |k: usize| on_arm.get(k).copied().unwrap_or(false);
+        for k in 0..scan.len() {
+            if !(scan.hit[k] && valid(k)) || self_hit(k) {
+                continue;
+            }
+            let p = scan.points[k];
+            if let Some(c) = self.index(&p) {
+                if self.stamp[c] == self.scan_id {
+                    continue;
+                }
+                if self.state[c] == FREE
+                    && (scan.time - self.seen[c] as f64) <= self.params.free_trust
+                    && self.log_odds[c] <= -self.params.hit
+                {
+                    moved.push(p);
+                }
+                self.update(c, hit, t);
+                self.point[c] = [p.x as f32, p.y as f32, p.z as f32];
+            }
+        }
+        for k in 0..scan.len() {
+            if !valid(k) {
+                continue;
+            }
+            let end = if scan.hit[k] {
+                scan.distances[k] - d_res - noise_margin
+            } else {
+                scan.range
+            };
+            if end > 0.0 {
+                self.carve(&scan.origin, &scan.directions[k], end, miss, t);
+            }
+        }
+    }
+
+    /// Marks free every cell the ray `o + s·d` (|d| = 1) leaves before `s = end` (3-D DDA,
+    /// Amanatides & Woo: integer steps, no division in the loop).
+    fn carve(&mut self, o: &Vector3<f64>, d: &Vector3<f64>, end: f64, miss: f32, t: f32) {
+        let clear2 = (0.5 * self.h) * (0.5 * self.h);
+        let mut c = self.coords(o);
+        let mut step = [0i64; 3];
+        let mut t_max = [f64::INFINITY; 3];
+        let mut t_delta = [f64::INFINITY; 3];
+        for i in 0..3 {
+            if d[i] > 0.0 {
+                step[i] = 1;
+                let next = self.lo[i] + (c[i] + 1) as f64 * self.h;
+                t_max[i] = (next - o[i]) / d[i];
+                t_delta[i] = self.h / d[i];
+            } else if d[i] < 0.0 {
+                step[i] = -1;
+                let next = self.lo[i] + c[i] as f64 * self.h;
+                t_max[i] = (next - o[i]) / d[i];
+                t_delta[i] = -self.h / d[i];
+            }
+        }
+        loop {
+            // The ray leaves cell `c` at the smallest t_max.
+            let axis = if t_max[0] <= t_max[1] && t_max[0] <= t_max[2] {
+                0
+            } else if t_max[1] <= t_max[2] {
+                1
+            } else {
+                2
+            };
+            let exit = t_max[axis];
+            if exit > end {
+                return;
+            }
+            if let Some(i) = self.index_of(c) {
+                // An occupied cell is cleared only by rays that pass through where its return
+                // was: a ray grazing the cell beside the surface says nothing about it.
+                if self.stamp[i] != self.scan_id
+                    && (self.state[i] != OCCUPIED || self.passes_point(i, o, d, clear2))
+                {
+                    self.update(i, miss, t);
+                }
+            }
+            c[axis] += step[axis];
+            t_max[axis] += t_delta[axis];
+        }
+    }
+
+    /// Whether the ray `o + s·d` passes within √`r2` of the return stored in cell `c`.
+    #[inline]
+    fn passes_point(&self, c: usize, o: &Vector3<f64>, d: &Vector3<f64>, r2: f64) -> bool {
+        let p = self.point[c];
+        let v = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) - o;
+        let s = v.dot(d);
+        (v - d * s).norm_squared() <= r2
+    }
+
+    /// The barrier in the box `lo`..`hi` at time `t`: the last return of every occupied cell
+    /// (appended to `occupied`, except cells the last scan updated when `skip_fresh`) and the
+    /// centre of every unknown cell next to a free one, the boundary of unknown space (appended
+    /// to `frontier`). The space beyond the grid counts as unknown, so free cells on the grid's
+    /// border also put their outer neighbour's centre in.
+    pub fn barrier(
+        &self,
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        t: f64,
+        skip_fresh: bool,
+        occupied: &mut Vec<Vector3<f64>>,
+        frontier: &mut Vec<Vector3<f64>>,
+    ) {
+        let a = self.coords(lo).map(|v| v.max(0) as usize);
+        let b = self.coords(hi);
+        let b = [0, 1, 2].map(|i| (b[i].max(-1) + 1).min(self.n[i] as i64) as usize);
+        let nb = neighbours(self.n);
+        let n = self.n;
+        for z in a[2]..b[2] {
+            for y in a[1]..b[1] {
+                let row = (z * n[1] + y) * n[0];
+                for x in a[0]..b[0] {
+                    let c = row + x;
+                    match self.cell_state(c, t) {
+                        OCCUPIED => {
+                            if !(skip_fresh && self.stamp[c] == self.scan_id) {
+                                let p = self.point[c];
+                                occupied.push(Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+                            }
+                        }
+                        UNKNOWN => {
+                            let border = [x == 0, x + 1 == n[0], y == 0, y + 1 == n[1], z == 0, z + 1 == n[2]];
+                            let next_to_free = (0..6).any(|j| {
+                                !border[j] && self.cell_state((c as isize + nb[j]) as usize, t) == FREE
+                            });
+                            if next_to_free {
+                                frontier.push(self.center(c));
+                            }
+                        }
+                        _ => {
+                            // A free cell on the grid's border: the outside is unknown.
+                            let cc = [x, y, z];
+                            for i in 0..3 {
+                                for (edge, dir) in [(0usize, -1.0), (n[i] - 1, 1.0)] {
+                                    if cc[i] == edge {
+                                        let mut p = self.center(c);
+                                        p[i] += dir * self.h;
+                                        frontier.push(p);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`OccupancyMap::barrier`] over the whole grid.
+    pub fn barrier_all(
+        &self,
+        t: f64,
+        occupied: &mut Vec<Vector3<f64>>,
+        frontier: &mut Vec<Vector3<f64>>,
+    ) {
+        let hi = self.lo + Vector3::new(self.n[0] as f64, self.n[1] as f64, self.n[2] as f64) * self.h;
+        self.barrier(&self.lo.clone(), &hi, t, false, occupied, frontier);
+    }
+}
+
+/// Whether ray `k` of `scan` carries information (a dropped return carries none).
+#[inline]
+fn ray_valid(_scan: &Scan, _k: usize) -> bool {
+    true
+}

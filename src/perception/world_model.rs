@@ -1,0 +1,155 @@
+//! The world model as perception runs it: the self-filter, then the occupancy map's update, per
+//! scan; and the map's barrier near the arm for the clustering (so the dampers, the polytope's
+//! check and the reconfiguration's routes all see the same map).
+
+use nalgebra::Vector3;
+
+use super::occupancy::OccupancyMap;
+use super::{Scan, SelfFilter};
+use crate::params::{LidarParams, MapParams};
+use crate::robot::{Chain, Iso, Workspace, N_JOINTS};
+use crate::Result;
+
+/// The map with its self-filter and buffers.
+#[derive(Clone)]
+pub struct WorldModel {
+    /// The three-state voxel map.
+    pub map: OccupancyMap,
+    /// The robot's own bodies, to drop returns on them.
+    pub filter: SelfFilter,
+    /// Per ray of the last scan: whether its return landed on the arm.
+    pub on_arm: Vec<bool>,
+    moved: Vec<Vector3<f64>>,
+    d_res: f64,
+    /// How far range noise may put a reading beyond the surface (3σ) [m].
+    noise_margin: f64,
+}
+
+impl WorldModel {
+    /// A map over `ws` for scans of `lidar`, with the prior: the space within
+    /// `params.prior_margin` of the arm at the body poses `bodies0` (q_init) is free.
+    pub fn new(
+        params: MapParams,
+        lidar: &LidarParams,
+        chain: &Chain,
+        ws: &Workspace,
+        bodies0: &[Iso; N_JOINTS + 1],
+    ) -> Result<WorldModel> {
+        params.validate()?;
+        let mut filter = SelfFilter::new(chain)?;
+        filter.set_bodies(bodies0);
+        let margin = params.prior_margin;
+        let mut map = OccupancyMap::for_workspace(params, ws);
+        map.mark_prior(0.0, margin, |p, m| filter.near_arm(p, m));
+        Ok(WorldModel {
+            map,
+            filter,
+            on_arm: Vec::new(),
+            moved: Vec::new(),
+            d_res: lidar.d_res,
+            noise_margin: 0.0,
+        })
+    }
+
+    /// Padding of the self-filter: d_res + the noise margin + `map.self_padding`.
+    pub fn self_padding(&self) -> f64 {
+        self.d_res + self.noise_margin + self.map.params().self_padding
+    }
+
+    /// Flags the returns of `scan` on the arm at the body poses `bodies`, then updates the map.
+    pub fn integrate(&mut self, scan: &Scan, bodies: &[Iso; N_JOINTS + 1]) {
+        self.filter.set_bodies(bodies);
+        let pad = self.self_padding();
+        self.filter.flag(scan, pad, &mut self.on_arm);
+        let filter = &self.filter;
+        for (c, r) in filter.spheres() {
+            let r = Vector3::repeat(r);
+            self.map
+                .mark_arm(scan.time, &(c - r), &(c + r), |p| filter.near_arm(p, 0.0));
+        }
+        self.map
+            .integrate(scan, &self.on_arm, self.d_res, self.noise_margin, &mut self.moved);
+    }
+
+    /// Appends to `cloud` the returns of `scan` not on the arm, then the map's occupied cells
+    /// within `map.reach` of the body frames `bodies` at time `t` (less those this scan's returns
+    /// already stand for); to `frontier` the boundary of unknown space there.
+    pub fn cloud(
+        &self,
+        scan: &Scan,
+        bodies: &[Iso; N_JOINTS + 1],
+        t: f64,
+        cloud: &mut Vec<Vector3<f64>>,
+        frontier: &mut Vec<Vector3<f64>>,
+    ) {
+        cloud.extend(
+            scan.points
+                .iter()
+                .zip(&scan.hit)
+                .zip(&self.on_arm)
+                .filter(|((_, &h), &a)| h && !a)
+                .map(|((p, _), _)| *p),
+        );
+        let (lo, hi) = body_box(bodies, self.map.params().reach);
+        self.map.barrier(&lo, &hi, t, true, cloud, frontier);
+    }
+
+    /// The returns of the last scan that landed in space seen free within `map.free_trust`.
+    pub fn moved(&self) -> &[Vector3<f64>] {
+        &self.moved
+    }
+}
+
+impl std::fmt::Debug for WorldModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WorldModel")
+            .field("dims", &self.map.dims())
+            .field("voxel", &self.map.voxel())
+            .finish_non_exhaustive()
+    }
+}
+
+/// The bounding box of the body frames' origins grown by `r`.
+fn body_box(bodies: &[Iso; N_JOINTS + 1], r: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let mut lo = Vector3::repeat(f64::INFINITY);
+    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+    for b in bodies {
+        lo = lo.inf(&b.translation.vector);
+        hi = hi.sup(&b.translation.vector);
+    }
+    (lo - Vector3::repeat(r), hi + Vector3::repeat(r))
+}
+
+/// Per link segment (frame origins i − 1 → i), up to two points of `frontier` for its dampers:
+/// the nearest one, and the nearest one seen from the segment in a direction more than 60° away
+/// from the first (the link may be hemmed in from two sides).
+pub fn frontier_points(
+    frontier: &[Vector3<f64>],
+    links: &[(Vector3<f64>, Vector3<f64>); N_JOINTS],
+) -> [[Option<Vector3<f64>>; 2]; N_JOINTS] {
+    std::array::from_fn(|i| {
+        let (a, b) = links[i];
+        let mut first: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
+        for p in frontier {
+            let c = super::closest_on_segment(&a, &b, p);
+            let d2 = (p - c).norm_squared();
+            if first.is_none_or(|(best, _, _)| d2 < best) {
+                first = Some((d2, *p, c));
+            }
+        }
+        let Some((_, p1, c1)) = first else {
+            return [None, None];
+        };
+        let u1 = (p1 - c1).normalize();
+        let mut second: Option<(f64, Vector3<f64>)> = None;
+        for p in frontier {
+            let c = super::closest_on_segment(&a, &b, p);
+            let v = p - c;
+            let d2 = v.norm_squared();
+            if d2 > 1e-18 && v.dot(&u1) < 0.5 * d2.sqrt() && second.is_none_or(|(best, _)| d2 < best) {
+                second = Some((d2, *p));
+            }
+        }
+        [Some(p1), second.map(|(_, p)| p)]
+    })
+}
