@@ -186,6 +186,57 @@ fn lidar_figure(o: &BenchOptions) -> Result<Figure> {
     ))
 }
 
+/// `map update`: one scan of the LiDAR scene into the world model (self-filter, the arm's own
+/// volume, the map's update, the barrier near the arm), the sensor moving 1 mm per scan over a
+/// map that has taken 50 scans; beside it the same scan into an empty map.
+fn map_figure(o: &BenchOptions) -> Result<Figure> {
+    let s = fixtures::lidar_scene()?;
+    let chain = crate::robot::Chain::mycobot280();
+    let ws = crate::robot::Workspace::mycobot280();
+    let params = crate::params::MapParams {
+        enabled: true,
+        ..Default::default()
+    };
+    let bodies = chain.fk(&crate::robot::JointVector::zeros()).bodies;
+    let mut lidar = crate::world::Lidar::new(&s.params)?;
+    let scans: Vec<Scan> = (0..8)
+        .map(|i| {
+            let o = s.origin + nalgebra::Vector3::new(0.001 * i as f64, 0.0, 0.0);
+            lidar.scan(&s.world.geometry, &o, 0.01 * i as f64)
+        })
+        .collect();
+    let fresh = crate::perception::WorldModel::new(params, &s.params, &chain, &ws, &bodies, 0.05)?;
+    let mut wm = fresh.clone();
+    let (mut cloud, mut frontier) = (Vec::new(), Vec::new());
+    let mut k = 0usize;
+    let mut update = |wm: &mut crate::perception::WorldModel, k: usize| {
+        let scan = &scans[k % scans.len()];
+        wm.integrate(black_box(scan), &bodies);
+        cloud.clear();
+        frontier.clear();
+        wm.cloud(scan, &bodies, scan.time, &mut cloud, &mut frontier);
+        black_box((cloud.len(), frontier.len()));
+    };
+    for _ in 0..50 {
+        update(&mut wm, k);
+        k += 1;
+    }
+    let t = time_it(o.budget(true), || {
+        update(&mut wm, k);
+        k += 1;
+    });
+    let mut empty = fresh.clone();
+    let t_empty = time_it(o.budget(false), || {
+        empty.clone_from(&fresh);
+        update(&mut empty, 0);
+    });
+    Ok(with_baseline(
+        figure("map update", t * MS, "ms", Some(0.2)),
+        "map update, first scan into an empty map",
+        t_empty * MS,
+    ))
+}
+
 /// `polytope` and `planner call` on the sphere scene; the polytope's baseline is Algorithm 3.2
 /// as printed (the hull recomputed after every vertex step).
 fn planner_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
@@ -296,7 +347,7 @@ fn frame_figure(o: &BenchOptions) -> Option<Figure> {
 
 /// Every figure, in the order of docs/reference.md.
 pub fn run_all(o: &BenchOptions) -> Result<BenchReport> {
-    let mut figures = vec![fk_figure(o), lidar_figure(o)?];
+    let mut figures = vec![fk_figure(o), lidar_figure(o)?, map_figure(o)?];
     figures.extend(planner_figures(o)?);
     figures.extend(mpc_figures(o)?);
     figures.push(physics_figure(o)?);

@@ -481,10 +481,6 @@ pub struct MapParams {
     pub clamp_max: f32,
     /// The grid covers the workspace's bounding box grown by this, for the bodies [m].
     pub reach_margin: f64,
-    /// The prior: the space within this of the arm at q_init is free before the first scan.
-    /// The scenario guarantees it (random obstacles keep `arm_clearance`, fixed ones are
-    /// refused closer) [m].
-    pub prior_margin: f64,
     /// Where things move, a free observation is trusted this long: d_s / v for an obstacle at
     /// the assumed top speed v (0.04 m / 0.1 m/s) [s].
     pub free_trust: f64,
@@ -514,7 +510,6 @@ impl Default for MapParams {
             clamp_min: -2.0,
             clamp_max: 3.5,
             reach_margin: 0.08,
-            prior_margin: 0.03,
             free_trust: 0.4,
             motion_radius: 0.15,
             reach: 0.1,
@@ -529,22 +524,32 @@ impl MapParams {
     /// Checks every field; names the first bad one.
     pub fn validate(&self) -> crate::Result<()> {
         let bad = |what: &str, v: f64, why: &str| {
-            Err(crate::Error::invalid(format!("map.{what}"), format!("{v} {why}")))
+            Err(crate::Error::invalid(
+                format!("map.{what}"),
+                format!("{v} {why}"),
+            ))
         };
         if !(self.voxel.is_finite() && (0.002..=0.1).contains(&self.voxel)) {
             return bad("voxel", self.voxel, "must be in [0.002, 0.1] m");
         }
-        for (what, v) in [("hit", self.hit), ("miss", self.miss), ("clamp_max", self.clamp_max)] {
+        for (what, v) in [
+            ("hit", self.hit),
+            ("miss", self.miss),
+            ("clamp_max", self.clamp_max),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(what, v as f64, "must be a positive number");
             }
         }
         if !(self.clamp_min.is_finite() && self.clamp_min < 0.0) {
-            return bad("clamp_min", self.clamp_min as f64, "must be a negative number");
+            return bad(
+                "clamp_min",
+                self.clamp_min as f64,
+                "must be a negative number",
+            );
         }
         for (what, v) in [
             ("reach_margin", self.reach_margin),
-            ("prior_margin", self.prior_margin),
             ("free_trust", self.free_trust),
             ("reach", self.reach),
             ("motion_radius", self.motion_radius),
@@ -559,7 +564,10 @@ impl MapParams {
             return bad(
                 "unknown_d_i",
                 self.unknown_d_i,
-                &format!("must be a finite number above map.unknown_d_s = {}", self.unknown_d_s),
+                &format!(
+                    "must be a finite number above map.unknown_d_s = {}",
+                    self.unknown_d_s
+                ),
             );
         }
         Ok(())

@@ -135,8 +135,6 @@ fn search_free_arm(
     let mut check = BodyCheck {
         cloud,
         clearance: 0.05,
-        unknown: &[],
-        unknown_clearance: 0.04,
         ground_clearance: 0.03,
         self_clearance: 0.02,
         self_distance: &mut self_distance,

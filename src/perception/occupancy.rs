@@ -45,6 +45,19 @@ pub const FREE: u8 = 1;
 /// A cell returns have landed in more than rays passed through.
 pub const OCCUPIED: u8 = 2;
 
+/// What one sensor's rays last carved: a ray is carved again only when the sensor has moved by
+/// a quarter cell since, when its reading changed, or (where things move) when its free space
+/// is half as old as `free_trust`. Carving the same segment again from the same place adds no
+/// information (scans 10 ms apart from one pose are one observation, not many) and is most of
+/// the update's cost.
+#[derive(Clone, Debug, Default)]
+pub struct RayCache {
+    origin: Option<Vector3<f64>>,
+    time: f64,
+    distances: Vec<f64>,
+    hits: Vec<bool>,
+}
+
 /// The three-state voxel map of the arm's surroundings (module doc).
 #[derive(Clone, Debug)]
 pub struct OccupancyMap {
@@ -220,7 +233,8 @@ impl OccupancyMap {
             for y in a[1]..b[1] {
                 for x in a[0]..b[0] {
                     let c = (z * self.n[1] + y) * self.n[0] + x;
-                    if self.state[c] != OCCUPIED && inside(&self.center(c)) {
+                    let settled = self.log_odds[c] <= self.params.clamp_min && !self.dynamic[c];
+                    if !settled && self.state[c] != OCCUPIED && inside(&self.center(c)) {
                         self.state[c] = FREE;
                         self.log_odds[c] = self.log_odds[c].min(0.0);
                         self.seen[c] = t as f32;
@@ -280,14 +294,17 @@ impl OccupancyMap {
 
     /// One scan's update (module doc). `on_arm[k]` flags the returns the self-filter found on
     /// the arm (empty: none); `d_res` is the reading quantum and `noise_margin` how far a reading
-    /// may lie beyond the surface through range noise [m]. Returns the moved-in returns: those
-    /// that landed in a cell seen free within `free_trust` before this scan.
+    /// may lie beyond the surface through range noise [m]; `cache` is the sensor's
+    /// [`RayCache`]. Returns in `moved` the returns that landed in a cell seen free within
+    /// `free_trust` before this scan.
+    #[allow(clippy::too_many_arguments)]
     pub fn integrate(
         &mut self,
         scan: &Scan,
         on_arm: &[bool],
         d_res: f64,
         noise_margin: f64,
+        cache: &mut RayCache,
         moved: &mut Vec<Vector3<f64>>,
     ) {
         moved.clear();
@@ -316,10 +333,29 @@ impl OccupancyMap {
                 self.point[c] = [p.x as f32, p.y as f32, p.z as f32];
             }
         }
-        for k in 0..scan.len() {
+        let n = scan.len();
+        let all = cache
+            .origin
+            .is_none_or(|o| (o - scan.origin).norm() > 0.25 * self.h)
+            || cache.distances.len() != n
+            || (self.moving && scan.time - cache.time > 0.5 * self.params.free_trust);
+        if all {
+            cache.origin = Some(scan.origin);
+            cache.time = scan.time;
+            cache.distances.clear();
+            cache.distances.resize(n, f64::NAN);
+            cache.hits.clear();
+            cache.hits.resize(n, false);
+        }
+        for k in 0..n {
             if !valid(k) {
                 continue;
             }
+            if cache.distances[k] == scan.distances[k] && cache.hits[k] == scan.hit[k] {
+                continue; // carved from (about) here already
+            }
+            cache.distances[k] = scan.distances[k];
+            cache.hits[k] = scan.hit[k];
             let end = if scan.hit[k] {
                 scan.distances[k] - d_res - noise_margin
             } else {
@@ -332,50 +368,68 @@ impl OccupancyMap {
     }
 
     /// Marks free every cell the ray `o + s·d` (|d| = 1) leaves before `s = end` (3-D DDA,
-    /// Amanatides & Woo: integer steps, no division in the loop).
+    /// Amanatides & Woo: integer steps, no division in the loop; the linear index moves by a
+    /// stride and the grid's edge is a count of steps per axis, so no bounds test either).
     fn carve(&mut self, o: &Vector3<f64>, d: &Vector3<f64>, end: f64, miss: f32, t: f32) {
         let clear2 = (0.5 * self.h) * (0.5 * self.h);
-        let mut c = self.coords(o);
-        let mut step = [0i64; 3];
+        let c = self.coords(o);
+        let Some(mut idx) = self.index_of(c) else {
+            return; // a sensor outside the grid sees nothing the arm can reach
+        };
+        let strides = [1isize, self.n[0] as isize, (self.n[0] * self.n[1]) as isize];
+        let mut step = [0isize; 3];
+        let mut left = [0i64; 3];
         let mut t_max = [f64::INFINITY; 3];
         let mut t_delta = [f64::INFINITY; 3];
         for i in 0..3 {
             if d[i] > 0.0 {
-                step[i] = 1;
-                let next = self.lo[i] + (c[i] + 1) as f64 * self.h;
-                t_max[i] = (next - o[i]) / d[i];
+                step[i] = strides[i];
+                left[i] = self.n[i] as i64 - 1 - c[i];
+                t_max[i] = (self.lo[i] + (c[i] + 1) as f64 * self.h - o[i]) / d[i];
                 t_delta[i] = self.h / d[i];
             } else if d[i] < 0.0 {
-                step[i] = -1;
-                let next = self.lo[i] + c[i] as f64 * self.h;
-                t_max[i] = (next - o[i]) / d[i];
+                step[i] = -strides[i];
+                left[i] = c[i];
+                t_max[i] = (self.lo[i] + c[i] as f64 * self.h - o[i]) / d[i];
                 t_delta[i] = -self.h / d[i];
             }
         }
+        let floor = self.params.clamp_min;
+        // Scalars, not arrays indexed by the axis: the loop stays in registers.
+        let [mut tx, mut ty, mut tz] = t_max;
+        let [dx, dy, dz] = t_delta;
+        let [sx, sy, sz] = step;
+        let [mut lx, mut ly, mut lz] = left;
         loop {
-            // The ray leaves cell `c` at the smallest t_max.
-            let axis = if t_max[0] <= t_max[1] && t_max[0] <= t_max[2] {
-                0
-            } else if t_max[1] <= t_max[2] {
-                1
-            } else {
-                2
-            };
-            let exit = t_max[axis];
+            // The ray leaves the cell at the smallest of tx, ty, tz.
+            let exit = tx.min(ty).min(tz);
             if exit > end {
                 return;
             }
-            if let Some(i) = self.index_of(c) {
-                // An occupied cell is cleared only by rays that pass through where its return
-                // was: a ray grazing the cell beside the surface says nothing about it.
-                if self.stamp[i] != self.scan_id
-                    && (self.state[i] != OCCUPIED || self.passes_point(i, o, d, clear2))
-                {
-                    self.update(i, miss, t);
-                }
+            // A cell free at the floor stays so (where nothing moves, its time is not needed);
+            // an occupied cell is cleared only by rays that pass through where its return was:
+            // a ray grazing the cell beside the surface says nothing about it.
+            if !(self.log_odds[idx] <= floor && !self.dynamic[idx])
+                && self.stamp[idx] != self.scan_id
+                && (self.state[idx] != OCCUPIED || self.passes_point(idx, o, d, clear2))
+            {
+                self.update(idx, miss, t);
             }
-            c[axis] += step[axis];
-            t_max[axis] += t_delta[axis];
+            let (lk, sk) = if exit == tx {
+                tx += dx;
+                (&mut lx, sx)
+            } else if exit == ty {
+                ty += dy;
+                (&mut ly, sy)
+            } else {
+                tz += dz;
+                (&mut lz, sz)
+            };
+            if *lk == 0 {
+                return; // leaves the grid
+            }
+            *lk -= 1;
+            idx = (idx as isize + sk) as usize;
         }
     }
 
@@ -420,11 +474,24 @@ impl OccupancyMap {
                             }
                         }
                         UNKNOWN => {
-                            let border = [x == 0, x + 1 == n[0], y == 0, y + 1 == n[1], z == 0, z + 1 == n[2]];
-                            let next_to_free = (0..6).any(|j| {
-                                !border[j] && self.cell_state((c as isize + nb[j]) as usize, t) == FREE
-                            });
-                            if next_to_free {
+                            let border = [
+                                x == 0,
+                                x + 1 == n[0],
+                                y == 0,
+                                y + 1 == n[1],
+                                z == 0,
+                                z + 1 == n[2],
+                            ];
+                            // A hole of one cell between free ones (all six neighbours free) is
+                            // not a boundary: an obstacle of the assumed smallest size (two
+                            // cells, 3 cm) cannot hide in it without a ray hitting it.
+                            let free = (0..6)
+                                .filter(|&j| {
+                                    !border[j]
+                                        && self.cell_state((c as isize + nb[j]) as usize, t) == FREE
+                                })
+                                .count();
+                            if free > 0 && free < 6 {
                                 frontier.push(self.center(c));
                             }
                         }
@@ -454,7 +521,8 @@ impl OccupancyMap {
         occupied: &mut Vec<Vector3<f64>>,
         frontier: &mut Vec<Vector3<f64>>,
     ) {
-        let hi = self.lo + Vector3::new(self.n[0] as f64, self.n[1] as f64, self.n[2] as f64) * self.h;
+        let hi =
+            self.lo + Vector3::new(self.n[0] as f64, self.n[1] as f64, self.n[2] as f64) * self.h;
         self.barrier(&self.lo.clone(), &hi, t, false, occupied, frontier);
     }
 }

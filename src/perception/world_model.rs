@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use super::occupancy::OccupancyMap;
+use super::occupancy::{OccupancyMap, RayCache};
 use super::{Scan, SelfFilter};
 use crate::params::{LidarParams, MapParams};
 use crate::robot::{Chain, Iso, Workspace, N_JOINTS};
@@ -19,6 +19,9 @@ pub struct WorldModel {
     pub filter: SelfFilter,
     /// Per ray of the last scan: whether its return landed on the arm.
     pub on_arm: Vec<bool>,
+    rays: RayCache,
+    /// The body poses the arm's volume was last marked at.
+    marked: Option<[Iso; N_JOINTS + 1]>,
     moved: Vec<Vector3<f64>>,
     d_res: f64,
     /// How far range noise may put a reading beyond the surface (3σ) [m].
@@ -26,25 +29,28 @@ pub struct WorldModel {
 }
 
 impl WorldModel {
-    /// A map over `ws` for scans of `lidar`, with the prior: the space within
-    /// `params.prior_margin` of the arm at the body poses `bodies0` (q_init) is free.
+    /// A map over `ws` for scans of `lidar`, with the prior: the space within `prior_margin`
+    /// of the arm at the body poses `bodies0` (q_init) is free (the scenario guarantees it).
     pub fn new(
         params: MapParams,
         lidar: &LidarParams,
         chain: &Chain,
         ws: &Workspace,
         bodies0: &[Iso; N_JOINTS + 1],
+        prior_margin: f64,
     ) -> Result<WorldModel> {
         params.validate()?;
         let mut filter = SelfFilter::new(chain)?;
         filter.set_bodies(bodies0);
-        let margin = params.prior_margin;
+        let margin = prior_margin;
         let mut map = OccupancyMap::for_workspace(params, ws);
         map.mark_prior(0.0, margin, |p, m| filter.near_arm(p, m));
         Ok(WorldModel {
             map,
             filter,
             on_arm: Vec::new(),
+            rays: RayCache::default(),
+            marked: None,
             moved: Vec::new(),
             d_res: lidar.d_res,
             noise_margin: 0.0,
@@ -61,14 +67,32 @@ impl WorldModel {
         self.filter.set_bodies(bodies);
         let pad = self.self_padding();
         self.filter.flag(scan, pad, &mut self.on_arm);
-        let filter = &self.filter;
-        for (c, r) in filter.spheres() {
-            let r = Vector3::repeat(r);
-            self.map
-                .mark_arm(scan.time, &(c - r), &(c + r), |p| filter.near_arm(p, 0.0));
+        // The arm's own volume, when it has moved by a quarter cell (or always where things
+        // move, to keep its time fresh).
+        let h = 0.25 * self.map.voxel();
+        let moved_arm = self.marked.is_none_or(|m| {
+            m.iter().zip(bodies).any(|(a, b)| {
+                (a.translation.vector - b.translation.vector).norm() > h
+                    || (a.rotation.matrix() - b.rotation.matrix()).amax() > h / 0.1
+            })
+        });
+        if moved_arm || self.map.moving() {
+            let filter = &self.filter;
+            for (c, r) in filter.spheres() {
+                let r = Vector3::repeat(r);
+                self.map
+                    .mark_arm(scan.time, &(c - r), &(c + r), |p| filter.near_arm(p, 0.0));
+            }
+            self.marked = Some(*bodies);
         }
-        self.map
-            .integrate(scan, &self.on_arm, self.d_res, self.noise_margin, &mut self.moved);
+        self.map.integrate(
+            scan,
+            &self.on_arm,
+            self.d_res,
+            self.noise_margin,
+            &mut self.rays,
+            &mut self.moved,
+        );
     }
 
     /// Appends to `cloud` the returns of `scan` not on the arm, then the map's occupied cells
@@ -146,7 +170,10 @@ pub fn frontier_points(
             let c = super::closest_on_segment(&a, &b, p);
             let v = p - c;
             let d2 = v.norm_squared();
-            if d2 > 1e-18 && v.dot(&u1) < 0.5 * d2.sqrt() && second.is_none_or(|(best, _)| d2 < best) {
+            if d2 > 1e-18
+                && v.dot(&u1) < 0.5 * d2.sqrt()
+                && second.is_none_or(|(best, _)| d2 < best)
+            {
                 second = Some((d2, *p));
             }
         }

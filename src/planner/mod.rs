@@ -423,21 +423,6 @@ impl Planner {
     /// A new route when the end effector has stalled for `reconfigure_after` and the last try
     /// is `reconfigure_retry` ago: the RRT search of [`reconfigure::search`], retried with
     /// doubled iterations. Keeps the route and returns its first leg.
-    /// Whether [`Planner::reconfigure`] at `t` would check a route (a route is being driven,
-    /// or it is time to search one): the caller then gathers what the check must see.
-    pub fn may_reconfigure(&self, goal: &Vector3<f64>, t: f64) -> bool {
-        let pp = &self.params;
-        if !pp.reconfigure_after.is_finite() {
-            return false;
-        }
-        let driving = self.route.as_ref().is_some_and(|r| !r.legs.is_empty());
-        let due = match &self.stall {
-            Some((g, _, since)) => (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after,
-            None => pp.reconfigure_after <= 0.0,
-        };
-        driving || (due && t - self.last_reconfigure >= pp.reconfigure_retry)
-    }
-
     fn search_route(
         &mut self,
         q: &JointVector,

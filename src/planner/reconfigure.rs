@@ -28,11 +28,6 @@ pub struct BodyCheck<'a> {
     pub cloud: &'a [Vector3<f64>],
     /// Clearance every link segment (frame origin k to k+1) must keep from the cloud [m].
     pub clearance: f64,
-    /// The boundary of unknown space (the world model's; empty without one): routes keep the
-    /// bodies out of space not observed free.
-    pub unknown: &'a [Vector3<f64>],
-    /// Clearance every link segment must keep from `unknown` [m].
-    pub unknown_clearance: f64,
     /// Lowest height of the frame origins above the ground [m].
     pub ground_clearance: f64,
     /// Distance the arm's non-adjacent bodies must keep from each other [m].
@@ -161,12 +156,9 @@ pub struct Motions<'a, 'b> {
     check: &'a mut BodyCheck<'b>,
     start: JointVector,
     near: ([f64; N_JOINTS], f64, f64),
-    near_unknown: [f64; N_JOINTS],
     fk: Fk,
     /// The check's cloud sorted into a grid for the link queries.
     grid: CloudGrid,
-    /// The check's boundary of unknown space, likewise.
-    unknown: CloudGrid,
     /// Largest joint step between two checked configurations [rad].
     pub resolution: f64,
 }
@@ -198,19 +190,13 @@ impl<'a, 'b> Motions<'a, 'b> {
                 - 0.002,
         );
         let grid = CloudGrid::new(check.cloud, check.clearance.max(0.01));
-        let now_u = link_clearances(&fk, check.unknown);
-        let near_unknown =
-            std::array::from_fn(|k| check.unknown_clearance.min(now_u[k] - 0.002).max(0.0));
-        let unknown = CloudGrid::new(check.unknown, check.unknown_clearance.max(0.01));
         Motions {
             chain,
             check,
             start: *start,
             near: (links, own, ground),
-            near_unknown,
             fk,
             grid,
-            unknown,
             resolution,
         }
     }
@@ -221,8 +207,7 @@ impl<'a, 'b> Motions<'a, 'b> {
         if (0..N_JOINTS).any(|i| q[i] < lo[i] || q[i] > hi[i]) {
             return false;
         }
-        let near = (q - self.start).amax() < NEAR_START;
-        let (links, own, ground) = if near {
+        let (links, own, ground) = if (q - self.start).amax() < NEAR_START {
             self.near
         } else {
             (
@@ -231,16 +216,10 @@ impl<'a, 'b> Motions<'a, 'b> {
                 self.check.ground_clearance,
             )
         };
-        let links_u = if near {
-            self.near_unknown
-        } else {
-            [self.check.unknown_clearance; N_JOINTS]
-        };
         self.chain.fk_into(q, &mut self.fk);
         (2..=N_JOINTS).all(|k| self.fk.frame_origin(k).z >= ground)
             && (self.check.self_distance)(&self.fk) >= own
             && links_clear(&self.fk, &self.grid, &links)
-            && links_clear(&self.fk, &self.unknown, &links_u)
     }
 
     /// Whether the straight joint motion a → b is free (checked from b back to a).

@@ -28,7 +28,7 @@ use crate::control::mpc::{SelfWitness, MAX_OBSTACLE_POINTS};
 use crate::control::{IkMpc, MpcInput, MpcOutput, ObstaclePoints as MpcObstacles};
 use crate::params::LinkModel;
 use crate::perception::world_model::frontier_points;
-use crate::perception::{WorldModel, ObstacleFinder, ObstaclePoints, Percept, Scan};
+use crate::perception::{ObstacleFinder, ObstaclePoints, Percept, Scan, WorldModel};
 use crate::planner::{BodyCheck, Plan, Planner};
 use crate::robot::{Chain, Fk, Iso, JointVector, Workspace, N_JOINTS};
 use crate::world::physics::Contact;
@@ -153,6 +153,7 @@ impl<'a> Loop<'a> {
                 &chain,
                 &ws,
                 &bodies0,
+                scenario.prior_margin,
             )?);
         }
         let planning = Planning::new(&chain, ws, config)?;
@@ -485,18 +486,6 @@ impl Perception {
                 self.perceived = self.perceived.min((p - fk.frame_origin(i + 1)).norm());
             }
         }
-        if std::env::var("TWIN_DEBUG").is_ok() && (fk.ee_position().x * 1e4) as i64 % 7 == 0 {
-            let fp = frontier_points(&self.percept.frontier, &segs);
-            let dist: Vec<String> = (0..6)
-                .map(|i| {
-                    let (a, b) = segs[i];
-                    let f = fp[i][0].map_or(9.0, |p| (p - crate::perception::closest_on_segment(&a, &b, &p)).norm());
-                    let o = self.obs.per_link[i].iter().map(|p| (p - crate::perception::closest_on_segment(&a, &b, p)).norm()).fold(9.0, f64::min);
-                    format!("L{}:f{:.3}/o{:.3}", i + 1, f, o)
-                })
-                .collect();
-            eprintln!("cloud {} frontier {} {}", self.percept.cloud.len(), self.percept.frontier.len(), dist.join(" "));
-        }
         if !self.percept.frontier.is_empty() {
             let (d_i, d_s) = (
                 config.body_margin + config.map.unknown_d_i,
@@ -568,7 +557,6 @@ impl Planning {
             body_view: BodyView {
                 model: SelfModel::new(chain)?,
                 clearance: config.planner.reconfigure_clearance + config.body_margin,
-                unknown_clearance: config.map.unknown_d_s + config.body_margin,
                 ground_clearance: config.body_margin,
                 self_clearance: config.mpc.self_body_d_s + 0.005,
             },
@@ -621,19 +609,11 @@ impl Planning {
             return;
         }
         let planner = &mut self.planner;
-        // Routes may swing the arm anywhere: they see the whole map's barrier.
-        let (mut cloud, mut unknown) = (Vec::new(), Vec::new());
-        let (cloud, unknown) = match &perception.finder.world_model {
-            Some(wm) if planner.may_reconfigure(goal, t) => {
-                cloud.extend_from_slice(&perception.percept.cloud);
-                wm.map.barrier_all(t, &mut cloud, &mut unknown);
-                (&cloud[..], &unknown[..])
-            }
-            _ => (&perception.percept.cloud[..], &perception.percept.frontier[..]),
-        };
         let p_new = self
             .body_view
-            .with_check(cloud, unknown, |check| planner.reconfigure(q, goal, t, check))
+            .with_check(&perception.percept.cloud, |check| {
+                planner.reconfigure(q, goal, t, check)
+            })
             .unwrap_or_else(|| planner.plan(scan, q, goal, t));
         stats.planner_ms.push(p_new.total_time_s * 1e3);
         self.plans.push(p_new.clone());
@@ -646,27 +626,19 @@ impl Planning {
 struct BodyView {
     model: SelfModel,
     clearance: f64,
-    unknown_clearance: f64,
     ground_clearance: f64,
     self_clearance: f64,
 }
 
 impl BodyView {
     /// Runs `f` with a [`BodyCheck`] over `cloud`.
-    fn with_check<R>(
-        &mut self,
-        cloud: &[Vector3<f64>],
-        unknown: &[Vector3<f64>],
-        f: impl FnOnce(&mut BodyCheck) -> R,
-    ) -> R {
+    fn with_check<R>(&mut self, cloud: &[Vector3<f64>], f: impl FnOnce(&mut BodyCheck) -> R) -> R {
         let within = self.self_clearance;
         let model = &mut self.model;
         let mut self_distance = |fk: &Fk| model.min_distance(&fk.bodies, within);
         let mut check = BodyCheck {
             cloud,
             clearance: self.clearance,
-            unknown,
-            unknown_clearance: self.unknown_clearance,
             ground_clearance: self.ground_clearance,
             self_clearance: self.self_clearance,
             self_distance: &mut self_distance,

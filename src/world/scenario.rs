@@ -89,6 +89,15 @@ pub struct ScenarioFile {
     pub obstacles: Vec<ObstacleSpec>,
     /// Random obstacles drawn from a seeded RNG.
     pub random: Option<RandomSpec>,
+    /// The space within this of the arm at q_init holds no obstacle: the world model's prior
+    /// (free before the first scan). Fixed obstacles closer are refused; random ones keep
+    /// `random.arm_clearance`, and the prior is the smaller of the two [m].
+    #[serde(default = "default_prior_margin")]
+    pub prior_margin: f64,
+}
+
+fn default_prior_margin() -> f64 {
+    DEFAULT_PRIOR_MARGIN
 }
 
 fn default_ground() -> f64 {
@@ -233,7 +242,13 @@ pub struct Scenario {
     pub obstacles: Vec<Obstacle>,
     /// Random obstacles still to be drawn (`[random]`).
     pub random: Option<RandomSpec>,
+    /// The space within this of the arm at q_init holds no obstacle (the world model's prior;
+    /// `random.arm_clearance` when smaller) [m].
+    pub prior_margin: f64,
 }
+
+/// The prior margin of a scenario file that gives none [m].
+pub const DEFAULT_PRIOR_MARGIN: f64 = 0.05;
 
 /// A scenario error naming the file and the field.
 pub(crate) fn err(file: &str, field: impl Into<String>, message: impl Into<String>) -> Error {
@@ -506,6 +521,13 @@ impl ScenarioFile {
         }
         let q_init = self.checked_q_init(file, chain)?;
         self.check_ground_and_time(file)?;
+        if !(self.prior_margin.is_finite() && self.prior_margin >= 0.0) {
+            return Err(err(
+                file,
+                "prior_margin",
+                format!("{} must be a number ≥ 0 [m]", self.prior_margin),
+            ));
+        }
         let target = self.checked_target(file, ws)?;
         let obstacles = self.checked_obstacles(file, chain, &q_init, &target)?;
         if let Some(r) = &self.random {
@@ -525,6 +547,10 @@ impl ScenarioFile {
             default_seed: self.seed,
             obstacles,
             random: self.random.clone(),
+            prior_margin: match &self.random {
+                Some(r) => self.prior_margin.min(r.arm_clearance),
+                None => self.prior_margin,
+            },
         })
     }
 
@@ -640,6 +666,16 @@ impl ScenarioFile {
                     format!(
                         "overlaps link '{}' of the arm at q_init",
                         chain.bodies[body].name
+                    ),
+                ));
+            }
+            if d < self.prior_margin {
+                return Err(err(
+                    file,
+                    format!("{field} ('{}')", o.name),
+                    format!(
+                        "lies {d:.4} m from link '{}' of the arm at q_init, inside prior_margin = {} m (the space the world model takes as free before the first scan); move it or lower prior_margin",
+                        chain.bodies[body].name, self.prior_margin
                     ),
                 ));
             }
