@@ -295,9 +295,7 @@ impl OccupancyMap {
     /// One scan's update (module doc). `on_arm[k]` flags the returns the self-filter found on
     /// the arm (empty: none); `d_res` is the reading quantum and `noise_margin` how far a reading
     /// may lie beyond the surface through range noise [m]; `cache` is the sensor's
-    /// [`RayCache`]. Returns in `moved` the returns that landed in a cell seen free within
-    /// `free_trust` before this scan.
-    #[allow(clippy::too_many_arguments)]
+    /// [`RayCache`].
     pub fn integrate(
         &mut self,
         scan: &Scan,
@@ -305,9 +303,7 @@ impl OccupancyMap {
         d_res: f64,
         noise_margin: f64,
         cache: &mut RayCache,
-        moved: &mut Vec<Vector3<f64>>,
     ) {
-        moved.clear();
         self.scan_id = self.scan_id.wrapping_add(1).max(1);
         self.last_updates = 0;
         let t = scan.time as f32;
@@ -322,12 +318,6 @@ impl OccupancyMap {
             if let Some(c) = self.index(&p) {
                 if self.stamp[c] == self.scan_id {
                     continue;
-                }
-                if self.state[c] == FREE
-                    && (scan.time - self.seen[c] as f64) <= self.params.free_trust
-                    && self.log_odds[c] <= -self.params.hit
-                {
-                    moved.push(p);
                 }
                 self.update(c, hit, t);
                 self.point[c] = [p.x as f32, p.y as f32, p.z as f32];
@@ -371,7 +361,7 @@ impl OccupancyMap {
     /// Amanatides & Woo: integer steps, no division in the loop; the linear index moves by a
     /// stride and the grid's edge is a count of steps per axis, so no bounds test either).
     fn carve(&mut self, o: &Vector3<f64>, d: &Vector3<f64>, end: f64, miss: f32, t: f32) {
-        let clear2 = (0.5 * self.h) * (0.5 * self.h);
+        let clear2 = (0.25 * self.h) * (0.25 * self.h);
         let c = self.coords(o);
         let Some(mut idx) = self.index_of(c) else {
             return; // a sensor outside the grid sees nothing the arm can reach
@@ -531,4 +521,204 @@ impl OccupancyMap {
 #[inline]
 fn ray_valid(_scan: &Scan, _k: usize) -> bool {
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> MapParams {
+        MapParams {
+            enabled: true,
+            ..MapParams::default()
+        }
+    }
+
+    /// A map of 1.5 cm cells over [−0.3, 0.3]³ m.
+    fn map() -> OccupancyMap {
+        OccupancyMap::new(params(), Vector3::repeat(-0.3), Vector3::repeat(0.3))
+    }
+
+    /// A scan from `origin` of rays `dirs`, each with its reading (`None`: no return).
+    fn scan(origin: Vector3<f64>, rays: &[(Vector3<f64>, Option<f64>)], time: f64) -> Scan {
+        let range = 0.5;
+        let mut s = Scan {
+            time,
+            origin,
+            range,
+            ..Scan::default()
+        };
+        for (d, r) in rays {
+            let d = d.normalize();
+            let dist = r.unwrap_or(range);
+            s.directions.push(d);
+            s.distances.push(dist);
+            s.hit.push(r.is_some());
+            s.points.push(origin + d * dist);
+        }
+        s
+    }
+
+    fn integrate(m: &mut OccupancyMap, s: &Scan, cache: &mut RayCache) {
+        m.integrate(s, &[], 0.01, 0.0, cache);
+    }
+
+    #[test]
+    fn a_ray_carves_its_free_segment_marks_its_return_and_leaves_the_rest_unknown() {
+        let mut m = map();
+        let o = Vector3::new(0.0031, 0.0042, 0.0017);
+        let s = scan(o, &[(Vector3::x(), Some(0.2))], 0.0);
+        integrate(&mut m, &s, &mut RayCache::default());
+        // Free up to the reading less d_res (0.19 m), counting only the cells left before it.
+        for k in 0..12 {
+            let p = o + Vector3::x() * (0.0075 + k as f64 * 0.015);
+            if p.x < 0.19 - 0.015 {
+                assert_eq!(m.state_at(&p, 0.0), FREE, "x = {:.4}", p.x);
+            }
+        }
+        assert_eq!(m.state_at(&(o + Vector3::x() * 0.2), 0.0), OCCUPIED);
+        assert_eq!(
+            m.state_at(&(o + Vector3::x() * 0.25), 0.0),
+            UNKNOWN,
+            "behind the return"
+        );
+        assert_eq!(
+            m.state_at(&(o + Vector3::y() * 0.05), 0.0),
+            UNKNOWN,
+            "beside the ray"
+        );
+        // A ray without a return carves to the range (here: to the grid's edge).
+        let s = scan(o, &[(-Vector3::x(), None)], 0.01);
+        integrate(&mut m, &s, &mut RayCache::default());
+        assert_eq!(m.state_at(&(o - Vector3::x() * 0.28), 0.01), FREE);
+        assert_eq!(
+            m.state_at(&Vector3::new(0.35, 0.0, 0.0), 0.01),
+            UNKNOWN,
+            "outside"
+        );
+    }
+
+    #[test]
+    fn a_surface_is_cleared_only_by_rays_through_its_return_not_by_grazing_ones() {
+        let mut m = map();
+        let o = Vector3::new(0.0031, 0.0042, 0.0017);
+        let hit = scan(o, &[(Vector3::x(), Some(0.2))], 0.0);
+        for _ in 0..6 {
+            integrate(&mut m, &hit, &mut RayCache::default());
+        }
+        let p = o + Vector3::x() * 0.2;
+        let c = m.index(&p).unwrap();
+        assert_eq!(m.cell_state(c, 0.0), OCCUPIED);
+        // Rays that cross the cell 5 mm beside the return (inside the cell, as a grazing ray
+        // on a surface does) do not clear it, however many scans.
+        let graze = o + Vector3::new(0.0, 0.005, 0.0);
+        for i in 0..30 {
+            let s = scan(graze, &[(Vector3::x(), None)], 0.01 * i as f64);
+            integrate(&mut m, &s, &mut RayCache::default());
+        }
+        assert_eq!(
+            m.cell_state(c, 0.3),
+            OCCUPIED,
+            "grazing rays cleared a surface"
+        );
+        // Rays through the return itself do, after clamp_max / miss scans (≈ 9).
+        let mut n = 0;
+        while m.cell_state(c, 0.3) == OCCUPIED {
+            let s = scan(o, &[(Vector3::x(), None)], 0.3 + 0.01 * n as f64);
+            integrate(&mut m, &s, &mut RayCache::default());
+            n += 1;
+            assert!(n < 20, "never cleared");
+        }
+        assert!((8..=10).contains(&n), "cleared after {n} scans");
+    }
+
+    #[test]
+    fn a_scan_repeated_from_the_same_place_is_one_observation() {
+        let mut m = map();
+        let o = Vector3::new(0.0031, 0.0042, 0.0017);
+        let s = scan(o, &[(Vector3::x(), None)], 0.0);
+        let mut cache = RayCache::default();
+        integrate(&mut m, &s, &mut cache);
+        let first = m.last_updates;
+        assert!(first > 10);
+        integrate(&mut m, &s, &mut cache);
+        assert_eq!(
+            m.last_updates, 0,
+            "the same ray from the same place carved again"
+        );
+        // A quarter cell away, it is carved again.
+        let s = scan(
+            o + Vector3::new(0.0, 0.004, 0.0),
+            &[(Vector3::x(), None)],
+            0.01,
+        );
+        integrate(&mut m, &s, &mut cache);
+        assert!(m.last_updates > 0);
+    }
+
+    #[test]
+    fn where_things_move_free_space_expires_after_free_trust_and_nowhere_else() {
+        let mut m = map();
+        let o = Vector3::new(0.0031, 0.0042, 0.0017);
+        let s = scan(o, &[(Vector3::x(), None), (-Vector3::x(), None)], 0.0);
+        integrate(&mut m, &s, &mut RayCache::default());
+        let near = o + Vector3::x() * 0.1;
+        let far = o - Vector3::x() * 0.25;
+        m.note_motion(&[o + Vector3::x() * 0.12]);
+        let trust = m.params().free_trust;
+        assert_eq!(m.state_at(&near, trust * 0.9), FREE);
+        assert_eq!(
+            m.state_at(&near, trust * 1.1),
+            UNKNOWN,
+            "stale free space near motion"
+        );
+        assert_eq!(
+            m.state_at(&far, 100.0),
+            FREE,
+            "static space far from motion expired"
+        );
+        // Seen again, it is free again.
+        let s = scan(o, &[(Vector3::x(), None)], 10.0);
+        integrate(&mut m, &s, &mut RayCache::default());
+        assert_eq!(m.state_at(&near, 10.0 + trust * 0.9), FREE);
+    }
+
+    #[test]
+    fn the_barrier_is_the_occupied_cells_and_the_boundary_of_unknown_space() {
+        let mut m = map();
+        let o = Vector3::new(0.0031, 0.0042, 0.0017);
+        let s = scan(o, &[(Vector3::x(), Some(0.2))], 0.0);
+        integrate(&mut m, &s, &mut RayCache::default());
+        let (mut occ, mut front) = (Vec::new(), Vec::new());
+        m.barrier_all(0.0, &mut occ, &mut front);
+        assert_eq!(occ.len(), 1);
+        assert!((occ[0] - (o + Vector3::x() * 0.2)).norm() < 1e-6);
+        // A one-cell-wide tube of free cells: every free cell has unknown neighbours around it.
+        assert!(front.len() > 4 * 10, "{} boundary cells", front.len());
+        for p in &front {
+            assert_eq!(m.state_at(p, 0.0), UNKNOWN);
+            assert!((p.y - o.y).abs() < 0.03 && (p.z - o.z).abs() < 0.03);
+        }
+        // A hole of one cell among free cells is not a boundary.
+        let mut m = map();
+        m.mark_prior(0.0, 0.0, |p, _| (p - o).norm() < 0.05);
+        let c = m.index(&o).unwrap();
+        m.state[c] = UNKNOWN;
+        let (mut occ, mut front) = (Vec::new(), Vec::new());
+        m.barrier_all(0.0, &mut occ, &mut front);
+        assert!(
+            front.iter().all(|p| (p - o).norm() > 0.03),
+            "the hole counted"
+        );
+    }
+
+    #[test]
+    fn the_prior_frees_only_the_space_it_is_told_of() {
+        let mut m = map();
+        m.mark_prior(0.0, 0.02, |p, margin| p.norm() < 0.05 + margin);
+        assert_eq!(m.state_at(&Vector3::new(0.06, 0.0, 0.0), 0.0), FREE);
+        assert_eq!(m.state_at(&Vector3::new(0.09, 0.0, 0.0), 0.0), UNKNOWN);
+        let (u, f, o) = m.counts(0.0);
+        assert!(f > 0 && o == 0 && u > f);
+    }
 }

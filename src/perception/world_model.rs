@@ -22,7 +22,6 @@ pub struct WorldModel {
     rays: RayCache,
     /// The body poses the arm's volume was last marked at.
     marked: Option<[Iso; N_JOINTS + 1]>,
-    moved: Vec<Vector3<f64>>,
     d_res: f64,
     /// How far range noise may put a reading beyond the surface (3σ) [m].
     noise_margin: f64,
@@ -51,7 +50,6 @@ impl WorldModel {
             on_arm: Vec::new(),
             rays: RayCache::default(),
             marked: None,
-            moved: Vec::new(),
             d_res: lidar.d_res,
             noise_margin: 0.0,
         })
@@ -91,7 +89,6 @@ impl WorldModel {
             self.d_res,
             self.noise_margin,
             &mut self.rays,
-            &mut self.moved,
         );
     }
 
@@ -116,11 +113,6 @@ impl WorldModel {
         );
         let (lo, hi) = body_box(bodies, self.map.params().reach);
         self.map.barrier(&lo, &hi, t, true, cloud, frontier);
-    }
-
-    /// The returns of the last scan that landed in space seen free within `map.free_trust`.
-    pub fn moved(&self) -> &[Vector3<f64>] {
-        &self.moved
     }
 }
 

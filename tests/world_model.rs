@@ -1,0 +1,46 @@
+//! The world model in the closed loop: unknown space is not free.
+
+use twin::robot::Chain;
+use twin::sim::{run, RunConfig};
+use twin::world::Scenario;
+
+/// Largest end-effector displacement from p_init over a run of `circle` (no obstacles; the
+/// target 0.2 m away) with a LiDAR that sees only `range` around the end effector.
+fn excursion(range: f64, map: bool) -> (f64, twin::sim::RunSummary) {
+    let sc = Scenario::resolve("circle").expect("built-in");
+    let mut cfg = RunConfig::default();
+    cfg.lidar.range = range;
+    cfg.map.enabled = map;
+    cfg.time_limit = Some(6.0);
+    let r = run(&sc, None, &cfg, &mut |_| true).expect("runs");
+    let chain = Chain::mycobot280();
+    let far = r
+        .rows
+        .iter()
+        .map(|row| (chain.fk(&row.q).ee_position() - sc.p_init).norm())
+        .fold(0.0, f64::max);
+    (far, r.summary)
+}
+
+/// A LiDAR blind beyond 3 cm: all the arm knows free is the prior (5 cm around its bodies at
+/// q_init) and the few centimetres its rays carve. Driven toward a target 0.2 m away, the end
+/// effector stops at the boundary of that space, in the physics plant; without the world model
+/// (unknown taken as free) it drives to the target.
+#[test]
+fn a_body_driven_toward_unknown_space_stops_at_its_boundary() {
+    let sc = Scenario::resolve("circle").expect("built-in");
+    assert!((sc.target - sc.p_init).norm() > 0.15);
+    let (far, s) = excursion(0.03, true);
+    assert!(
+        far < sc.prior_margin + 0.02,
+        "went {far:.3} m into unknown space"
+    );
+    assert!(!s.reached_target);
+    assert_eq!(s.collisions, 0);
+    let (far_blind, _) = excursion(0.03, false);
+    assert!(
+        far_blind > 0.15,
+        "without the map the arm drove only {far_blind:.3} m"
+    );
+    eprintln!("excursion with the map {far:.4} m, without {far_blind:.4} m");
+}
