@@ -62,3 +62,38 @@ impl SelfFilter {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::JointVector;
+
+    #[test]
+    fn returns_on_the_arm_are_flagged_and_others_are_not() {
+        let chain = Chain::mycobot280();
+        let fk = chain.fk(&JointVector::zeros());
+        let mut f = SelfFilter::new(&chain).unwrap();
+        f.set_bodies(&fk.bodies);
+        // Every frame origin from 1 on lies in its body; 10 cm beside the arm is clear.
+        for k in 1..=N_JOINTS {
+            assert!(f.near_arm(&fk.frame_origin(k), 0.0), "frame {k}");
+        }
+        let away = fk.frame_origin(3) + Vector3::new(0.25, 0.25, 0.0);
+        assert!(!f.near_arm(&away, 0.015));
+        let o = fk.frame_origin(3) + Vector3::new(0.3, 0.0, 0.0);
+        let d = (fk.frame_origin(3) - o).normalize();
+        let scan = Scan {
+            time: 0.0,
+            origin: o,
+            range: 0.5,
+            directions: vec![d, -d],
+            distances: vec![0.3, 0.5],
+            hit: vec![true, false],
+            points: vec![fk.frame_origin(3), o - d * 0.5],
+            ..Scan::default()
+        };
+        let mut flags = Vec::new();
+        f.flag(&scan, 0.015, &mut flags);
+        assert_eq!(flags, vec![true, false]);
+    }
+}
