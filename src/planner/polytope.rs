@@ -209,6 +209,9 @@ impl PolytopeBuilder {
         }
         self.returns.clear();
         for (k, (pt, &hit)) in scan.points.iter().zip(&scan.hit).enumerate() {
+            if !scan.is_valid(k) {
+                continue; // a lost reading says nothing: neither a return nor free space
+            }
             let v = pt - p;
             let dist = v.norm();
             if !hit {
