@@ -1,13 +1,15 @@
 //! One full LiDAR scan (Table 3.1: 2232 rays, 0.5 m) against 16 obstacles and the ground, by
 //! Parry ray casting (goal: median ≤ 0.5 ms on one core), beside the thesis' Algorithm 3.1
 //! marching reference on the same scene (the baseline; the README reports the ratio). The scene
-//! is `twin::bench::fixtures::lidar_scene`, which `twin bench` measures too.
+//! is `twin::bench::fixtures::lidar_scene`, which `twin bench` measures too; and the wrist LiDAR
+//! on the arm at the `cluttered` q(0), with and without self-occlusion
+//! (`twin::bench::fixtures::arm_lidar_scene`).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use twin::perception::Scan;
 use twin::world::lidar::march;
-use twin::world::Lidar;
+use twin::world::{Lidar, MountedLidar};
 
 fn lidar(c: &mut Criterion) {
     let s = twin::bench::fixtures::lidar_scene().expect("16 obstacles fit");
@@ -44,6 +46,22 @@ fn lidar(c: &mut Criterion) {
                 0.0,
             )
         })
+    });
+    g.finish();
+
+    let s = twin::bench::fixtures::arm_lidar_scene().expect("16 obstacles fit");
+    let mut with = MountedLidar::new(&s.params, &s.chain, "lidar").expect("mounts");
+    let blind = twin::params::LidarParams {
+        self_occlusion: false,
+        ..s.params.clone()
+    };
+    let mut without = MountedLidar::new(&blind, &s.chain, "lidar").expect("mounts");
+    let mut g = c.benchmark_group("lidar scan on the arm at cluttered q(0)");
+    g.bench_function("self-occluded", |b| {
+        b.iter(|| with.scan_into(black_box(&s.world.geometry), &s.bodies, 0.0, &mut scan))
+    });
+    g.bench_function("without the arm", |b| {
+        b.iter(|| without.scan_into(black_box(&s.world.geometry), &s.bodies, 0.0, &mut scan))
     });
     g.finish();
 }

@@ -16,6 +16,7 @@ use crate::perception::Scan;
 use crate::planner::printed::polytope_as_printed;
 use crate::sim::{run, RunConfig};
 use crate::world::lidar::march;
+use crate::world::MountedLidar;
 use crate::world::Scenario;
 use crate::{Error, Result};
 
@@ -186,6 +187,30 @@ fn lidar_figure(o: &BenchOptions) -> Result<Figure> {
     ))
 }
 
+/// `lidar scan self-occluded`: the wrist LiDAR on the arm at the `cluttered` q(0), its rays
+/// stopped by the arm's bodies, beside the same scan without the arm (`self_occlusion` off).
+fn lidar_arm_figure(o: &BenchOptions) -> Result<Figure> {
+    let s = fixtures::arm_lidar_scene()?;
+    let mut with = MountedLidar::new(&s.params, &s.chain, "lidar")?;
+    let blind = crate::params::LidarParams {
+        self_occlusion: false,
+        ..s.params.clone()
+    };
+    let mut without = MountedLidar::new(&blind, &s.chain, "lidar")?;
+    let mut scan = Scan::default();
+    let t = time_it(o.budget(true), || {
+        with.scan_into(black_box(&s.world.geometry), &s.bodies, 0.0, &mut scan)
+    });
+    let tb = time_it(o.budget(true), || {
+        without.scan_into(black_box(&s.world.geometry), &s.bodies, 0.0, &mut scan)
+    });
+    Ok(with_baseline(
+        figure("lidar scan self-occluded", t * US, "us", Some(300.0)),
+        "lidar scan without the arm",
+        tb * US,
+    ))
+}
+
 /// `polytope` and `planner call` on the sphere scene; the polytope's baseline is Algorithm 3.2
 /// as printed (the hull recomputed after every vertex step).
 fn planner_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
@@ -296,7 +321,7 @@ fn frame_figure(o: &BenchOptions) -> Option<Figure> {
 
 /// Every figure, in the order of docs/reference.md.
 pub fn run_all(o: &BenchOptions) -> Result<BenchReport> {
-    let mut figures = vec![fk_figure(o), lidar_figure(o)?];
+    let mut figures = vec![fk_figure(o), lidar_figure(o)?, lidar_arm_figure(o)?];
     figures.extend(planner_figures(o)?);
     figures.extend(mpc_figures(o)?);
     figures.push(physics_figure(o)?);

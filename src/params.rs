@@ -44,8 +44,50 @@ impl MotionLimits {
     }
 }
 
+/// The link a LiDAR rides on ([`LidarParams::link`]): a body index or a URDF link name.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum LinkRef {
+    /// Body index 0..=6 (0 the base, k the body joint k moves): the LiDAR sits in the frame of
+    /// that body's URDF link (`base_link`, `link1`, …, `link6` for the MyCobot280).
+    Index(usize),
+    /// A URDF link name: a body's link (its frame), or the end-effector link (`ee_link`: the
+    /// flange face, DH frame 6, on body 6).
+    Name(String),
+}
+
+impl Default for LinkRef {
+    /// The end effector (`ee_link`), where the thesis' LiDAR sits.
+    fn default() -> Self {
+        LinkRef::Name("ee_link".into())
+    }
+}
+
+impl std::fmt::Display for LinkRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LinkRef::Index(i) => write!(f, "{i}"),
+            LinkRef::Name(n) => write!(f, "{n}"),
+        }
+    }
+}
+
+/// The frame a LiDAR's ray directions are fixed in ([`LidarParams::frame`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RayFrame {
+    /// Directions fixed in the world frame (azimuth about world z, elevation from the world xy
+    /// plane), rotated by `rpy` when it is not zero: the thesis' wrist LiDAR, whose rays keep
+    /// their world directions however the wrist turns.
+    #[default]
+    World,
+    /// Directions fixed in the link's frame (rotated by `rpy` there): the rays turn with the link.
+    Link,
+}
+
 /// The LiDAR of Table 3.1 (Algorithm 3.1): rays from the end-effector position, in world-frame
-/// azimuth/elevation, distances quantised to `d_res`.
+/// azimuth/elevation, distances quantised to `d_res`; and where it is mounted, and the
+/// imperfections of a real sensor (all off by default).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LidarParams {
@@ -64,6 +106,37 @@ pub struct LidarParams {
     /// Scan period τ_Li [s]: the loop scans when this much time has passed since the last
     /// scan; 0 = every control step (the twin's default). The thesis: 0.5 s.
     pub period: f64,
+    /// The link the LiDAR rides on: a body index 0–6 or a URDF link name (`ee_link`, the end
+    /// effector, by default). The sensor sits in that link's frame, offset by `xyz`; the
+    /// planner reads the primary scan as taken from the end effector, so moving the primary
+    /// LiDAR elsewhere changes what its polytope means.
+    pub link: LinkRef,
+    /// Position of the sensor in the link's frame [m].
+    pub xyz: [f64; 3],
+    /// Orientation of the ray grid, URDF roll-pitch-yaw [rad]: in the world frame (`frame =
+    /// world`) or in the link's frame (`frame = link`); azimuth 0 is the grid's x axis,
+    /// elevation is measured from its xy plane.
+    pub rpy: [f64; 3],
+    /// Whether the ray directions are fixed in the `world` frame (the thesis' wrist LiDAR) or
+    /// turn with the `link`.
+    pub frame: RayFrame,
+    /// Whether rays stop at the arm's own bodies (the true collision shapes at the measured
+    /// configuration), except the body the LiDAR rides on, whose surface it sits on looking
+    /// out. A ray that hits the arm is a return like any other. Off for the primary LiDAR in
+    /// both presets until perception tells the arm's returns apart (the thesis' Algorithm 3.1
+    /// marches against the obstacles only); on for the rig's unless set.
+    pub self_occlusion: bool,
+    /// σ of Gaussian range noise added to every return before quantisation [m] (0 = none);
+    /// noisy readings are clamped to [d_res, range].
+    pub noise: f64,
+    /// Probability that a ray's reading is lost (0 = none, below 1): the ray is then flagged
+    /// invalid (`Scan::valid`), neither a return nor a free ray. Every ray, return or not, is
+    /// lost with this probability, so that a lost ray does not betray that something was there.
+    pub dropout: f64,
+    /// Delay from taking a scan to the robot's side receiving it [s] (0 = none): a scan taken
+    /// at t is delivered at the first control step at or after t + latency, with the time and
+    /// origin it was taken at.
+    pub latency: f64,
 }
 
 impl Default for LidarParams {
@@ -76,6 +149,14 @@ impl Default for LidarParams {
             range: 0.5,
             d_res: 0.01,
             period: 0.5,
+            link: LinkRef::default(),
+            xyz: [0.0; 3],
+            rpy: [0.0; 3],
+            frame: RayFrame::World,
+            self_occlusion: true,
+            noise: 0.0,
+            dropout: 0.0,
+            latency: 0.0,
         }
     }
 }
@@ -96,8 +177,9 @@ impl LidarParams {
         (2.0 * self.elevation_half_fov_deg / self.elevation_step_deg).round() as usize + 1
     }
 
-    /// Unit ray directions in the world frame, row-major: elevation outer (−φ_v first), azimuth
-    /// inner (0 first), as Algorithm 3.1 loops. 2232 rays for Table 3.1.
+    /// Unit ray directions in the grid's own frame (the world frame unless `rpy` or `frame`
+    /// turn it), row-major: elevation outer (−φ_v first), azimuth inner (0 first), as
+    /// Algorithm 3.1 loops. 2232 rays for Table 3.1.
     pub fn directions(&self) -> Vec<nalgebra::Vector3<f64>> {
         let mut out = Vec::with_capacity(self.n_azimuth() * self.n_elevation());
         for e in 0..self.n_elevation() {
@@ -115,14 +197,27 @@ impl LidarParams {
         out
     }
 
-    /// Checks every field; names the first bad one.
+    /// Whether the ray directions are the world-frame grid of [`LidarParams::directions`] at
+    /// every scan (`frame = world` and `rpy` zero), as the return memory and the motion
+    /// detector assume when they look rays up by direction.
+    pub fn world_aligned(&self) -> bool {
+        self.frame == RayFrame::World && self.rpy == [0.0; 3]
+    }
+
+    /// Checks every field; names the first bad one as `lidar.KEY`.
     pub fn validate(&self) -> crate::Result<()> {
+        self.validate_as("lidar")
+    }
+
+    /// [`LidarParams::validate`] naming the keys `PREFIX.KEY` (`rig.0.noise`).
+    pub fn validate_as(&self, prefix: &str) -> crate::Result<()> {
+        let key = |name: &str| format!("{prefix}.{name}");
         let pos = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
                 Err(crate::Error::invalid(
-                    format!("lidar.{name}"),
+                    key(name),
                     format!("{v} must be a positive number"),
                 ))
             }
@@ -134,7 +229,7 @@ impl LidarParams {
         pos("d_res", self.d_res)?;
         if !(self.period.is_finite() && self.period >= 0.0) {
             return Err(crate::Error::invalid(
-                "lidar.period",
+                key("period"),
                 format!(
                     "{} must be a number of seconds ≥ 0 (0 = every control step)",
                     self.period
@@ -145,14 +240,58 @@ impl LidarParams {
             && (0.0..=90.0).contains(&self.elevation_half_fov_deg))
         {
             return Err(crate::Error::invalid(
-                "lidar.elevation_half_fov_deg",
+                key("elevation_half_fov_deg"),
                 format!("{} must be in [0, 90]", self.elevation_half_fov_deg),
             ));
         }
         if self.azimuth_fov_deg > 360.0 {
             return Err(crate::Error::invalid(
-                "lidar.azimuth_fov_deg",
+                key("azimuth_fov_deg"),
                 format!("{} must be ≤ 360", self.azimuth_fov_deg),
+            ));
+        }
+        match &self.link {
+            LinkRef::Index(i) if *i > crate::robot::N_JOINTS => {
+                return Err(crate::Error::invalid(
+                    key("link"),
+                    format!(
+                        "body {i} does not exist: give 0..={} or a URDF link name",
+                        crate::robot::N_JOINTS
+                    ),
+                ));
+            }
+            LinkRef::Name(n) if n.is_empty() => {
+                return Err(crate::Error::invalid(key("link"), "the link name is empty"));
+            }
+            _ => {}
+        }
+        for (name, v) in [("xyz", &self.xyz), ("rpy", &self.rpy)] {
+            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                return Err(crate::Error::invalid(
+                    key(name),
+                    format!("{x} is not a finite number"),
+                ));
+            }
+        }
+        if !(self.noise.is_finite() && self.noise >= 0.0) {
+            return Err(crate::Error::invalid(
+                key("noise"),
+                format!("{} must be a number of metres ≥ 0 (0 = none)", self.noise),
+            ));
+        }
+        if !(self.dropout.is_finite() && (0.0..1.0).contains(&self.dropout)) {
+            return Err(crate::Error::invalid(
+                key("dropout"),
+                format!("{} must be a probability in [0, 1)", self.dropout),
+            ));
+        }
+        if !(self.latency.is_finite() && self.latency >= 0.0) {
+            return Err(crate::Error::invalid(
+                key("latency"),
+                format!(
+                    "{} must be a number of seconds ≥ 0 (0 = none)",
+                    self.latency
+                ),
             ));
         }
         Ok(())

@@ -1,14 +1,18 @@
 //! The LiDAR (Table 3.1, Algorithm 3.1): ray casting agrees with the thesis' marching reference
-//! on many random scenes, quantises to d_res, reports misses at the maximum range, sees the
-//! ground, and never sees the arm.
+//! on many random scenes, quantises to d_res, reports misses at the maximum range and sees the
+//! ground; a free sensor never sees the arm, one mounted on it sees the arm's other bodies
+//! (self-occlusion) from where its link puts it, its rays fixed in the world or turning with
+//! the link; noise and dropout repeat with the seed and have the set statistics.
 
 mod common;
 
 use nalgebra::{Rotation3, Translation3, Vector3};
 use rand::Rng;
-use twin::params::LidarParams;
-use twin::robot::{Chain, Iso};
-use twin::world::lidar::{march, quantise};
+use twin::params::{LidarParams, LinkRef, MotionLimits, PlannerParams, RayFrame};
+use twin::perception::Scan;
+use twin::planner::Planner;
+use twin::robot::{Chain, Iso, JointVector, Workspace};
+use twin::world::lidar::{march, march_with_arm, quantise, ArmScene, MountedLidar};
 use twin::world::{Lidar, Motion, Obstacle, Part, Primitive, Scenario, SceneGeometry};
 
 const GROUND: f64 = -0.05;
@@ -185,8 +189,9 @@ fn readings_are_quantised_up_to_d_res_and_misses_reported_at_max_range() {
 
 #[test]
 fn lidar_sees_the_ground_and_not_the_arm() {
-    // The sensor sits at the end effector, among the arm's own links; the scene holds only
-    // obstacles and the ground, so rays through the links read the ground behind them.
+    // A free sensor (not mounted on the arm) at the end effector, among the arm's own links:
+    // its scene holds only obstacles and the ground, so rays through the links read the ground
+    // behind them.
     let chain = Chain::mycobot280();
     let s = Scenario::builtin("circle").unwrap();
     let world = s.instantiate(None).unwrap();
@@ -312,4 +317,556 @@ fn other_lidar_parameters_are_honoured() {
         ..LidarParams::default()
     };
     assert!(Lidar::new(&bad).is_err());
+}
+
+/// The first entry of the ray from `o` along the unit `d` into the arm's shapes within `max`,
+/// found by Parry's point test in 0.1 mm steps and bisection (not by the ray cast under test).
+fn first_entry(arm: &ArmScene, o: &Vector3<f64>, d: &Vector3<f64>, max: f64) -> Option<f64> {
+    if arm.contains(o) {
+        return Some(0.0);
+    }
+    let step = 1e-4;
+    let mut t = 0.0;
+    while t < max {
+        let t1 = t + step;
+        if arm.contains(&(o + d * t1)) {
+            let (mut lo, mut hi) = (t, t1);
+            for _ in 0..40 {
+                let m = 0.5 * (lo + hi);
+                if arm.contains(&(o + d * m)) {
+                    hi = m;
+                } else {
+                    lo = m;
+                }
+            }
+            return Some(hi);
+        }
+        t = t1;
+    }
+    None
+}
+
+/// The ray index of the unit direction `u` in a world-aligned grid.
+fn ray_along(lidar: &Lidar, u: &Vector3<f64>) -> usize {
+    lidar
+        .directions()
+        .iter()
+        .position(|d| (d - u).norm() < 1e-12)
+        .expect("a ray of the grid")
+}
+
+/// A LiDAR on the base, 0.2 m out along x at the height of link 1's column (a cylinder of
+/// radius 0.024 m on the z axis, z 0.02–0.12 m): the ray back along −x stops at the column's
+/// surface, 0.176 m away, and reads the next multiple of d_res, 0.18 m; the same ray of a
+/// LiDAR without self-occlusion, or of a free one, reads nothing.
+#[test]
+fn a_ray_aimed_at_the_arm_stops_at_its_surface() {
+    let chain = Chain::mycobot280();
+    let bodies = chain.fk(&JointVector::zeros()).bodies;
+    let scene = SceneGeometry::new(&[], GROUND);
+    let p = LidarParams {
+        link: LinkRef::Index(0),
+        xyz: [0.2, 0.0, 0.07],
+        ..LidarParams::default()
+    };
+    assert!(p.self_occlusion, "on by default");
+    let mut lidar = MountedLidar::new(&p, &chain, "lidar").unwrap();
+    let scan = lidar.scan(&scene, &bodies, 0.0);
+    let origin = Vector3::new(0.2, 0.0, 0.07);
+    assert!((scan.origin - origin).norm() < 1e-15);
+    let back = ray_along(lidar.lidar(), &-Vector3::x());
+    assert!(scan.hit[back] && scan.valid[back]);
+    assert!(
+        (lidar.lidar().raw[back] - 0.176).abs() < 1e-12,
+        "exact hit {}",
+        lidar.lidar().raw[back]
+    );
+    assert!(
+        (scan.distances[back] - 0.18).abs() < 1e-12,
+        "{}",
+        scan.distances[back]
+    );
+    assert!((scan.points[back] - (origin - Vector3::x() * 0.18)).norm() < 1e-12);
+    // The point test agrees: the surface is where the ray enters the arm.
+    let arm = lidar.arm().expect("self-occlusion");
+    let entry = first_entry(arm, &origin, &-Vector3::x(), p.range).unwrap();
+    assert!((entry - 0.176).abs() < 1e-9, "{entry}");
+    // Without self-occlusion the ray runs past the arm (nothing else within 0.5 m).
+    let blind = LidarParams {
+        self_occlusion: false,
+        ..p.clone()
+    };
+    let mut blind = MountedLidar::new(&blind, &chain, "lidar").unwrap();
+    let b = blind.scan(&scene, &bodies, 0.0);
+    assert!(!b.hit[back] && b.valid[back] && b.distances[back] == p.range);
+    let free = Lidar::new(&p).unwrap().scan(&scene, &origin, 0.0);
+    assert_eq!(
+        free.distances, b.distances,
+        "no arm: the free sensor's scan"
+    );
+    // Every ray the arm stops reads the quantised distance to where it enters the arm.
+    let mut on_arm = 0;
+    for k in 0..scan.len() {
+        if scan.distances[k] < b.distances[k] {
+            on_arm += 1;
+            let d = scan.directions[k];
+            let entry = first_entry(arm, &origin, &d, p.range).expect("enters the arm");
+            assert_eq!(Some(scan.distances[k]), quantise(entry, &p), "ray {k}");
+        }
+    }
+    assert!(on_arm > 20, "{on_arm} rays on the arm");
+}
+
+/// Over 60 random configurations, the end-effector LiDAR's self-occluded cast agrees with
+/// Algorithm 3.1's march with the arm's shapes added as solids (as the obstacle-only cast
+/// agrees with the printed march): every reading point inside a solid is the march's reading.
+/// The flange the LiDAR sits on never stops a ray.
+#[test]
+fn the_self_occluded_cast_equals_the_march_with_the_arm() {
+    let chain = Chain::mycobot280();
+    let p = LidarParams::default();
+    let mut lidar = MountedLidar::new(&p, &chain, "lidar").unwrap();
+    assert_eq!(lidar.mount().body, 6, "the end effector rides on body 6");
+    let mut rng = common::rng(32);
+    let (mut arm_rays, mut exact, mut slivers, mut arm_slivers, mut grazing, mut through) =
+        (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
+    for _ in 0..60 {
+        let q = common::random_q(&chain, &mut rng);
+        let fk = chain.fk(&q);
+        let origin = fk.ee_position();
+        let n = rng.random_range(0..=6);
+        let obstacles = random_scene(&mut rng, n, &origin);
+        let scene = SceneGeometry::new(&obstacles, GROUND);
+        let scan = lidar.scan(&scene, &fk.bodies, 0.0);
+        assert_eq!(scan.origin, origin, "the primary LiDAR sits at p_EE");
+        let arm = lidar.arm().unwrap();
+        let reference = march_with_arm(&p, &scan.directions, &scene, Some(arm), &origin, 0.0);
+        let without = Lidar::new(&p).unwrap().scan(&scene, &origin, 0.0);
+        for k in 0..scan.len() {
+            if !scan.hit[k] {
+                assert!(
+                    !reference.hit[k],
+                    "ray {k}: the march hit where the cast missed"
+                );
+                continue;
+            }
+            let by_arm = scan.distances[k] < without.distances[k];
+            arm_rays += by_arm as usize;
+            if by_arm {
+                // Where the ray enters the arm by the point test: never before the cast's hit,
+                // and at it unless the ray only grazes a shape there (a chord under the test's
+                // 0.1 mm steps).
+                let t = lidar.lidar().raw[k];
+                match first_entry(arm, &origin, &scan.directions[k], p.range) {
+                    Some(e) if (e - t).abs() <= 1e-4 + 1e-9 => {}
+                    Some(e) => {
+                        assert!(e > t, "ray {k}: cast {t}, entry {e}");
+                        grazing += 1;
+                    }
+                    None => grazing += 1,
+                }
+            }
+            let x = scan.points[k];
+            if scene.contains(&x) || arm.contains(&x) {
+                assert_eq!(reference.distances[k], scan.distances[k], "ray {k}");
+                exact += 1;
+            } else {
+                slivers += 1;
+                arm_slivers += by_arm as usize;
+            }
+        }
+        // The flange the sensor sits on stops no ray: with the flange in the scene (no body
+        // left out), every ray into it reads one step; without, those rays pass through it.
+        if origin.z - GROUND > 0.02 && scene.obstacle_distance(&origin) > 0.02 {
+            let mut all = ArmScene::new(&chain, None).unwrap();
+            all.update(&fk.bodies);
+            let mut with_flange = Scan::default();
+            Lidar::new(&p).unwrap().scan_with_into(
+                &scene,
+                Some(&all),
+                &origin,
+                0.0,
+                &mut with_flange,
+            );
+            let out = fk.ee().rotation * Vector3::z(); // the flange face's outward normal
+            let arm = lidar.arm().unwrap();
+            for k in 0..scan.len() {
+                let d = scan.directions[k];
+                if d.dot(&out) < -0.05 {
+                    assert_eq!(with_flange.distances[k], p.d_res, "ray {k} into the flange");
+                    // Unless another body is that close along it, the ray passes through.
+                    if arm.cast(&origin, &d, 2.0 * p.d_res).is_none() {
+                        assert!(scan.distances[k] > p.d_res, "ray {k} through the flange");
+                        through += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{arm_rays} rays stopped by the arm ({arm_slivers} slivers, {grazing} grazing under 0.1 mm); {exact} returns equal to the march, {slivers} slivers; {through} rays through the flange");
+    assert!(through > 10_000, "{through}");
+    assert!(arm_rays > 1000, "the arm is in view: {arm_rays}");
+    // The arm's 2 cm cylinders, seen from close by, give more slivers than the obstacles.
+    assert!((slivers as f64) < 0.05 * exact as f64);
+    assert!((grazing as f64) < 0.01 * arm_rays as f64);
+}
+
+/// A LiDAR on the forearm (link 3) whose rays turn with the link: its origin is the offset in
+/// the link frame, its directions the grid turned by the link's rotation; when joint 3 (or 1)
+/// turns, the rays turn with it. A world-aligned one on the same link keeps its directions.
+#[test]
+fn a_forearm_lidar_rides_on_its_link_and_its_rays_turn_with_it() {
+    let chain = Chain::mycobot280();
+    let scene = SceneGeometry::new(&[], GROUND);
+    let xyz = [-0.048, 0.0, 0.021];
+    let p = LidarParams {
+        link: LinkRef::Name("link3".into()),
+        xyz,
+        frame: RayFrame::Link,
+        ..LidarParams::default()
+    };
+    let mut turning = MountedLidar::new(&p, &chain, "rig.0").unwrap();
+    let by_index = MountedLidar::new(
+        &LidarParams {
+            link: LinkRef::Index(3),
+            ..p.clone()
+        },
+        &chain,
+        "rig.0",
+    )
+    .unwrap();
+    assert_eq!(turning.mount(), by_index.mount(), "link3 is body 3");
+    let mut fixed = MountedLidar::new(
+        &LidarParams {
+            frame: RayFrame::World,
+            ..p.clone()
+        },
+        &chain,
+        "rig.1",
+    )
+    .unwrap();
+    let grid = p.directions();
+    let q0 = JointVector::new(0.3, -0.4, 0.5, 0.2, -1.4, 0.1);
+    let mut prev: Option<Scan> = None;
+    for dq in [0.0, 0.4, -0.7] {
+        let mut q = q0;
+        q[2] += dq;
+        q[0] -= dq / 2.0;
+        let fk = chain.fk(&q);
+        let b3 = fk.bodies[3];
+        let s = turning.scan(&scene, &fk.bodies, dq);
+        let want = b3 * nalgebra::Point3::from(Vector3::from(xyz));
+        assert!((s.origin - want.coords).norm() < 1e-15, "origin on link 3");
+        for (k, d) in s.directions.iter().enumerate() {
+            assert!((d - b3.rotation * grid[k]).norm() < 1e-12, "ray {k}");
+        }
+        if let Some(prev) = &prev {
+            let turned = (s.directions[0] - prev.directions[0]).norm();
+            assert!(turned > 0.1, "the rays turned with the link: {turned}");
+        }
+        let f = fixed.scan(&scene, &fk.bodies, dq);
+        assert_eq!(f.origin, s.origin);
+        assert_eq!(f.directions, grid, "world-fixed rays keep their directions");
+        prev = Some(s);
+    }
+    // A link the arm does not have, or a fixed link whose frame is folded away, is an error
+    // naming the key.
+    for (link, needle) in [
+        (LinkRef::Name("gripper".into()), "no link 'gripper'"),
+        (LinkRef::Index(7), "body 7"),
+    ] {
+        let e = MountedLidar::new(
+            &LidarParams {
+                link,
+                ..LidarParams::default()
+            },
+            &chain,
+            "rig.2",
+        )
+        .err()
+        .expect("refused")
+        .to_string();
+        assert!(e.contains("rig.2.link") && e.contains(needle), "{e}");
+    }
+}
+
+/// A wall 0.25 m ahead of a sensor high above the ground, for the noise and dropout tests.
+fn wall_scene() -> (SceneGeometry, Vector3<f64>) {
+    let wall = Obstacle {
+        name: "wall".into(),
+        pose: Iso::translation(0.25 + 0.05, 0.0, 0.3),
+        parts: vec![Part {
+            pose: Iso::identity(),
+            primitive: Primitive::Box {
+                half_extents: Vector3::new(0.05, 0.4, 0.4),
+            },
+        }],
+        motion: Motion::Static,
+    };
+    (
+        SceneGeometry::new(std::slice::from_ref(&wall), GROUND),
+        Vector3::new(0.0, 0.0, 0.3),
+    )
+}
+
+/// The same seed and LiDAR index give the same noisy scan with the same lost rays; another
+/// seed or index does not; without noise and dropout the RNG is never drawn (the scan is the
+/// noise-free one whatever the seed).
+#[test]
+fn noise_and_dropout_repeat_with_the_seed() {
+    let (scene, origin) = wall_scene();
+    let p = LidarParams {
+        noise: 0.005,
+        dropout: 0.1,
+        ..LidarParams::default()
+    };
+    let scan = |seed: u64, index: u64, p: &LidarParams| {
+        let mut l = Lidar::new(p).unwrap();
+        l.seed(seed, index);
+        (l.scan(&scene, &origin, 0.0), l.scan(&scene, &origin, 0.01))
+    };
+    let a = scan(7, 0, &p);
+    assert_eq!(a, scan(7, 0, &p), "same seed, same scans");
+    assert_ne!(a.0, a.1, "each scan draws anew");
+    assert_ne!(a.0, scan(8, 0, &p).0, "another seed");
+    assert_ne!(a.0, scan(7, 1, &p).0, "another LiDAR of the rig");
+    let clean = LidarParams::default();
+    let reference = Lidar::new(&clean).unwrap().scan(&scene, &origin, 0.0);
+    assert_eq!(scan(7, 0, &clean).0, reference);
+    assert_eq!(scan(8, 3, &clean).0, reference);
+    assert!(
+        reference.valid.iter().all(|&v| v),
+        "every ray valid without dropout"
+    );
+}
+
+/// 20 scans with `dropout` 0.2: the share of lost rays is 0.2 within 0.01 (5σ over 44 640
+/// rays), as large among the rays that would have returned as among those that would not (a
+/// lost ray says nothing, not even that something was there); a lost ray is neither a return
+/// nor free (`hit` false, `valid` false, distance 0, its point at the origin), and the cloud
+/// skips it.
+#[test]
+fn dropout_loses_the_set_share_of_rays_and_they_say_nothing() {
+    let (scene, origin) = wall_scene();
+    let p = LidarParams {
+        dropout: 0.2,
+        ..LidarParams::default()
+    };
+    let clean = Lidar::new(&LidarParams::default())
+        .unwrap()
+        .scan(&scene, &origin, 0.0);
+    let mut lidar = Lidar::new(&p).unwrap();
+    lidar.seed(3, 0);
+    let (mut lost, mut rays, mut lost_returns, mut returns) = (0usize, 0usize, 0usize, 0usize);
+    for i in 0..20 {
+        let s = lidar.scan(&scene, &origin, i as f64 * 0.01);
+        for k in 0..s.len() {
+            rays += 1;
+            returns += clean.hit[k] as usize;
+            if s.valid[k] {
+                assert_eq!(
+                    (s.hit[k], s.distances[k]),
+                    (clean.hit[k], clean.distances[k])
+                );
+            } else {
+                lost += 1;
+                lost_returns += clean.hit[k] as usize;
+                assert!(!s.hit[k] && s.distances[k] == 0.0 && s.points[k] == origin);
+                assert!(!s.is_return(k));
+            }
+        }
+        assert_eq!(s.n_returns(), s.returns().count());
+        assert_eq!(s.n_lost(), s.valid.iter().filter(|v| !**v).count());
+        assert!(s.returns().all(|r| (r - origin).norm() > 0.0));
+    }
+    let share = lost as f64 / rays as f64;
+    let share_returns = lost_returns as f64 / returns as f64;
+    eprintln!("{lost} of {rays} rays lost ({share:.4}); {lost_returns} of {returns} returns ({share_returns:.4})");
+    assert!((share - 0.2).abs() < 0.01, "{share}");
+    assert!((share_returns - 0.2).abs() < 0.02, "{share_returns}");
+}
+
+/// Range noise σ = 2 cm (d_res 1 mm, so the quantisation adds little): the readings of the
+/// ground and the wall scatter about the exact distance with σ within 10 % and the mean half
+/// a step beyond it (readings round up); every reading stays within [d_res, range] and a
+/// return stays a return even with σ = 1 m.
+#[test]
+fn range_noise_has_the_set_spread_and_stays_in_range() {
+    let (scene, origin) = wall_scene();
+    let p = LidarParams {
+        noise: 0.02,
+        d_res: 0.001,
+        ..LidarParams::default()
+    };
+    let mut lidar = Lidar::new(&p).unwrap();
+    lidar.seed(11, 0);
+    let (mut n, mut sum, mut sum2) = (0usize, 0.0, 0.0);
+    for i in 0..10 {
+        let s = lidar.scan(&scene, &origin, i as f64 * 0.01);
+        for k in 0..s.len() {
+            let t = lidar.raw[k];
+            if !t.is_finite() {
+                assert!(!s.hit[k], "noise makes no return out of a miss");
+                continue;
+            }
+            assert!(s.distances[k] >= p.d_res - 1e-12 && s.distances[k] <= p.range + 1e-12);
+            // Away from the clamps, the error is the noise plus the rounding up.
+            if t > 0.1 && t < p.range - 0.1 {
+                let e = s.distances[k] - t;
+                n += 1;
+                sum += e;
+                sum2 += e * e;
+            }
+        }
+    }
+    let mean = sum / n as f64;
+    let sd = (sum2 / n as f64 - mean * mean).sqrt();
+    eprintln!("{n} readings: error mean {mean:.5} m, σ {sd:.5} m");
+    assert!(n > 5000);
+    assert!((mean - p.d_res / 2.0).abs() < 0.001, "{mean}");
+    assert!((sd - 0.02).abs() < 0.002, "{sd}");
+    let wild = LidarParams {
+        noise: 1.0,
+        ..LidarParams::default()
+    };
+    let mut wild_lidar = Lidar::new(&wild).unwrap();
+    let s = wild_lidar.scan(&scene, &origin, 0.0);
+    for k in 0..s.len() {
+        assert_eq!(s.hit[k], wild_lidar.raw[k].is_finite(), "ray {k}");
+        if s.hit[k] {
+            assert!(s.distances[k] >= wild.d_res - 1e-12 && s.distances[k] <= wild.range + 1e-12);
+        }
+    }
+}
+
+/// A lost reading is not free space: the polytope skips it (without the guard, its distance 0
+/// would leave no room to grow), and it holds no valid return.
+#[test]
+fn lost_readings_are_not_free_space_for_the_polytope() {
+    let (scene, origin) = wall_scene();
+    let p = LidarParams {
+        dropout: 0.3,
+        ..LidarParams::default()
+    };
+    let mut lidar = Lidar::new(&p).unwrap();
+    lidar.seed(5, 0);
+    let scan = lidar.scan(&scene, &origin, 0.0);
+    assert!(scan.n_lost() > 300);
+    let mut pl = Planner::new(
+        Chain::mycobot280(),
+        Workspace::mycobot280(),
+        PlannerParams::default(),
+        p.clone(),
+        MotionLimits::default(),
+    )
+    .unwrap();
+    let poly = pl.polytope(&scan, &origin).expect("room to grow");
+    assert!(poly.contains(&origin, 0.0));
+    for r in scan.returns() {
+        assert!(poly.margin(r) < 0.0, "return {r:?} inside");
+    }
+}
+
+/// Settings: every imperfection and mount key is validated with an error naming it, for the
+/// primary LiDAR and for the rig's.
+#[test]
+fn lidar_settings_are_validated_by_key() {
+    use twin::sim::RunConfig;
+    for (k, v, needle) in [
+        ("lidar.noise", "-0.01", "lidar.noise"),
+        ("lidar.noise", "nan", "lidar.noise"),
+        ("lidar.dropout", "1.0", "lidar.dropout"),
+        ("lidar.dropout", "-0.1", "lidar.dropout"),
+        ("lidar.latency", "-1", "lidar.latency"),
+        ("lidar.latency", "inf", "lidar.latency"),
+        ("lidar.link", "9", "lidar.link"),
+        ("lidar.xyz", "[0, nan, 0]", "lidar.xyz"),
+        ("lidar.frame", "link", "lidar.frame"),
+        ("rig.0.noise", "-1", "rig.0.noise"),
+    ] {
+        let mut c = RunConfig::default();
+        let e = c
+            .set(k, v)
+            .and_then(|_| c.validate())
+            .expect_err(k)
+            .to_string();
+        assert!(e.contains(needle), "{k}={v}: {e}");
+    }
+    let mut c = RunConfig::default();
+    // A turning primary LiDAR is fine once nothing looks its rays up by world direction.
+    c.set("perception.memory_time", "0").unwrap();
+    c.set("perception.motion_lag", "0").unwrap();
+    c.set("lidar.frame", "link").unwrap();
+    c.validate().unwrap();
+    // The rig: key by key (the next free index adds an entry with Table 3.1's values), or as a
+    // list of tables.
+    let mut c = RunConfig::default();
+    assert!(c.rig.is_empty());
+    c.set("rig.0.link", "3").unwrap();
+    c.set("rig.0.frame", "link").unwrap();
+    c.set("rig.1.link", "link2").unwrap();
+    assert_eq!(c.rig.len(), 2);
+    assert_eq!(c.rig[0].link, LinkRef::Index(3));
+    assert_eq!(c.rig[0].frame, RayFrame::Link);
+    assert_eq!(c.rig[1].link, LinkRef::Name("link2".into()));
+    assert_eq!(c.rig[1].period, LidarParams::default().period);
+    c.validate().unwrap();
+    let e = c.clone().set("rig.3.link", "1").unwrap_err().to_string();
+    assert!(e.contains("rig.3.link") && e.contains("gap"), "{e}");
+    c.set("rig", "[{ link = 4, range = 0.3 }]").unwrap();
+    assert_eq!(c.rig.len(), 1);
+    assert_eq!(
+        (c.rig[0].link.clone(), c.rig[0].range),
+        (LinkRef::Index(4), 0.3)
+    );
+    c.set("rig.0.xyz.2", "0.03").unwrap();
+    assert_eq!(c.rig[0].xyz, [0.0, 0.0, 0.03]);
+}
+
+/// A whole run with an imperfect rig (the wrist LiDAR with noise, dropout and latency, and a
+/// forearm LiDAR turning with link 3) goes through and repeats bit for bit with the seed; a
+/// second seed draws other imperfections.
+#[test]
+fn an_imperfect_rig_runs_and_repeats_with_the_seed() {
+    use twin::sim::{run, RunConfig};
+    let sc = Scenario::resolve("circle").unwrap();
+    let mut c = RunConfig::default();
+    for kv in [
+        "lidar.noise=0.003",
+        "lidar.dropout=0.05",
+        "lidar.latency=0.02",
+        "rig.0.link=link3",
+        "rig.0.xyz=[-0.048, 0.0, 0.021]",
+        "rig.0.frame=link",
+        "rig.0.period=0.1",
+        "rig.0.dropout=0.1",
+        "time_limit=2.0",
+    ] {
+        c.set_pair(kv).unwrap();
+    }
+    c.validate().unwrap();
+    let go = |seed| {
+        let mut lost = 0usize;
+        let r = run(&sc, Some(seed), &c, &mut |v| {
+            lost += v.scan.n_lost();
+            true
+        })
+        .unwrap();
+        (r, lost)
+    };
+    let (a, lost_a) = go(4);
+    let (b, lost_b) = go(4);
+    assert_eq!(
+        a.summary.deterministic_json(),
+        b.summary.deterministic_json()
+    );
+    assert_eq!(a.rows.len(), b.rows.len());
+    for (x, y) in a.rows.iter().zip(&b.rows) {
+        assert_eq!((x.q, x.ee), (y.q, y.ee));
+    }
+    assert_eq!(lost_a, lost_b);
+    assert!(lost_a > 0, "the wrist LiDAR lost readings");
+    let (_, lost_c) = go(5);
+    assert_ne!(lost_a, lost_c, "another seed, other lost readings");
+    assert_eq!(a.summary.config.rig.len(), 1, "summary.json keeps the rig");
 }

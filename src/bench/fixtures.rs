@@ -9,7 +9,7 @@ use crate::control::{IdealPlant, IkMpc, MpcInput, ObstaclePoints, Plant as _, So
 use crate::params::{LidarParams, MotionLimits, PlannerParams};
 use crate::perception::Scan;
 use crate::planner::Planner;
-use crate::robot::{Chain, JointVector, Workspace};
+use crate::robot::{Chain, Iso, JointVector, Workspace, N_JOINTS};
 use crate::world::{Lidar, Obstacle, PhysicsParams, Plant, Scenario, SceneGeometry, World};
 use crate::{Error, Result};
 
@@ -56,6 +56,36 @@ pub fn lidar_scene() -> Result<LidarScene> {
         world,
         origin: s.target,
         params: LidarParams::default(),
+    })
+}
+
+/// `lidar scan self-occluded`: the same 16 obstacles with the arm at the `cluttered` q(0) and
+/// the wrist LiDAR on it (Table 3.1's, at the end effector), which sees the arm's bodies.
+pub struct ArmLidarScene {
+    /// The `cluttered` scene with 16 random obstacles (seed 1).
+    pub world: World,
+    /// The MyCobot280.
+    pub chain: Chain,
+    /// World poses of the arm's bodies at the `cluttered` q(0).
+    pub bodies: [Iso; N_JOINTS + 1],
+    /// Table 3.1's LiDAR at the end effector, self-occluded.
+    pub params: LidarParams,
+}
+
+/// The self-occluded LiDAR scene.
+pub fn arm_lidar_scene() -> Result<ArmLidarScene> {
+    let s = lidar_scene()?;
+    let sc = builtin("cluttered")?;
+    let chain = Chain::mycobot280();
+    let bodies = chain.fk(&sc.q_init).bodies;
+    Ok(ArmLidarScene {
+        world: s.world,
+        chain,
+        bodies,
+        params: LidarParams {
+            self_occlusion: true,
+            ..LidarParams::default()
+        },
     })
 }
 

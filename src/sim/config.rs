@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::SolverKind;
 use crate::params::{
-    LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams,
+    LidarParams, LinkModel, MotionLimits, MpcParams, PerceptionParams, PlannerParams, RayFrame,
 };
 use crate::world::{PhysicsParams, TruthParams};
 use crate::{Error, Result};
@@ -87,6 +87,13 @@ pub struct RunConfig {
     pub limits: MotionLimits,
     /// The LiDAR (Table 3.1) and its scan period.
     pub lidar: LidarParams,
+    /// Further LiDARs on the arm (none by default), each a table of the keys of `lidar` (a key
+    /// left out takes its Table 3.1 value: `period` 0.5 s, `link` the end effector); the loop
+    /// scans each on its own schedule and the robot's side gets one scan per LiDAR, the
+    /// primary `lidar` first. Set from the command line as a list
+    /// (`--set 'rig=[{ link = 3, xyz = [-0.048, 0.0, 0.021] }]'`) or key by key (`--set
+    /// rig.0.link=3`: index 0, 1, … of the list; the next free index adds an entry).
+    pub rig: Vec<LidarParams>,
     /// The local planner and the reconfiguration.
     pub planner: PlannerParams,
     /// Clustering, the return memory and the moving-obstacle detection.
@@ -201,7 +208,11 @@ impl RunConfig {
             controller_velocity_fraction: 1.0,
             controller_acceleration_fraction: 1.0,
             limits: MotionLimits::default(),
-            lidar: LidarParams::default(),
+            lidar: LidarParams {
+                self_occlusion: false,
+                ..LidarParams::default()
+            },
+            rig: Vec::new(),
             planner: PlannerParams {
                 inflate_returns: false,
                 stall_time: f64::INFINITY,
@@ -276,6 +287,24 @@ impl RunConfig {
         }
         self.limits.validate()?;
         self.lidar.validate()?;
+        for (i, l) in self.rig.iter().enumerate() {
+            l.validate_as(&format!("rig.{i}"))?;
+        }
+        if !self.lidar.world_aligned()
+            && (self.perception.memory_time > 0.0 || self.perception.motion_lag > 0.0)
+        {
+            let key = if self.lidar.frame == RayFrame::Link {
+                "lidar.frame"
+            } else {
+                "lidar.rpy"
+            };
+            return Err(Error::invalid(
+                key,
+                "the primary LiDAR must keep the world-aligned ray grid (frame = world, rpy = 0) \
+                 while perception.memory_time or perception.motion_lag is on: they look rays up \
+                 by world direction (mount a turning LiDAR in rig)",
+            ));
+        }
         self.planner.validate()?;
         self.perception.validate()?;
         self.mpc.validate()?;
@@ -335,19 +364,49 @@ impl RunConfig {
         let mut node = &mut root;
         let keys: Vec<&str> = path.split('.').collect();
         for (i, key) in keys.iter().enumerate() {
-            let table = node.as_table_mut().ok_or_else(|| {
-                bad(format!(
-                    "'{}' is not a group of settings",
-                    keys[..i].join(".")
-                ))
-            })?;
-            if i + 1 == keys.len() {
-                table.insert((*key).to_string(), new.clone());
-                break;
-            }
-            node = table
-                .get_mut(*key)
-                .ok_or_else(|| bad(format!("no setting '{}'", keys[..=i].join("."))))?;
+            let last = i + 1 == keys.len();
+            let here = || keys[..i].join(".");
+            node = match node {
+                toml::Value::Table(table) => {
+                    if last {
+                        table.insert((*key).to_string(), new.clone());
+                        break;
+                    }
+                    table
+                        .get_mut(*key)
+                        .ok_or_else(|| bad(format!("no setting '{}'", keys[..=i].join("."))))?
+                }
+                // A list (`rig`, `mpc.w`): entries by index; the next free index appends one
+                // (an empty table, whose keys take their defaults, when more keys follow).
+                toml::Value::Array(list) => {
+                    let n = list.len();
+                    let k: usize = key.parse().map_err(|_| {
+                        bad(format!("'{}' is a list: index it with 0..={n}", here()))
+                    })?;
+                    if k > n {
+                        return Err(bad(format!(
+                            "'{}' has {n} entries: index {k} would leave a gap",
+                            here()
+                        )));
+                    }
+                    if k == n {
+                        list.push(if last {
+                            new.clone()
+                        } else {
+                            toml::Value::Table(toml::Table::new())
+                        });
+                    } else if last {
+                        list[k] = new.clone();
+                    }
+                    if last {
+                        break;
+                    }
+                    &mut list[k]
+                }
+                _ => {
+                    return Err(bad(format!("'{}' is not a group of settings", here())));
+                }
+            };
         }
         let c: RunConfig = root
             .try_into()

@@ -20,7 +20,8 @@ pub struct Stats {
     pub mpc_us: Vec<f64>,
     /// Wall time of each planner call (`planner_ms` in `summary.json`) [ms].
     pub planner_ms: Vec<f64>,
-    /// Wall time of each LiDAR scan (`lidar_scan_us` in `summary.json`) [µs].
+    /// Wall time of each LiDAR scan, the casts of every LiDAR that scanned in the step together
+    /// (`lidar_scan_us` in `summary.json`) [µs].
     pub lidar_us: Vec<f64>,
     /// Simulated time at the end of the run (`sim_time_s`) [s].
     pub sim_time: f64,

@@ -1,9 +1,10 @@
 //! The loop of Fig. 3.14 as a type, [`Loop`], whose [`Loop::step`] runs one control period T_s
 //! in named stages, each owning its state:
 //!
-//! 1. **sense** ([`Sensing`]): the LiDAR scans when due (every `lidar.period`, or every step) and
-//!    the returns are clustered (Alg. 3.6), on one core, while the evaluator records the truth of
-//!    the state the last step ended in on the other;
+//! 1. **sense** ([`Sensing`]): each LiDAR (the primary `lidar` and the `rig`) scans when due
+//!    (every `period`, or every step), its scans reach the robot's side `latency` later, and the
+//!    primary scan's returns are clustered (Alg. 3.6), on one core, while the evaluator records
+//!    the truth of the state the last step ended in on the other;
 //! 2. **progress** ([`Mission`]): the goals reached so far, the stuck verdict;
 //! 3. **perceive** ([`Perception`]): the obstacle points of the latest clusters for the links at
 //!    the current configuration;
@@ -16,6 +17,7 @@
 //! Data flows one way: the planner, the perception and the controller see only [`Scan`]s and
 //! the measured joint state; the truth is read by the judge alone.
 
+use std::collections::VecDeque;
 use std::time::Instant;
 
 use nalgebra::{Vector3, Vector6};
@@ -32,7 +34,7 @@ use crate::planner::{BodyCheck, Plan, Planner};
 use crate::robot::{Chain, Fk, Iso, JointVector, Workspace, N_JOINTS};
 use crate::world::physics::Contact;
 use crate::world::truth::TruthStep;
-use crate::world::{Lidar, Scenario, SceneGeometry, Task, Truth, World};
+use crate::world::{MountedLidar, Scenario, SceneGeometry, Task, Truth, World};
 use crate::Result;
 
 /// What a run produced: the summary, the per-step rows and the planner's polytopes.
@@ -142,7 +144,7 @@ impl<'a> Loop<'a> {
             &config.physics,
             &q0,
         )?;
-        let sensing = Sensing::new(config)?;
+        let sensing = Sensing::new(config, &chain, world.seed)?;
         let perception = Perception::new(config)?;
         let planning = Planning::new(&chain, ws, config)?;
         let control = Control::new(&chain, config)?;
@@ -201,7 +203,7 @@ impl<'a> Loop<'a> {
             std::mem::swap(&mut self.fk, &mut self.fk_next);
         }
         let p_ee = self.fk.ee_position();
-        self.sense(t, &p_ee);
+        self.sense(t);
         if let Some(flow) = self.progress(k, t, &q, &p_ee, on_step) {
             return Ok(flow);
         }
@@ -263,17 +265,24 @@ impl<'a> Loop<'a> {
         Ok(Flow::Continue)
     }
 
-    /// Stage 1, sense: scans when due and clusters the scan on one core while the judge
-    /// records the truth of the state the last step ended in on the other (both read the same
-    /// world at the same time, and neither sees the other's data).
-    fn sense(&mut self, t: f64, p_ee: &Vector3<f64>) {
+    /// Stage 1, sense: takes the scans due from the measured configuration (every LiDAR of
+    /// the rig on its own schedule) and clusters the primary scan that reaches the robot's
+    /// side, on one core, while the judge records the truth of the state the last step ended in
+    /// on the other (both read the same world at the same time, and neither sees the other's
+    /// data).
+    fn sense(&mut self, t: f64) {
+        self.sensing.clear_arrivals();
         let due = self.sensing.due(t);
         let pend = self.judge.pending.take();
-        let (sensing, finder, world) =
-            (&mut self.sensing, &mut self.perception.finder, &self.world);
+        let (sensing, finder, world, fk) = (
+            &mut self.sensing,
+            &mut self.perception.finder,
+            &self.world,
+            &self.fk,
+        );
         let truth = &mut self.judge.truth;
-        let mut scan_now = || due.then(|| sensing.scan(finder, world, p_ee, t));
-        let lidar_us = match &pend {
+        let mut scan_now = || due.then(|| sensing.scan(finder, world, fk, t));
+        let sensed = match &pend {
             Some(pd) if due => in_parallel(|| pd.record(truth, &world.geometry), scan_now).1,
             Some(pd) => {
                 pd.record(truth, &world.geometry);
@@ -284,9 +293,13 @@ impl<'a> Loop<'a> {
         if let Some(pd) = pend {
             self.judge.book(pd);
         }
-        if let Some(us) = lidar_us {
-            self.judge.stats.lidar_us.push(us);
-            self.sensing.publish(&mut self.perception, t);
+        if let Some(sensed) = sensed {
+            if let Some(us) = sensed.cast_us {
+                self.judge.stats.lidar_us.push(us);
+            }
+            if sensed.primary {
+                self.sensing.publish(&mut self.perception);
+            }
         }
     }
 
@@ -378,56 +391,170 @@ impl<'a> Loop<'a> {
     }
 }
 
-/// The sensor's stage: the LiDAR, the scan the controller's side uses (`front`) and the one
-/// being taken (`back`), and the schedule.
+/// The sensor's stage: the LiDARs (the primary `lidar` first, then the `rig`), each with its
+/// schedule and the scans it took that are still on their way to the robot's side
+/// (`lidar.latency`); the primary scan the controller's side uses (`front`) and the one being
+/// delivered (`back`); the latest scan of every rig LiDAR.
 struct Sensing {
-    lidar: Lidar,
+    lidars: Vec<Sensor>,
     front: Scan,
     back: Scan,
-    /// `lidar.period` [s]; 0 = every control step.
-    period: f64,
-    last_scan_t: f64,
+    /// The latest scan delivered of each rig LiDAR (`lidars[1..]`); empty until its first.
+    rig: Vec<Scan>,
+    /// Per LiDAR: whether one of its scans was delivered this step.
+    arrived: Vec<bool>,
 }
 
-impl Sensing {
-    fn new(config: &RunConfig) -> Result<Self> {
-        Ok(Sensing {
-            lidar: Lidar::new(&config.lidar)?,
-            front: Scan::default(),
-            back: Scan::default(),
-            period: config.lidar.period,
-            last_scan_t: f64::NEG_INFINITY,
-        })
-    }
+/// One LiDAR with its schedule and its scans in flight.
+struct Sensor {
+    lidar: MountedLidar,
+    /// `period` [s]; 0 = every control step.
+    period: f64,
+    /// `latency` [s].
+    latency: f64,
+    last_scan_t: f64,
+    /// Scans taken and not yet delivered, oldest first.
+    queue: VecDeque<Scan>,
+    /// Buffers for the next scans (a delivered slot's old scan comes back here).
+    spare: Vec<Scan>,
+}
 
+impl Sensor {
     /// Whether a scan is due at `t` (the first step always).
     fn due(&self, t: f64) -> bool {
         self.period <= 0.0 || t - self.last_scan_t >= self.period - 1e-9
     }
 
-    /// Scans at `origin` into the back buffer and clusters it; the scan's wall time [µs].
-    fn scan(
-        &mut self,
-        finder: &mut ObstacleFinder,
-        world: &World,
-        origin: &Vector3<f64>,
-        t: f64,
-    ) -> f64 {
-        let t0 = Instant::now();
-        self.lidar
-            .scan_into(&world.geometry, origin, t, &mut self.back);
-        let us = t0.elapsed().as_secs_f64() * 1e6;
-        finder.cluster(&self.back);
-        us
+    /// Takes a scan at `t` with the arm's bodies at `bodies` and queues it.
+    fn take(&mut self, world: &World, bodies: &[Iso; N_JOINTS + 1], t: f64) {
+        let mut scan = self.spare.pop().unwrap_or_default();
+        self.lidar.scan_into(&world.geometry, bodies, t, &mut scan);
+        self.queue.push_back(scan);
+        self.last_scan_t = t;
     }
 
-    /// Hands the scan just taken and its clusters to the controller's side; the old buffers
-    /// become the workspace of the next scan.
-    fn publish(&mut self, perception: &mut Perception, t: f64) {
+    /// Whether the oldest scan in flight reaches the robot's side at `t`.
+    fn ready(&self, t: f64) -> bool {
+        self.queue
+            .front()
+            .is_some_and(|s| t - s.time >= self.latency - 1e-9)
+    }
+
+    /// Delivers the oldest scan in flight into `slot`, whose old scan becomes a spare buffer.
+    fn deliver(&mut self, slot: &mut Scan) {
+        if let Some(scan) = self.queue.pop_front() {
+            self.spare.push(std::mem::replace(slot, scan));
+        }
+    }
+}
+
+/// What one sensing stage did.
+struct Sensed {
+    /// Wall time of the step's casts, every LiDAR that scanned together [µs]; `None` when
+    /// none scanned.
+    cast_us: Option<f64>,
+    /// Whether a primary scan reached the robot's side (it is in `back`, clustered).
+    primary: bool,
+}
+
+impl Sensing {
+    /// The primary LiDAR (`lidar`) and the `rig`, mounted on `chain`; their noise and dropout
+    /// drawn from the run's `seed` (LiDAR i from stream i of it).
+    fn new(config: &RunConfig, chain: &Chain, seed: u64) -> Result<Self> {
+        let mut lidars = Vec::with_capacity(1 + config.rig.len());
+        for (i, p) in std::iter::once(&config.lidar)
+            .chain(&config.rig)
+            .enumerate()
+        {
+            let key = match i {
+                0 => "lidar".to_string(),
+                i => format!("rig.{}", i - 1),
+            };
+            let mut lidar = MountedLidar::new(p, chain, &key)?;
+            lidar.seed(seed, i as u64);
+            lidars.push(Sensor {
+                lidar,
+                period: p.period,
+                latency: p.latency,
+                last_scan_t: f64::NEG_INFINITY,
+                queue: VecDeque::new(),
+                spare: Vec::new(),
+            });
+        }
+        let n = lidars.len();
+        Ok(Sensing {
+            lidars,
+            front: Scan::default(),
+            back: Scan::default(),
+            rig: vec![Scan::default(); n - 1],
+            arrived: vec![false; n],
+        })
+    }
+
+    /// Whether any LiDAR scans at `t` or has a scan reaching the robot's side then.
+    fn due(&self, t: f64) -> bool {
+        self.lidars.iter().any(|s| s.due(t) || s.ready(t))
+    }
+
+    /// Forgets which scans arrived in the last step.
+    fn clear_arrivals(&mut self) {
+        self.arrived.iter_mut().for_each(|a| *a = false);
+    }
+
+    /// Takes the scans due at `t` from the body poses of `fk`, then delivers those whose
+    /// latency has passed: the primary one into the back buffer, clustered, the others into
+    /// their slots.
+    fn scan(&mut self, finder: &mut ObstacleFinder, world: &World, fk: &Fk, t: f64) -> Sensed {
+        let t0 = Instant::now();
+        let mut took = false;
+        for s in &mut self.lidars {
+            if s.due(t) {
+                s.take(world, &fk.bodies, t);
+                took = true;
+            }
+        }
+        let cast_us = took.then(|| t0.elapsed().as_secs_f64() * 1e6);
+        let mut primary = false;
+        for (i, s) in self.lidars.iter_mut().enumerate() {
+            while s.ready(t) {
+                if i == 0 {
+                    s.deliver(&mut self.back);
+                    finder.cluster(&self.back);
+                    primary = true;
+                } else {
+                    s.deliver(&mut self.rig[i - 1]);
+                }
+                self.arrived[i] = true;
+            }
+        }
+        Sensed { cast_us, primary }
+    }
+
+    /// Hands the primary scan just delivered and its clusters to the controller's side; the
+    /// old buffers become the workspace of the next delivery.
+    fn publish(&mut self, perception: &mut Perception) {
         std::mem::swap(&mut self.front, &mut self.back);
         perception.finder.publish(&mut perception.percept);
         perception.fresh = true;
-        self.last_scan_t = t;
+    }
+
+    /// Every LiDAR's latest scan on the robot's side, the primary (`front`, what the planner
+    /// uses) first, then the rig's in the order of `rig`; a LiDAR none of whose scans has
+    /// arrived yet gives an empty scan. Each scan carries its own origin, world directions
+    /// and time taken.
+    #[allow(dead_code)] // for perception, which takes every scan; the tests use it until then
+    fn scans(&self) -> impl Iterator<Item = &Scan> + '_ {
+        std::iter::once(&self.front).chain(&self.rig)
+    }
+
+    /// The scans that reached the robot's side this step (after [`Sensing::publish`]), in the
+    /// order of [`Sensing::scans`].
+    #[allow(dead_code)] // for perception, which takes every scan once; the tests use it until then
+    fn arrived(&self) -> impl Iterator<Item = &Scan> + '_ {
+        self.scans()
+            .zip(&self.arrived)
+            .filter(|(_, &a)| a)
+            .map(|(s, _)| s)
     }
 }
 
@@ -950,4 +1077,139 @@ where
         b()
     });
     (ra.expect("the scope waits for its spawn"), rb)
+}
+
+#[cfg(test)]
+mod sensing_tests {
+    use super::*;
+    use crate::params::{LidarParams, LinkRef, RayFrame};
+    use nalgebra::Point3;
+
+    /// The `cluttered` scene (seed 1) with the sensing and perception stages of `config`.
+    fn setup(config: &RunConfig) -> (Chain, World, JointVector, Sensing, Perception) {
+        let chain = Chain::mycobot280();
+        let sc = Scenario::builtin("cluttered").unwrap();
+        let world = sc.instantiate(Some(1)).unwrap();
+        let sensing = Sensing::new(config, &chain, world.seed).unwrap();
+        let perception = Perception::new(config).unwrap();
+        (chain, world, sc.q_init, sensing, perception)
+    }
+
+    /// The sensing stage at `t` as [`Loop::sense`] runs it (without the truth beside it);
+    /// whether a primary scan arrived.
+    fn sense(s: &mut Sensing, p: &mut Perception, world: &World, fk: &Fk, t: f64) -> bool {
+        s.clear_arrivals();
+        p.fresh = false;
+        if !s.due(t) {
+            return false;
+        }
+        let sensed = s.scan(&mut p.finder, world, fk, t);
+        if sensed.primary {
+            s.publish(p);
+        }
+        sensed.primary
+    }
+
+    /// The primary LiDAR and a forearm one whose rays turn with link 3: two scans per step, the
+    /// primary's from p_EE with the world grid, the forearm's from its offset on link 3 with the
+    /// grid turned by the link, and turning with it when joint 3 moves.
+    #[test]
+    fn a_rig_gives_one_scan_per_lidar_from_its_mount() {
+        let mut config = RunConfig::default();
+        let xyz = [-0.048, 0.0, 0.021];
+        config.rig.push(LidarParams {
+            link: LinkRef::Index(3),
+            xyz,
+            frame: RayFrame::Link,
+            period: 0.0,
+            ..LidarParams::default()
+        });
+        let (chain, world, q0, mut s, mut p) = setup(&config);
+        let grid = config.lidar.directions();
+        let mut last_forearm: Option<Vec<Vector3<f64>>> = None;
+        for (k, dq) in [0.0, 0.3, -0.4].into_iter().enumerate() {
+            let mut q = q0;
+            q[2] += dq;
+            let fk = chain.fk(&q);
+            let t = k as f64 * config.mpc.ts;
+            assert!(sense(&mut s, &mut p, &world, &fk, t));
+            assert!(p.fresh);
+            let scans: Vec<&Scan> = s.scans().collect();
+            assert_eq!(scans.len(), 2);
+            assert_eq!(s.arrived().count(), 2, "both arrived at once (no latency)");
+            assert!(
+                std::ptr::eq(scans[0], &s.front),
+                "index 0 is the planner's scan"
+            );
+            assert!(scans.iter().all(|x| x.time == t && x.len() == grid.len()));
+            assert_eq!(scans[0].origin, fk.ee_position());
+            assert_eq!(
+                scans[0].directions, grid,
+                "the wrist LiDAR's rays stay world-fixed"
+            );
+            let b3 = fk.bodies[3];
+            assert!(
+                (scans[1].origin - (b3 * Point3::from(Vector3::from(xyz))).coords).norm() < 1e-15
+            );
+            for (d, g) in scans[1].directions.iter().zip(&grid) {
+                assert!((d - b3.rotation * g).norm() < 1e-12);
+            }
+            // The ray at azimuth 0, elevation 0 of the grid, square to joint 3's axis.
+            let level = grid.len() / 2 - config.lidar.n_azimuth() / 2;
+            assert!(grid[level].z.abs() < 1e-12);
+            if let Some(prev) = &last_forearm {
+                let turned = (scans[1].directions[level] - prev[level]).norm();
+                assert!(turned > 0.25, "turned with link 3: {turned}");
+            }
+            last_forearm = Some(scans[1].directions.clone());
+        }
+    }
+
+    /// With `lidar.latency` 0.05 s the primary scan the robot gets at t was taken at t − 0.05
+    /// s, from where the end effector was then; before the first one arrives there is none. A
+    /// rig LiDAR scanning every 0.1 s with 0.02 s latency delivers 0.02 s after each of its
+    /// scans, and only then.
+    #[test]
+    fn scans_reach_the_robot_latency_after_they_were_taken() {
+        let mut config = RunConfig::default();
+        config.lidar.latency = 0.05;
+        config.rig.push(LidarParams {
+            link: LinkRef::Name("link2".into()),
+            period: 0.1,
+            latency: 0.02,
+            ..LidarParams::default()
+        });
+        let (chain, world, q0, mut s, mut p) = setup(&config);
+        let ts = config.mpc.ts;
+        let mut origins = Vec::new();
+        for k in 0..40 {
+            let mut q = q0;
+            q[0] += 0.01 * k as f64;
+            let fk = chain.fk(&q);
+            origins.push(fk.ee_position());
+            let t = k as f64 * ts;
+            let arrived = sense(&mut s, &mut p, &world, &fk, t);
+            assert_eq!(arrived, p.fresh);
+            if k < 5 {
+                assert!(
+                    !arrived && s.front.is_empty(),
+                    "k = {k}: nothing has arrived yet"
+                );
+            } else {
+                assert!(arrived, "k = {k}");
+                let taken = k - 5;
+                assert!((s.front.time - taken as f64 * ts).abs() < 1e-12, "k = {k}");
+                assert_eq!(
+                    s.front.origin, origins[taken],
+                    "k = {k}: where it was taken"
+                );
+            }
+            let rig_arrived = s.arrived.get(1).copied().unwrap_or(false);
+            assert_eq!(rig_arrived, k >= 2 && (k - 2) % 10 == 0, "k = {k}");
+            if rig_arrived {
+                assert!((s.rig[0].time - (k - 2) as f64 * ts).abs() < 1e-12);
+            }
+            assert_eq!(s.arrived().count(), arrived as usize + rig_arrived as usize);
+        }
+    }
 }

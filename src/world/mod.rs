@@ -14,7 +14,7 @@ pub mod scenario;
 pub mod truth;
 
 pub use geometry::{ArmGeometry, SceneGeometry};
-pub use lidar::Lidar;
+pub use lidar::{ArmScene, Lidar, Mount, MountedLidar};
 pub use obstacle::{Motion, Obstacle, Part, Primitive};
 pub use physics::{PhysicsParams, Plant};
 pub use scenario::{Scenario, ScenarioFile, Task};
