@@ -122,9 +122,8 @@ pub struct LidarParams {
     pub frame: RayFrame,
     /// Whether rays stop at the arm's own bodies (the true collision shapes at the measured
     /// configuration), except the body the LiDAR rides on, whose surface it sits on looking
-    /// out. A ray that hits the arm is a return like any other. Off for the primary LiDAR in
-    /// both presets until perception tells the arm's returns apart (the thesis' Algorithm 3.1
-    /// marches against the obstacles only); on for the rig's unless set.
+    /// out. A ray that hits the arm is a return like any other (perception tells them apart).
+    /// Off in the thesis preset, whose Algorithm 3.1 marches against the obstacles only.
     pub self_occlusion: bool,
     /// σ of Gaussian range noise added to every return before quantisation [m] (0 = none);
     /// noisy readings are clamped to [d_res, range].

@@ -123,9 +123,11 @@ impl Default for RunConfig {
             // Headroom for the servos' tracking error (the truth checks the full limits).
             controller_velocity_fraction: 0.97,
             controller_acceleration_fraction: 0.85,
-            // Scan every control step (the thesis: every 0.5 s).
+            // Scan every control step (the thesis: every 0.5 s); rays stop at the arm's own
+            // bodies, as a real sensor's do (the thesis' Algorithm 3.1 sees the obstacles only).
             lidar: LidarParams {
                 period: 0.0,
+                self_occlusion: true,
                 ..thesis.lidar
             },
             planner: PlannerParams {
