@@ -29,7 +29,8 @@ use super::self_model::SelfModel;
 use crate::control::mpc::{SelfWitness, MAX_OBSTACLE_POINTS};
 use crate::control::{IkMpc, MpcInput, MpcOutput, ObstaclePoints as MpcObstacles};
 use crate::params::LinkModel;
-use crate::perception::{ObstacleFinder, ObstaclePoints, Percept, Scan};
+use crate::perception::world_model::frontier_points;
+use crate::perception::{ObstacleFinder, ObstaclePoints, Percept, Scan, WorldModel};
 use crate::planner::{BodyCheck, Plan, Planner};
 use crate::robot::{Chain, Fk, Iso, JointVector, Workspace, N_JOINTS};
 use crate::world::physics::Contact;
@@ -145,7 +146,18 @@ impl<'a> Loop<'a> {
             &q0,
         )?;
         let sensing = Sensing::new(config, &chain, world.seed)?;
-        let perception = Perception::new(config)?;
+        let mut perception = Perception::new(config)?;
+        if config.map.enabled {
+            let bodies0 = chain.fk(&q0).bodies;
+            perception.finder.world_model = Some(WorldModel::new(
+                config.map.clone(),
+                &config.lidar,
+                &chain,
+                &ws,
+                &bodies0,
+                scenario.prior_margin,
+            )?);
+        }
         let planning = Planning::new(&chain, ws, config)?;
         let control = Control::new(&chain, config)?;
         let judge = Judge::new(&chain, config)?;
@@ -413,8 +425,9 @@ struct Sensor {
     /// `latency` [s].
     latency: f64,
     last_scan_t: f64,
-    /// Scans taken and not yet delivered, oldest first.
-    queue: VecDeque<Scan>,
+    /// Scans taken and not yet delivered, oldest first, each with the body poses it was taken
+    /// at (the self-filter needs the arm as it was then).
+    queue: VecDeque<(Scan, [Iso; N_JOINTS + 1])>,
     /// Buffers for the next scans (a delivered slot's old scan comes back here).
     spare: Vec<Scan>,
 }
@@ -429,7 +442,7 @@ impl Sensor {
     fn take(&mut self, world: &World, bodies: &[Iso; N_JOINTS + 1], t: f64) {
         let mut scan = self.spare.pop().unwrap_or_default();
         self.lidar.scan_into(&world.geometry, bodies, t, &mut scan);
-        self.queue.push_back(scan);
+        self.queue.push_back((scan, *bodies));
         self.last_scan_t = t;
     }
 
@@ -437,14 +450,15 @@ impl Sensor {
     fn ready(&self, t: f64) -> bool {
         self.queue
             .front()
-            .is_some_and(|s| t - s.time >= self.latency - 1e-9)
+            .is_some_and(|(s, _)| t - s.time >= self.latency - 1e-9)
     }
 
-    /// Delivers the oldest scan in flight into `slot`, whose old scan becomes a spare buffer.
-    fn deliver(&mut self, slot: &mut Scan) {
-        if let Some(scan) = self.queue.pop_front() {
-            self.spare.push(std::mem::replace(slot, scan));
-        }
+    /// Delivers the oldest scan in flight into `slot`, whose old scan becomes a spare buffer;
+    /// the body poses it was taken at.
+    fn deliver(&mut self, slot: &mut Scan) -> [Iso; N_JOINTS + 1] {
+        let (scan, bodies) = self.queue.pop_front().expect("a scan in flight (`ready`)");
+        self.spare.push(std::mem::replace(slot, scan));
+        bodies
     }
 }
 
@@ -502,8 +516,8 @@ impl Sensing {
     }
 
     /// Takes the scans due at `t` from the body poses of `fk`, then delivers those whose
-    /// latency has passed: the primary one into the back buffer, clustered, the others into
-    /// their slots.
+    /// latency has passed: the primary one into the back buffer, clustered with the body poses
+    /// it was taken at (for the self-filter), the others into their slots.
     fn scan(&mut self, finder: &mut ObstacleFinder, world: &World, fk: &Fk, t: f64) -> Sensed {
         let t0 = Instant::now();
         let mut took = false;
@@ -518,8 +532,8 @@ impl Sensing {
         for (i, s) in self.lidars.iter_mut().enumerate() {
             while s.ready(t) {
                 if i == 0 {
-                    s.deliver(&mut self.back);
-                    finder.cluster(&self.back);
+                    let bodies = s.deliver(&mut self.back);
+                    finder.cluster_at(&self.back, &bodies);
                     primary = true;
                 } else {
                     s.deliver(&mut self.rig[i - 1]);
@@ -597,6 +611,22 @@ impl Perception {
             for p in list.iter().take(MAX_OBSTACLE_POINTS) {
                 self.points.push(i + 1, *p)?;
                 self.perceived = self.perceived.min((p - fk.frame_origin(i + 1)).norm());
+            }
+        }
+        if !self.percept.frontier.is_empty() {
+            let (d_i, d_s) = (
+                config.body_margin + config.map.unknown_d_i,
+                config.body_margin + config.map.unknown_d_s,
+            );
+            for (i, pts) in frontier_points(&self.percept.frontier, &segs)
+                .iter()
+                .enumerate()
+            {
+                for p in pts.iter().flatten() {
+                    if self.points.has_room(i + 1) {
+                        self.points.push_bounded(i + 1, *p, d_i, d_s)?;
+                    }
+                }
             }
         }
         if !self.percept.moved.is_empty() {
