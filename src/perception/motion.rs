@@ -69,7 +69,7 @@ impl MotionDetector {
             scan.points
                 .iter()
                 .enumerate()
-                .filter(|(k, _)| scan.hit[*k] && !skip.get(*k).copied().unwrap_or(false))
+                .filter(|(k, _)| scan.is_return(*k) && !skip.get(*k).copied().unwrap_or(false))
                 .map(|(_, p)| p)
         };
         if let Some(r) = self.references.front() {
