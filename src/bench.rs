@@ -230,13 +230,13 @@ fn map_figure(o: &BenchOptions) -> Result<Figure> {
             lidar.scan(&s.world.geometry, &o, 0.01 * i as f64)
         })
         .collect();
-    let fresh = crate::perception::WorldModel::new(params, &s.params, &chain, &ws, &bodies, 0.05)?;
+    let fresh = crate::perception::WorldModel::new(params, &[&s.params], &chain, &ws, &bodies, 0.05)?;
     let mut wm = fresh.clone();
     let (mut cloud, mut frontier) = (Vec::new(), Vec::new());
     let mut k = 0usize;
     let mut update = |wm: &mut crate::perception::WorldModel, k: usize| {
         let scan = &scans[k % scans.len()];
-        wm.integrate(black_box(scan), &bodies);
+        wm.integrate(black_box(scan), 0, &bodies);
         cloud.clear();
         frontier.clear();
         wm.cloud(scan, &bodies, scan.time, &mut cloud, &mut frontier);

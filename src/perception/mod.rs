@@ -104,6 +104,14 @@ impl ObstacleFinder {
         Ok(f)
     }
 
+    /// Takes a scan of rig LiDAR `sensor` (1, 2, …) into the world model, if there is one
+    /// (only the primary scan is clustered).
+    pub fn observe(&mut self, scan: &Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
+        if let Some(wm) = &mut self.world_model {
+            wm.integrate(scan, sensor, bodies);
+        }
+    }
+
     /// [`ObstacleFinder::cluster_at`] for a finder without a world model (which alone needs the
     /// arm's pose, for the self-filter).
     pub fn cluster(&mut self, scan: &Scan) {
@@ -117,7 +125,7 @@ impl ObstacleFinder {
         self.cloud.clear();
         self.frontier.clear();
         if let Some(wm) = &mut self.world_model {
-            wm.integrate(scan, bodies);
+            wm.integrate(scan, 0, bodies);
             if let Some(m) = &mut self.motion {
                 m.update_masked(scan, &wm.on_arm);
                 wm.map.note_motion(&m.moved);

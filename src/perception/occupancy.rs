@@ -519,8 +519,8 @@ impl OccupancyMap {
 
 /// Whether ray `k` of `scan` carries information (a dropped return carries none).
 #[inline]
-fn ray_valid(_scan: &Scan, _k: usize) -> bool {
-    true
+fn ray_valid(scan: &Scan, k: usize) -> bool {
+    scan.valid.get(k).copied().unwrap_or(true)
 }
 
 #[cfg(test)]

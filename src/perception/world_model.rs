@@ -19,20 +19,22 @@ pub struct WorldModel {
     pub filter: SelfFilter,
     /// Per ray of the last scan: whether its return landed on the arm.
     pub on_arm: Vec<bool>,
-    rays: RayCache,
+    /// Per LiDAR: what its rays last carved.
+    rays: Vec<RayCache>,
+    /// Per LiDAR: how far range noise may put a reading beyond the surface (3σ) [m].
+    noise_margins: Vec<f64>,
     /// The body poses the arm's volume was last marked at.
     marked: Option<[Iso; N_JOINTS + 1]>,
-    d_res: f64,
-    /// How far range noise may put a reading beyond the surface (3σ) [m].
-    noise_margin: f64,
+    /// Per LiDAR: its reading quantum d_res [m].
+    d_res: Vec<f64>,
 }
 
 impl WorldModel {
-    /// A map over `ws` for scans of `lidar`, with the prior: the space within `prior_margin`
+    /// A map over `ws` for scans of `lidars` (the primary first, then the rig), with the prior: the space within `prior_margin`
     /// of the arm at the body poses `bodies0` (q_init) is free (the scenario guarantees it).
     pub fn new(
         params: MapParams,
-        lidar: &LidarParams,
+        lidars: &[&LidarParams],
         chain: &Chain,
         ws: &Workspace,
         bodies0: &[Iso; N_JOINTS + 1],
@@ -48,22 +50,24 @@ impl WorldModel {
             map,
             filter,
             on_arm: Vec::new(),
-            rays: RayCache::default(),
+            rays: vec![RayCache::default(); lidars.len()],
+            noise_margins: lidars.iter().map(|l| 3.0 * l.noise).collect(),
             marked: None,
-            d_res: lidar.d_res,
-            noise_margin: 0.0,
+            d_res: lidars.iter().map(|l| l.d_res).collect(),
         })
     }
 
-    /// Padding of the self-filter: d_res + the noise margin + `map.self_padding`.
-    pub fn self_padding(&self) -> f64 {
-        self.d_res + self.noise_margin + self.map.params().self_padding
+    /// Padding of the self-filter for LiDAR `sensor`: its d_res + its noise margin +
+    /// `map.self_padding`.
+    pub fn self_padding(&self, sensor: usize) -> f64 {
+        self.d_res[sensor] + self.noise_margins[sensor] + self.map.params().self_padding
     }
 
-    /// Flags the returns of `scan` on the arm at the body poses `bodies`, then updates the map.
-    pub fn integrate(&mut self, scan: &Scan, bodies: &[Iso; N_JOINTS + 1]) {
+    /// Flags the returns of `scan` (taken by LiDAR `sensor`, 0 the primary) on the arm at the
+    /// body poses `bodies`, then updates the map.
+    pub fn integrate(&mut self, scan: &Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
         self.filter.set_bodies(bodies);
-        let pad = self.self_padding();
+        let pad = self.self_padding(sensor);
         self.filter.flag(scan, pad, &mut self.on_arm);
         // The arm's own volume, when it has moved by a quarter cell (or always where things
         // move, to keep its time fresh).
@@ -86,9 +90,9 @@ impl WorldModel {
         self.map.integrate(
             scan,
             &self.on_arm,
-            self.d_res,
-            self.noise_margin,
-            &mut self.rays,
+            self.d_res[sensor],
+            self.noise_margins[sensor],
+            &mut self.rays[sensor],
         );
     }
 

@@ -149,9 +149,11 @@ impl<'a> Loop<'a> {
         let mut perception = Perception::new(config)?;
         if config.map.enabled {
             let bodies0 = chain.fk(&q0).bodies;
+            let lidars: Vec<&crate::params::LidarParams> =
+                std::iter::once(&config.lidar).chain(&config.rig).collect();
             perception.finder.world_model = Some(WorldModel::new(
                 config.map.clone(),
-                &config.lidar,
+                &lidars,
                 &chain,
                 &ws,
                 &bodies0,
@@ -528,15 +530,18 @@ impl Sensing {
             }
         }
         let cast_us = took.then(|| t0.elapsed().as_secs_f64() * 1e6);
+        // The rig's scans first, into the world model, so that the primary scan's clustering
+        // sees what they showed.
         let mut primary = false;
-        for (i, s) in self.lidars.iter_mut().enumerate() {
+        for (i, s) in self.lidars.iter_mut().enumerate().rev() {
             while s.ready(t) {
                 if i == 0 {
                     let bodies = s.deliver(&mut self.back);
                     finder.cluster_at(&self.back, &bodies);
                     primary = true;
                 } else {
-                    s.deliver(&mut self.rig[i - 1]);
+                    let bodies = s.deliver(&mut self.rig[i - 1]);
+                    finder.observe(&self.rig[i - 1], i, &bodies);
                 }
                 self.arrived[i] = true;
             }
