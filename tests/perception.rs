@@ -157,73 +157,72 @@ fn closest_point_on_segment_is_optimal() {
     .is_err());
 }
 
-/// The return memory keeps what went out of range, forgets what a later ray shows free, and
-/// forgets everything after `memory_time`.
+/// The world model keeps what went out of range, forgets what later rays show free, and keeps
+/// the space it never saw unknown (the occupied points and the boundary reach the cloud).
 #[test]
-fn return_memory_keeps_out_of_view_returns_and_carves_free_space() {
+fn the_world_model_keeps_out_of_view_surfaces_and_clears_what_rays_show_free() {
+    use twin::perception::occupancy::{FREE, OCCUPIED, UNKNOWN};
+    use twin::perception::WorldModel;
+    use twin::robot::{Chain, JointVector, Workspace};
     use twin::world::{Lidar, Obstacle, SceneGeometry};
     let lidar_p = LidarParams::default();
     let mut lidar = Lidar::new(&lidar_p).unwrap();
-    let params = PerceptionParams {
-        memory_time: 5.0,
-        memory_period: 0.0,
-        ..PerceptionParams::default()
+    let chain = Chain::mycobot280();
+    let bodies = chain.fk(&JointVector::zeros()).bodies;
+    let params = twin::params::MapParams {
+        enabled: true,
+        ..Default::default()
     };
-    let mut finder = ObstacleFinder::with_memory(params, &lidar_p).unwrap();
+    let mut wm = WorldModel::new(
+        params,
+        &[&lidar_p],
+        &chain,
+        &Workspace::mycobot280(),
+        &bodies,
+        0.02,
+    )
+    .unwrap();
     let centre = Vector3::new(0.2, 0.0, 0.2);
     let with = SceneGeometry::new(&[Obstacle::sphere("s", centre, 0.05)], -10.0);
     let without = SceneGeometry::new(&[], -10.0);
-    let a = Vector3::new(0.0, 0.0, 0.2);
-    let far = Vector3::new(-0.5, 0.0, 0.2); // 0.65 m from the sphere: beyond the 0.5 m range
+    let a = Vector3::new(0.0, -0.2, 0.2);
+    let far = Vector3::new(-0.3, 0.0, 0.2); // 0.5 m from the sphere's centre: out of range
 
     let s1 = lidar.scan(&with, &a, 0.0);
     assert!(s1.n_returns() > 20);
-    finder.cluster(&s1);
-    assert_eq!(finder.cloud().len(), s1.n_returns());
-
-    // Out of range: nothing returns, the remembered surface points stay.
-    let s2 = lidar.scan(&with, &far, 0.1);
-    assert_eq!(s2.n_returns(), 0);
-    finder.cluster(&s2);
-    assert!(!finder.cloud().is_empty());
-    for p in finder.cloud() {
-        assert!(
-            ((p - centre).norm() - 0.05).abs() < 0.02,
-            "{p:?} is not on the sphere"
-        );
-    }
-
-    // The sphere has gone: rays from A now pass where it was, so the memory forgets it.
-    let s3 = lidar.scan(&without, &a, 0.2);
-    finder.cluster(&s3);
-    assert!(
-        finder.cloud().is_empty(),
-        "{} points left",
-        finder.cloud().len()
+    wm.integrate(&s1, 0, &bodies);
+    let surface = centre + (a - centre).normalize() * 0.05;
+    assert_eq!(wm.map.state_at(&surface, 0.0), OCCUPIED);
+    assert_eq!(wm.map.state_at(&centre, 0.0), UNKNOWN, "behind the surface");
+    assert_eq!(wm.map.state_at(&((a + surface) * 0.5), 0.0), FREE);
+    assert_eq!(
+        wm.map.state_at(&Vector3::new(0.2, 0.25, 0.2), 0.0),
+        UNKNOWN,
+        "behind the sphere, seen by no ray"
     );
 
-    // Expiry: remembered out of view, then older than memory_time.
-    finder.cluster(&lidar.scan(&with, &a, 1.0));
-    finder.cluster(&lidar.scan(&with, &far, 1.1));
-    assert!(!finder.cloud().is_empty());
-    finder.cluster(&lidar.scan(&with, &far, 7.0));
-    assert!(finder.cloud().is_empty());
+    // Out of range: nothing returns; the surface stays in the map.
+    let s2 = lidar.scan(&with, &far, 0.1);
+    wm.integrate(&s2, 0, &bodies);
+    assert_eq!(wm.map.state_at(&surface, 0.1), OCCUPIED);
+    let (mut cloud, mut frontier) = (Vec::new(), Vec::new());
+    wm.map.barrier_all(0.1, &mut cloud, &mut frontier);
+    assert!(cloud.iter().any(|p| ((p - centre).norm() - 0.05).abs() < 0.02));
 
-    // Bad settings are refused by name.
-    for (k, v) in [
-        ("memory_time", -1.0),
-        ("memory_voxel", 0.0),
-        ("memory_period", f64::NAN),
-    ] {
-        let mut p = PerceptionParams::default();
-        match k {
-            "memory_time" => p.memory_time = v,
-            "memory_voxel" => p.memory_voxel = v,
-            _ => p.memory_period = v,
-        }
-        let e = ObstacleFinder::new(p).unwrap_err().to_string();
-        assert!(e.contains(k), "{e}");
+    // The sphere has gone: rays through where it was clear it, scan after scan from places a
+    // little apart (a scan repeated from the same place is one observation).
+    for k in 0..12 {
+        let o = a + Vector3::new(0.0, 0.0, 0.001 * k as f64);
+        let s = lidar.scan(&without, &o, 0.2 + 0.01 * k as f64);
+        wm.integrate(&s, 0, &bodies);
     }
+    let mut left = Vec::new();
+    wm.map.barrier_all(0.4, &mut left, &mut frontier);
+    let near = left
+        .iter()
+        .filter(|p| ((*p - centre).norm() - 0.05).abs() < 0.02 && (*p - a).norm() < 0.2)
+        .count();
+    assert_eq!(near, 0, "{near} surface points facing the sensor left");
 }
 
 /// The blocked nearest-centroid pass labels every point with its nearest centroid, across block
@@ -310,7 +309,7 @@ fn motion_detector_flags_what_moved_in_and_not_what_stayed() {
     };
     let origin = |t: f64| Vector3::new(0.0, 0.02 * t / 0.3, 0.2);
     let run = |moving: bool| {
-        let mut finder = ObstacleFinder::with_memory(params.clone(), &lidar_p).unwrap();
+        let mut finder = ObstacleFinder::with_motion(params.clone(), &lidar_p).unwrap();
         let mut lidar = Lidar::new(&lidar_p).unwrap();
         let mut last = Vec::new();
         for k in 0..=30 {
@@ -333,7 +332,7 @@ fn motion_detector_flags_what_moved_in_and_not_what_stayed() {
     }
     assert!(run(false).is_empty(), "static returns flagged");
     // Off by default, and bad settings are refused by name.
-    let finder = ObstacleFinder::with_memory(PerceptionParams::default(), &lidar_p).unwrap();
+    let finder = ObstacleFinder::with_motion(PerceptionParams::default(), &lidar_p).unwrap();
     assert!(finder.motion.is_none());
     for k in ["motion_lag", "motion_slack"] {
         let mut p = PerceptionParams::default();

@@ -41,7 +41,7 @@ pub enum Preset {
     Default,
     /// The thesis' printed parameters and choices and none of the twin's additions: the LiDAR
     /// every 0.5 s, dampers on the joint origins, the six joint-origin self-collision pairs,
-    /// eq. 3.15 as printed, no return memory, no reconfiguration, no margins or headroom.
+    /// eq. 3.15 as printed, no world model, no reconfiguration, no margins or headroom.
     Thesis,
 }
 
@@ -97,7 +97,7 @@ pub struct RunConfig {
     pub rig: Vec<LidarParams>,
     /// The local planner and the reconfiguration.
     pub planner: PlannerParams,
-    /// Clustering, the return memory and the moving-obstacle detection.
+    /// Clustering and the moving-obstacle detection.
     pub perception: PerceptionParams,
     /// The world model: the three-state voxel map.
     pub map: MapParams,
@@ -126,11 +126,13 @@ impl Default for RunConfig {
             // Headroom for the servos' tracking error (the truth checks the full limits).
             controller_velocity_fraction: 0.97,
             controller_acceleration_fraction: 0.85,
-            // Scan every control step (the thesis: every 0.5 s); rays stop at the arm's own
-            // bodies, as a real sensor's do (the thesis' Algorithm 3.1 sees the obstacles only).
+            // Scan every control step (the thesis: every 0.5 s). Rays pass through the arm, as
+            // in the thesis: with them stopped at it (`lidar.self_occlusion`), the wrist LiDAR
+            // cannot see round the forearm, the upper arm's surroundings stay unknown and
+            // cluttered 0..20 fell from 18 to 5 successes (docs/experiments.md).
             lidar: LidarParams {
                 period: 0.0,
-                self_occlusion: true,
+                self_occlusion: false,
                 ..thesis.lidar
             },
             planner: PlannerParams {
@@ -151,9 +153,6 @@ impl Default for RunConfig {
                 ..thesis.planner
             },
             perception: PerceptionParams {
-                // Returns remembered for 5 s: the wrist LiDAR loses sight of what the upper arm
-                // passes.
-                memory_time: 5.0,
                 // Online k-means: one Lloyd iteration per scan from the last centroids.
                 kmeans_warm_start: true,
                 kmeans_warm_iter: 1,
@@ -302,7 +301,7 @@ impl RunConfig {
             l.validate_as(&format!("rig.{i}"))?;
         }
         if !self.lidar.world_aligned()
-            && (self.perception.memory_time > 0.0 || self.perception.motion_lag > 0.0)
+            && self.perception.motion_lag > 0.0
         {
             let key = if self.lidar.frame == RayFrame::Link {
                 "lidar.frame"
@@ -312,7 +311,7 @@ impl RunConfig {
             return Err(Error::invalid(
                 key,
                 "the primary LiDAR must keep the world-aligned ray grid (frame = world, rpy = 0) \
-                 while perception.memory_time or perception.motion_lag is on: they look rays up \
+                 while perception.motion_lag is on: it looks rays up \
                  by world direction (mount a turning LiDAR in rig)",
             ));
         }
