@@ -1,5 +1,6 @@
 //! Renders one frame of the cluttered scenario (40 steps in) and prints where the time goes:
-//! `cargo run --release --example render_frame -- [OUT.png] [iso|top|side|EYE[:TARGET]]`.
+//! `cargo run --release --example render_frame -- [OUT.png] [iso|top|side|EYE[:TARGET]]`;
+//! `MAP=1` runs with the world model and draws its cells (`--frame-map`).
 
 use std::time::Instant;
 use twin::render::{parse_camera, scene, FrameBench};
@@ -7,7 +8,7 @@ use twin::render::{parse_camera, scene, FrameBench};
 fn main() -> twin::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let out = args.get(1).cloned().unwrap_or_else(|| "frame.png".into());
-    let mut b = FrameBench::new(1280, 720)?;
+    let mut b = FrameBench::with_map(1280, 720, std::env::var_os("MAP").is_some())?;
     if let Some(c) = args.get(2) {
         b.camera = parse_camera(c)?;
     }
@@ -20,6 +21,13 @@ fn main() -> twin::Result<()> {
         draw.translucent.triangles(),
         draw.overlay.vertices.len()
     );
+    if let Some(m) = &b.snapshot.occupancy {
+        println!(
+            "map: {} occupied cells, {} cells of the boundary of unknown space",
+            m.occupied.len(),
+            m.unknown.len()
+        );
+    }
     b.frame()?;
     if std::env::var("EMPTY").is_ok() {
         empty(&mut b)?;

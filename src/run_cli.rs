@@ -124,6 +124,11 @@ pub struct RunArgs {
     /// Control steps between two frames of --frames.
     #[arg(long, value_name = "N", default_value_t = twin::render::frames::DEFAULT_EVERY)]
     pub frame_every: usize,
+    /// Frames of --frames also draw the world model: its occupied cells (violet cubes) and the
+    /// boundary of unknown space near the arm (translucent teal). Needs the world model (on by
+    /// default, off with `--preset thesis`).
+    #[arg(long)]
+    pub frame_map: bool,
     /// Frame size in pixels, WIDTHxHEIGHT.
     #[arg(long, value_name = "WxH", default_value = "1280x720")]
     pub size: String,
@@ -181,7 +186,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         .clone()
         .or_else(|| args.frames.clone())
         .unwrap_or_else(|| PathBuf::from("out"));
-    let mut recorder = frame_recorder(args)?;
+    let mut recorder = frame_recorder(args, &config)?;
     let pb = bar(
         (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
         &scenario.name,
@@ -237,10 +242,16 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
 /// The frame recorder of `--frames`, started (None without it). The frame flags are checked
 /// whether or not --frames is given; the adapter is only created with --frames, and before the
 /// run, so a machine without one fails at once.
-fn frame_recorder(args: &RunArgs) -> Result<Option<FrameRecorder>> {
+fn frame_recorder(args: &RunArgs, config: &RunConfig) -> Result<Option<FrameRecorder>> {
     let (width, height) = parse_size(&args.size)?;
     if args.frame_every == 0 {
         return Err(Error::invalid("--frame-every", "0 must be at least 1"));
+    }
+    if args.frame_map && !config.map.enabled {
+        return Err(Error::invalid(
+            "--frame-map",
+            "the world model is off (map.enabled = false, as with --preset thesis): add --set map.enabled=true",
+        ));
     }
     Ok(match &args.frames {
         Some(dir) => Some(FrameRecorder::start(FrameOptions {
@@ -249,6 +260,7 @@ fn frame_recorder(args: &RunArgs) -> Result<Option<FrameRecorder>> {
             width,
             height,
             camera: args.camera.clone(),
+            map: args.frame_map,
         })?),
         None => None,
     })

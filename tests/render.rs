@@ -5,7 +5,11 @@ mod common;
 use common::twin;
 
 use nalgebra::Vector3;
+use twin::params::MapParams;
+use twin::perception::occupancy::{OccupancyMap, RayCache, OCCUPIED};
+use twin::perception::Scan;
 use twin::render::camera::{parse_camera, CameraSpec, Preset};
+use twin::render::mesh::Mesh;
 use twin::render::scene::{ee_probe_point, palette, PlacedPrimitive, Snapshot};
 use twin::render::{parse_size, Frame, Renderer};
 use twin::robot::{Chain, Iso, JointVector};
@@ -250,4 +254,202 @@ fn frames_without_an_adapter_fail_before_the_run_naming_the_packages() {
     );
     assert!(out.stdout.is_empty(), "the run must not start");
     assert!(!dir.exists(), "nothing written before the adapter exists");
+}
+
+/// A world model of `known_scene`: free within 0.12 m of a point above the base (the prior),
+/// then one scan from there of rays that end on the obstacle sphere (its near side occupied).
+fn known_map() -> OccupancyMap {
+    let params = MapParams {
+        enabled: true,
+        ..MapParams::default()
+    };
+    let mut map = OccupancyMap::new(
+        params,
+        Vector3::new(-0.3, -0.3, -0.05),
+        Vector3::new(0.3, 0.3, 0.45),
+    );
+    let origin = Vector3::new(0.0, 0.0, 0.15);
+    map.mark_prior(0.0, 0.0, |p, _| (p - origin).norm() < 0.12);
+    let c = Vector3::from(OBSTACLE_CENTER);
+    let radius = 0.05;
+    let axis = (c - origin).normalize();
+    let (u, v) = (
+        axis.cross(&Vector3::z()).normalize(),
+        axis.cross(&axis.cross(&Vector3::z())).normalize(),
+    );
+    let mut scan = Scan {
+        time: 0.1,
+        origin,
+        range: 0.5,
+        ..Scan::default()
+    };
+    for i in -6..=6 {
+        for j in -6..=6 {
+            let d = (axis + u * (0.03 * i as f64) + v * (0.03 * j as f64)).normalize();
+            // The ray's first crossing of the sphere.
+            let oc = origin - c;
+            let b = oc.dot(&d);
+            let disc = b * b - (oc.norm_squared() - radius * radius);
+            if disc < 0.0 {
+                continue;
+            }
+            let dist = -b - disc.sqrt();
+            scan.directions.push(d);
+            scan.distances.push(dist);
+            scan.hit.push(true);
+            scan.points.push(origin + d * dist);
+        }
+    }
+    map.integrate(&scan, &[], 0.001, 0.0, &mut RayCache::default());
+    map
+}
+
+/// Whether `px` has the hue of the occupied cells (violet: blue over red over green), which
+/// nothing else in a frame has.
+fn is_map_occupied(px: &[u8]) -> bool {
+    let [r, g, b] = [px[0], px[1], px[2]].map(i32::from);
+    b > r + 25 && r > g + 25
+}
+
+#[test]
+fn map_view_copies_the_occupied_cells_and_the_boundary_near_the_arm() {
+    let map = known_map();
+    let chain = Chain::mycobot280();
+    let snap = known_scene().with_map(&map, 0.1, &chain);
+    let m = snap.occupancy.as_ref().expect("a map view");
+    assert_eq!(m.voxel, map.voxel());
+    let (_, _, occupied) = map.counts(0.1);
+    assert!(occupied > 10, "the scan marks cells: {occupied}");
+    assert_eq!(
+        m.occupied.len(),
+        occupied,
+        "every occupied cell, near or not"
+    );
+    assert!(!m.unknown.is_empty(), "the shell of the free ball");
+    for c in &m.occupied {
+        assert_eq!(map.state_at(&c.center, 0.1), OCCUPIED);
+        for k in 0..6 {
+            let mut n = c.center;
+            n[k / 2] += if k % 2 == 0 { -1.0 } else { 1.0 } * map.voxel();
+            let bit = c.neighbours & (1 << k) != 0;
+            assert_eq!(bit, map.state_at(&n, 0.1) == OCCUPIED, "face {k} of {c:?}");
+        }
+    }
+    // The boundary is taken within 0.15 m of the box of the body frames only.
+    let fk = chain.fk(&snap.q);
+    let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
+    for b in &fk.bodies {
+        lo = lo.inf(&b.translation.vector);
+        hi = hi.sup(&b.translation.vector);
+    }
+    let slack = 0.15 + map.voxel();
+    for p in &m.unknown {
+        for i in 0..3 {
+            assert!(p[i] > lo[i] - slack && p[i] < hi[i] + slack, "{p:?}");
+        }
+    }
+}
+
+#[test]
+fn add_cube_is_an_axis_aligned_box_and_skips_faces() {
+    let c = Vector3::new(0.1, -0.2, 0.3);
+    let (mut a, mut b) = (Mesh::default(), Mesh::default());
+    a.add_cube(&c, 0.006, 0, palette::MAP_OCCUPIED);
+    b.add_box(
+        &Iso::translation(c.x, c.y, c.z),
+        &Vector3::repeat(0.006),
+        palette::MAP_OCCUPIED,
+    );
+    assert_eq!(a.indices, b.indices);
+    assert_eq!(a.vertices.len(), b.vertices.len());
+    for (va, vb) in a.vertices.iter().zip(&b.vertices) {
+        assert_eq!(va.normal, vb.normal);
+        for k in 0..3 {
+            assert!((va.pos[k] - vb.pos[k]).abs() < 1e-6, "{va:?} vs {vb:?}");
+        }
+    }
+    let mut m = Mesh::default();
+    m.add_cube(&c, 0.006, 0b101010, palette::MAP_OCCUPIED);
+    assert_eq!(m.triangles(), 6, "three faces left");
+    assert!(m
+        .vertices
+        .iter()
+        .all(|v| v.normal.iter().sum::<f32>() < 0.0));
+    m.add_cube(&c, 0.006, 0b111111, palette::MAP_OCCUPIED);
+    assert_eq!(m.triangles(), 6, "nothing added");
+}
+
+#[test]
+fn map_frame_differs_from_the_plain_one_and_renders_byte_identical() {
+    let mut r = renderer(320, 240);
+    let chain = Chain::mycobot280();
+    let plain = known_scene();
+    let with_map = known_scene().with_map(&known_map(), 0.1, &chain);
+    let spec = CameraSpec::default();
+    // The same camera for both: the map does not move the framing.
+    let cam = r.camera_for(&plain, &spec);
+    assert_eq!(cam, r.camera_for(&with_map, &spec));
+    let a = r.render_with(&plain, &cam).unwrap();
+    let b = r.render_with(&with_map, &cam).unwrap();
+    let c = r.render_with(&with_map, &cam).unwrap();
+    if let Some(dir) = std::env::var_os("TWIN_RENDER_DUMP") {
+        b.write_png(&std::path::Path::new(&dir).join("known_map.png"))
+            .unwrap();
+    }
+    assert!(a != b, "the map draws nothing");
+    assert!(b == c, "two renders of the same state with its map differ");
+    let mut r2 = renderer(320, 240);
+    assert!(
+        b == r2.render_with(&with_map, &cam).unwrap(),
+        "a second renderer draws the map differently"
+    );
+    let violet = |f: &Frame| f.rgba.chunks(4).filter(|p| is_map_occupied(p)).count();
+    assert_eq!(violet(&a), 0, "the occupied colour is the map's alone");
+    assert!(violet(&b) > 50, "occupied cells show: {} px", violet(&b));
+    // The boundary of unknown space alone changes the frame too.
+    let mut unknown_only = with_map.clone();
+    if let Some(m) = unknown_only.occupancy.as_mut() {
+        m.occupied.clear();
+    }
+    let d = r.render_with(&unknown_only, &cam).unwrap();
+    assert!(d != a, "the boundary of unknown space draws nothing");
+}
+
+#[test]
+fn cli_frame_map_draws_the_world_model_and_needs_it() {
+    let base = std::env::temp_dir().join(format!("twin-framemap-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let frame = |map: bool| {
+        let dir = base.join(if map { "map" } else { "plain" });
+        let d = dir.to_str().unwrap().to_string();
+        let mut args = vec![
+            "--scenario",
+            "sphere",
+            "--time-limit",
+            "0.2",
+            "--frames",
+            &d,
+            "--frame-every",
+            "10",
+            "--size",
+            "160x90",
+            "--json",
+        ];
+        if map {
+            args.push("--frame-map");
+        }
+        let (code, _, err) = twin(&args);
+        assert!(code == 0 || code == 1, "{err}");
+        std::fs::read(dir.join("frame_00001.png")).expect("second frame")
+    };
+    assert_ne!(frame(false), frame(true), "--frame-map changes the frames");
+    let _ = std::fs::remove_dir_all(&base);
+    // With the world model off there is nothing to draw: a bad flag, before any run.
+    let (code, out, err) = twin(&["--scenario", "sphere", "--preset", "thesis", "--frame-map"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--frame-map") && err.contains("map.enabled") && err.lines().count() == 1,
+        "{err}"
+    );
+    assert!(out.is_empty());
 }

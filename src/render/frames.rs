@@ -1,7 +1,8 @@
 //! Frames of a running loop (`twin --scenario … --frames DIR`): the step callback copies what a
 //! frame shows into a [`Snapshot`] every N control steps and hands it to a worker thread that
 //! renders, reads back, PNG-encodes and writes `DIR/frame_00000.png`, …; after the run,
-//! `final.png` shows the whole run (every polytope as the free-space map, the whole path).
+//! `final.png` shows the whole run (every polytope as the free-space map, the whole path). With
+//! `--frame-map` the copy also takes the world model's cells ([`super::scene::MapView`]).
 //! The loop only pays for the copy, unless the worker falls behind by more than
 //! [`QUEUE_FRAMES`] frames.
 
@@ -39,6 +40,8 @@ pub struct FrameOptions {
     pub height: u32,
     /// The view every frame is rendered through (`--camera`).
     pub camera: CameraSpec,
+    /// Whether step frames draw the world model's cells (`--frame-map`; needs `map.enabled`).
+    pub map: bool,
 }
 
 /// What the worker did.
@@ -59,13 +62,17 @@ struct Job {
     file: PathBuf,
 }
 
-/// The snapshot of one loop step with the path executed so far.
-pub fn step_snapshot(v: &StepView, path: &[Vector3<f64>]) -> Snapshot {
+/// The snapshot of one loop step with the path executed so far; with `map`, the world model's
+/// cells too (when the loop has a world model).
+pub fn step_snapshot(v: &StepView, path: &[Vector3<f64>], map: bool, chain: &Chain) -> Snapshot {
     let mut s = Snapshot::of_world(v.world, v.q)
         .with_scan(v.scan)
         .with_path(path);
     if let Some(plan) = v.plan {
         s = s.with_plan(plan);
+    }
+    if let (true, Some(m)) = (map, v.map) {
+        s = s.with_map(m, v.map_t, chain);
     }
     s.t = v.t;
     s
@@ -89,18 +96,25 @@ pub fn final_snapshot(result: &RunResult, q: &JointVector, path: &[Vector3<f64>]
 /// Runs built-in scenario `name` for `steps` control steps and returns the last step's
 /// snapshot (a realistic fixed scene for benches and tests; the run is stopped there).
 pub fn snapshot_of_run(name: &str, steps: usize) -> Result<Snapshot> {
+    snapshot_of_run_with(name, steps, false)
+}
+
+/// [`snapshot_of_run`], with `map`: the world model on (`map.enabled`) and its cells in the
+/// snapshot (`--frame-map`).
+pub fn snapshot_of_run_with(name: &str, steps: usize, map: bool) -> Result<Snapshot> {
     let scenario = Scenario::resolve(name)?;
-    let config = RunConfig {
+    let mut config = RunConfig {
         keep_rows: false,
         ..RunConfig::default()
     };
+    config.map.enabled |= map;
     let chain = Chain::mycobot280();
     let mut path = Vec::new();
     let mut snap = None;
     run(&scenario, None, &config, &mut |v| {
         path.push(chain.fk(v.q).ee_position());
         if v.k + 1 >= steps || v.done {
-            snap = Some(step_snapshot(v, &path));
+            snap = Some(step_snapshot(v, &path, map, &chain));
             return false;
         }
         true
@@ -197,7 +211,7 @@ impl FrameRecorder {
             .join(format!("frame_{:05}.png", self.next_index));
         self.next_index += 1;
         let job = Job {
-            snapshot: step_snapshot(v, &self.path),
+            snapshot: step_snapshot(v, &self.path, self.options.map, &self.chain),
             file,
         };
         self.tx.as_ref().is_some_and(|tx| tx.send(job).is_ok())

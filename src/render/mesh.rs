@@ -109,6 +109,45 @@ impl Mesh {
         }
     }
 
+    /// An axis-aligned cube of half side `half` centred at `c`, without the faces whose bit is
+    /// set in `skip` (bit 2·axis for the face towards −axis, 2·axis + 1 towards +axis):
+    /// [`Mesh::add_box`] without the pose and without allocating, for the thousands of a map's
+    /// cells.
+    pub fn add_cube(&mut self, c: &Vector3<f64>, half: f64, skip: u8, color: Rgba) {
+        let c = f32x3(c);
+        let h = half as f32;
+        for axis in 0..3 {
+            for (side, sign) in [-1.0f32, 1.0].into_iter().enumerate() {
+                if skip & (1 << (2 * axis + side)) != 0 {
+                    continue;
+                }
+                let (a1, a2) = ((axis + 1) % 3, (axis + 2) % 3);
+                let mut normal = [0.0f32; 3];
+                normal[axis] = sign;
+                let corner = |s1: f32, s2: f32| {
+                    let mut p = c;
+                    p[axis] += sign * h;
+                    p[a1] += s1 * h;
+                    p[a2] += s2 * sign * h;
+                    LitVertex {
+                        pos: p,
+                        normal,
+                        color,
+                    }
+                };
+                let i = self.vertices.len() as u32;
+                self.vertices.extend_from_slice(&[
+                    corner(-1.0, -1.0),
+                    corner(1.0, -1.0),
+                    corner(1.0, 1.0),
+                    corner(-1.0, 1.0),
+                ]);
+                self.indices
+                    .extend_from_slice(&[i, i + 1, i + 2, i, i + 2, i + 3]);
+            }
+        }
+    }
+
     /// A cylinder of `radius` along the local z axis of `pose`, from −`half_length` to
     /// +`half_length`, with both caps.
     pub fn add_cylinder(&mut self, pose: &Iso, radius: f64, half_length: f64, color: Rgba) {

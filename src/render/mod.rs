@@ -20,7 +20,7 @@ use wgpu::util::DeviceExt as _;
 pub use camera::{parse_camera, Camera, CameraSpec, Preset};
 pub use frames::FrameRecorder;
 pub use gpu::Gpu;
-pub use scene::{DrawList, Snapshot};
+pub use scene::{DrawList, MapCell, MapView, Snapshot};
 
 use crate::robot::Chain;
 use crate::{Error, Result};
@@ -464,8 +464,13 @@ pub struct FrameBench {
 impl FrameBench {
     /// Runs `cluttered` for 40 control steps and keeps the last step's snapshot.
     pub fn new(width: u32, height: u32) -> Result<FrameBench> {
+        Self::with_map(width, height, false)
+    }
+
+    /// [`FrameBench::new`], with `map`: the world model on and its cells drawn (`--frame-map`).
+    pub fn with_map(width: u32, height: u32, map: bool) -> Result<FrameBench> {
         let renderer = Renderer::new(width, height)?;
-        let snapshot = frames::snapshot_of_run("cluttered", 40)?;
+        let snapshot = frames::snapshot_of_run_with("cluttered", 40, map)?;
         Ok(FrameBench {
             renderer,
             snapshot,

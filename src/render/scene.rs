@@ -3,12 +3,14 @@
 //! the colours of [`palette`]. The ground with its grid, the arm from the URDF's visual
 //! primitives posed by FK, the obstacles' true shapes at the snapshot's time, the LiDAR returns,
 //! the free-space polytopes (translucent, with their edges), the planned segment, the executed
-//! end-effector path, the target and the temporary target.
+//! end-effector path, the target and the temporary target; on request (`--frame-map`) the world
+//! model's occupied cells and the boundary of unknown space near the arm ([`MapView`]).
 
 use nalgebra::{Point3, Vector3};
 
 use super::camera::Bounds;
 use super::mesh::{Mesh, Overlay, Rgba};
+use crate::perception::occupancy::{OccupancyMap, OCCUPIED};
 use crate::perception::Scan;
 use crate::planner::{Plan, Polytope};
 use crate::robot::{Chain, Iso, JointVector, Shape};
@@ -47,6 +49,11 @@ pub mod palette {
     pub const TARGET: Rgba = [0.85, 0.08, 0.12, 1.0];
     /// The temporary target p_temp (yellow).
     pub const TEMP_TARGET: Rgba = [0.98, 0.76, 0.06, 1.0];
+    /// Occupied cells of the world model (`--frame-map`): violet, apart from the obstacles'
+    /// orange they sit on.
+    pub const MAP_OCCUPIED: Rgba = [0.46, 0.24, 0.72, 1.0];
+    /// The boundary of unknown space near the arm (`--frame-map`): translucent teal.
+    pub const MAP_UNKNOWN: Rgba = [0.0, 0.60, 0.66, 0.45];
 }
 
 /// The ground reaches at least this far from the base in x and y [m].
@@ -70,6 +77,12 @@ pub const TARGET_RADIUS: f64 = 0.011;
 pub const TEMP_TARGET_RADIUS: f64 = 0.008;
 /// Opacity of the arm in the final frame of a run.
 pub const GHOST_ALPHA: f32 = 0.55;
+/// Side of an occupied cell's cube, in cells (a gap between neighbours shows the grid).
+pub const MAP_OCCUPIED_SIDE: f64 = 0.8;
+/// Side of a cube of the boundary of unknown space, in cells.
+pub const MAP_UNKNOWN_SIDE: f64 = 0.6;
+/// The boundary of unknown space is drawn within this of the box of the arm's body frames [m].
+pub const MAP_REACH: f64 = 0.15;
 /// Points per planned segment.
 const PLAN_SAMPLES: usize = 48;
 /// Room left around the arm's joints and the target when framing [m].
@@ -112,6 +125,89 @@ pub struct Snapshot {
     pub target: Vector3<f64>,
     /// The current plan's temporary target p_temp [m], when there is a plan.
     pub temp_target: Option<Vector3<f64>>,
+    /// The world model's cells to draw (`--frame-map`), when asked for and there is a map.
+    pub occupancy: Option<MapView>,
+}
+
+/// An occupied cell of a [`MapView`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapCell {
+    /// Centre of the cell [m].
+    pub center: Vector3<f64>,
+    /// Which of its six neighbours are occupied too (bit 2·axis: towards −axis, 2·axis + 1:
+    /// towards +axis): the faces between two cubes are left out, as the gap between them shows
+    /// little of them and most of a frame's cost is such small faces.
+    pub neighbours: u8,
+}
+
+/// What a frame shows of the world model's [`OccupancyMap`]: cell centres, copied out.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapView {
+    /// Cell side [m].
+    pub voxel: f64,
+    /// Every occupied cell of the grid.
+    pub occupied: Vec<MapCell>,
+    /// The boundary of unknown space near the arm: centres of the unknown cells next to free
+    /// ones ([`OccupancyMap::barrier`]) within [`MAP_REACH`] of the box of the body frames [m].
+    pub unknown: Vec<Vector3<f64>>,
+}
+
+impl MapView {
+    /// The cells of `map` read at time `t`, the boundary of unknown space around the arm at `q`.
+    pub fn of(map: &OccupancyMap, t: f64, chain: &Chain, q: &JointVector) -> MapView {
+        let [nx, ny, nz] = map.dims();
+        let occ = |c: usize| map.cell_state(c, t) == OCCUPIED;
+        let mut occupied = Vec::new();
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let c = (z * ny + y) * nx + x;
+                    if !occ(c) {
+                        continue;
+                    }
+                    let (sy, sz) = (nx, nx * ny);
+                    let around = [
+                        x > 0 && occ(c - 1),
+                        x + 1 < nx && occ(c + 1),
+                        y > 0 && occ(c - sy),
+                        y + 1 < ny && occ(c + sy),
+                        z > 0 && occ(c - sz),
+                        z + 1 < nz && occ(c + sz),
+                    ];
+                    let neighbours = (0..6).filter(|&k| around[k]).map(|k| 1u8 << k).sum();
+                    occupied.push(MapCell {
+                        center: map.center(c),
+                        neighbours,
+                    });
+                }
+            }
+        }
+        let fk = chain.fk(q);
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for b in &fk.bodies {
+            let p = b.translation.vector;
+            lo = lo.inf(&p);
+            hi = hi.sup(&p);
+        }
+        let grow = Vector3::repeat(MAP_REACH);
+        let (mut scratch, mut unknown) = (Vec::new(), Vec::new());
+        map.barrier(
+            &(lo - grow),
+            &(hi + grow),
+            t,
+            false,
+            &mut scratch,
+            &mut unknown,
+        );
+        MapView {
+            voxel: map.voxel(),
+            occupied,
+            unknown,
+        }
+    }
 }
 
 /// Obstacle parts of `world` at its current time.
@@ -165,6 +261,12 @@ impl Snapshot {
         self.polytopes = plan.polytope.iter().cloned().collect();
         self.planned = sample_segment(plan);
         self.temp_target = Some(plan.temp_target);
+        self
+    }
+
+    /// Adds the world model's cells (see [`MapView::of`]), read at time `t`.
+    pub fn with_map(mut self, map: &OccupancyMap, t: f64, chain: &Chain) -> Snapshot {
+        self.occupancy = Some(MapView::of(map, t, chain, &self.q));
         self
     }
 
@@ -368,7 +470,32 @@ pub fn build(snap: &Snapshot, chain: &Chain, height: u32) -> DrawList {
     for p in &snap.polytopes {
         add_polytope(&mut draw, p, face, edge, px);
     }
+    if let Some(m) = &snap.occupancy {
+        add_map(&mut draw, m);
+    }
     draw
+}
+
+/// The world model's cells: occupied ones as opaque cubes, the boundary of unknown space as
+/// smaller translucent ones (one merged mesh each with the rest of the frame).
+fn add_map(draw: &mut DrawList, m: &MapView) {
+    const VERTICES: usize = 24;
+    const INDICES: usize = 36;
+    draw.opaque.vertices.reserve(VERTICES * m.occupied.len());
+    draw.opaque.indices.reserve(INDICES * m.occupied.len());
+    for c in &m.occupied {
+        let half = 0.5 * MAP_OCCUPIED_SIDE * m.voxel;
+        draw.opaque
+            .add_cube(&c.center, half, c.neighbours, palette::MAP_OCCUPIED);
+    }
+    draw.translucent
+        .vertices
+        .reserve(VERTICES * m.unknown.len());
+    draw.translucent.indices.reserve(INDICES * m.unknown.len());
+    for c in &m.unknown {
+        draw.translucent
+            .add_cube(c, 0.5 * MAP_UNKNOWN_SIDE * m.voxel, 0, palette::MAP_UNKNOWN);
+    }
 }
 
 /// A point inside the arm's last body, just behind the flange face along the tool axis: where

@@ -67,6 +67,11 @@ pub struct StepView<'a> {
     pub plan: Option<&'a Plan>,
     /// The world at `t` (for drawing; observers never feed back into the loop).
     pub world: &'a World,
+    /// The world model's occupancy map (`map.enabled`), for drawing; `None` without it.
+    pub map: Option<&'a crate::perception::occupancy::OccupancyMap>,
+    /// The time to read `map` at: the latest scan's, at which perception read the barrier (free
+    /// cells where things move expire with time) [s].
+    pub map_t: f64,
     /// The run ends with this step.
     pub done: bool,
     /// The MPC step just taken (its QP, the applied solution, the diagnostics); `None` on the
@@ -260,6 +265,8 @@ impl<'a> Loop<'a> {
             scan: &self.sensing.front,
             plan: Some(self.planning.current()),
             world: &self.world,
+            map: self.perception.finder.world_model.as_ref().map(|w| &w.map),
+            map_t: self.sensing.front.time,
             done: false,
             mpc: Some(MpcStepView {
                 controller: &self.control.mpc,
@@ -332,6 +339,8 @@ impl<'a> Loop<'a> {
                     scan: &self.sensing.front,
                     plan: self.planning.plans.last(),
                     world: &self.world,
+                    map: self.perception.finder.world_model.as_ref().map(|w| &w.map),
+                    map_t: self.sensing.front.time,
                     done: true,
                     mpc: None,
                 });
