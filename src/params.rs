@@ -123,7 +123,8 @@ pub struct LidarParams {
     /// Whether rays stop at the arm's own bodies (the true collision shapes at the measured
     /// configuration), except the body the LiDAR rides on, whose surface it sits on looking
     /// out. A ray that hits the arm is a return like any other (perception tells them apart).
-    /// Off in the thesis preset, whose Algorithm 3.1 marches against the obstacles only.
+    /// Off by default and in the thesis preset, whose Algorithm 3.1 marches against the
+    /// obstacles only (on, the wrist LiDAR cannot see round the forearm: docs/experiments.md).
     pub self_occlusion: bool,
     /// σ of Gaussian range noise added to every return before quantisation [m] (0 = none);
     /// noisy readings are clamped to [d_res, range].
@@ -152,7 +153,7 @@ impl Default for LidarParams {
             xyz: [0.0; 3],
             rpy: [0.0; 3],
             frame: RayFrame::World,
-            self_occlusion: true,
+            self_occlusion: false,
             noise: 0.0,
             dropout: 0.0,
             latency: 0.0,
