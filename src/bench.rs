@@ -230,7 +230,8 @@ fn map_figure(o: &BenchOptions) -> Result<Figure> {
             lidar.scan(&s.world.geometry, &o, 0.01 * i as f64)
         })
         .collect();
-    let fresh = crate::perception::WorldModel::new(params, &[&s.params], &chain, &ws, &bodies, 0.05)?;
+    let fresh =
+        crate::perception::WorldModel::new(params, &[&s.params], &chain, &ws, &bodies, 0.05)?;
     let mut wm = fresh.clone();
     let (mut cloud, mut frontier) = (Vec::new(), Vec::new());
     let mut k = 0usize;

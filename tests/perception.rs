@@ -207,7 +207,9 @@ fn the_world_model_keeps_out_of_view_surfaces_and_clears_what_rays_show_free() {
     assert_eq!(wm.map.state_at(&surface, 0.1), OCCUPIED);
     let (mut cloud, mut frontier) = (Vec::new(), Vec::new());
     wm.map.barrier_all(0.1, &mut cloud, &mut frontier);
-    assert!(cloud.iter().any(|p| ((p - centre).norm() - 0.05).abs() < 0.02));
+    assert!(cloud
+        .iter()
+        .any(|p| ((p - centre).norm() - 0.05).abs() < 0.02));
 
     // The sphere has gone: rays through where it was clear it, scan after scan from places a
     // little apart (a scan repeated from the same place is one observation).

@@ -5,8 +5,8 @@
 pub mod closest;
 pub mod cluster;
 pub mod motion;
-pub mod ray_grid;
 pub mod occupancy;
+pub mod ray_grid;
 pub mod scan;
 pub mod self_filter;
 pub mod world_model;

@@ -399,7 +399,7 @@ impl OccupancyMap {
             // A cell free at the floor stays so (where nothing moves, its time is not needed);
             // an occupied cell is cleared only by rays that pass through where its return was:
             // a ray grazing the cell beside the surface says nothing about it.
-            if !(self.log_odds[idx] <= floor && !self.dynamic[idx])
+            if (self.log_odds[idx] > floor || self.dynamic[idx])
                 && self.stamp[idx] != self.scan_id
                 && (self.state[idx] != OCCUPIED || self.passes_point(idx, o, d, clear2))
             {

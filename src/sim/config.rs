@@ -300,9 +300,7 @@ impl RunConfig {
         for (i, l) in self.rig.iter().enumerate() {
             l.validate_as(&format!("rig.{i}"))?;
         }
-        if !self.lidar.world_aligned()
-            && self.perception.motion_lag > 0.0
-        {
+        if !self.lidar.world_aligned() && self.perception.motion_lag > 0.0 {
             let key = if self.lidar.frame == RayFrame::Link {
                 "lidar.frame"
             } else {
