@@ -16,6 +16,7 @@ SOURCES = {
     "lidar": ("src/params.rs", "LidarParams"),
     "planner": ("src/params.rs", "PlannerParams"),
     "perception": ("src/params.rs", "PerceptionParams"),
+    "map": ("src/params.rs", "MapParams"),
     "mpc": ("src/params.rs", "MpcParams"),
     "physics": ("src/world/physics.rs", "PhysicsParams"),
     "truth": ("src/world/truth.rs", "TruthParams"),

@@ -316,7 +316,8 @@ fn a_reconfiguration_frees_a_run_stuck_at_the_joint_limits() {
 /// static, the LiDAR's 1 cm quantisation hid the approach, and the box pushed into the flange
 /// (9–181 contact steps for 0.06–0.2 m/s). With the motion detection and escapes that grow
 /// from the current velocity, boxes from 3 to 20 cm/s pass without contact; without the
-/// detection the faster ones still hit.
+/// detection and without the world model (which keeps the cells the box filled until rays show
+/// them free, and then takes the box's trail as where it may be) the faster ones still hit.
 #[test]
 fn a_moving_box_is_outrun_at_several_speeds() {
     let base = Scenario::resolve("dynamic").unwrap();
@@ -336,10 +337,11 @@ fn a_moving_box_is_outrun_at_several_speeds() {
             (0, 0, 0)
         );
     }
-    // Without the detection the box at 12 cm/s reaches the flange.
+    // Without the detection and the map the box at 12 cm/s reaches the flange.
     let sc = Scenario::from_toml(&text.replace("speed = 0.06", "speed = 0.12"), "dynamic").unwrap();
     let mut cfg = RunConfig::default();
     cfg.set_pair("perception.motion_lag=0").unwrap();
+    cfg.set_pair("map.enabled=false").unwrap();
     let r = run(&sc, None, &cfg, &mut |_| true).unwrap();
     assert!(
         r.summary.collisions > 0,
