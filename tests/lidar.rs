@@ -367,9 +367,9 @@ fn a_ray_aimed_at_the_arm_stops_at_its_surface() {
     let p = LidarParams {
         link: LinkRef::Index(0),
         xyz: [0.2, 0.0, 0.07],
+        self_occlusion: true,
         ..LidarParams::default()
     };
-    assert!(p.self_occlusion, "on by default");
     let mut lidar = MountedLidar::new(&p, &chain, "lidar").unwrap();
     let scan = lidar.scan(&scene, &bodies, 0.0);
     let origin = Vector3::new(0.2, 0.0, 0.07);
@@ -424,7 +424,10 @@ fn a_ray_aimed_at_the_arm_stops_at_its_surface() {
 #[test]
 fn the_self_occluded_cast_equals_the_march_with_the_arm() {
     let chain = Chain::mycobot280();
-    let p = LidarParams::default();
+    let p = LidarParams {
+        self_occlusion: true,
+        ..LidarParams::default()
+    };
     let mut lidar = MountedLidar::new(&p, &chain, "lidar").unwrap();
     assert_eq!(lidar.mount().body, 6, "the end effector rides on body 6");
     let mut rng = common::rng(32);
