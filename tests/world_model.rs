@@ -44,3 +44,24 @@ fn a_body_driven_toward_unknown_space_stops_at_its_boundary() {
     );
     eprintln!("excursion with the map {far:.4} m, without {far_blind:.4} m");
 }
+
+/// Every held-out scene loads, with its random obstacles for a few seeds (each states the
+/// free space it guarantees around the arm at q_init when that is less than the default).
+#[test]
+fn the_held_out_scenes_load() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/heldout");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).expect("scenarios/heldout") {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let sc = Scenario::resolve(path.to_str().unwrap())
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            for seed in 0..5 {
+                sc.instantiate(Some(seed))
+                    .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", path.display()));
+            }
+            n += 1;
+        }
+    }
+    assert_eq!(n, 5);
+}
