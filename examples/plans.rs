@@ -10,7 +10,7 @@ fn main() {
         cfg.plant = PlantKind::Ideal;
     }
     let sc = Scenario::resolve(name).expect("scenario");
-    // Extra settings as in `twin --set`: TWIN_SET="planner.retrace=true perception.motion_lag=0.3".
+    // Extra settings as in `twin --set`: TWIN_SET="planner.retrace=true perception.memory_time=5".
     if let Ok(sets) = std::env::var("TWIN_SET") {
         for kv in sets.split_whitespace() {
             cfg.set_pair(kv).expect("a valid KEY=VALUE setting");

@@ -529,6 +529,13 @@ pub struct PerceptionParams {
     /// only decides which returns are each link's obstacle points (the nearest return overall
     /// is always one of them).
     pub kmeans_warm_iter: usize,
+    /// Keep returns of past scans this long for the closest-point search (0 = the thesis:
+    /// the current scan only); see `perception::memory` [s].
+    pub memory_time: f64,
+    /// Voxel edge of the return memory [m].
+    pub memory_voxel: f64,
+    /// The memory takes in a scan (and carves what it shows free) at most this often [s].
+    pub memory_period: f64,
     /// Moving-obstacle detection (`perception::motion`): compare each scan with the one this
     /// long before [s] (0 = off, the thesis' static world).
     pub motion_lag: f64,
@@ -546,6 +553,9 @@ impl Default for PerceptionParams {
             kmeans_max_iter: 50,
             kmeans_warm_start: false,
             kmeans_warm_iter: 0,
+            memory_time: 0.0,
+            memory_voxel: 0.015,
+            memory_period: 0.1,
             motion_lag: 0.0,
             motion_slack: 0.025,
             motion_min_returns: 3,
@@ -572,6 +582,15 @@ impl PerceptionParams {
                 format!("{v} must be a number ≥ 0 (> 0 for the voxel)"),
             )
         };
+        if !(self.memory_time.is_finite() && self.memory_time >= 0.0) {
+            return Err(bad("memory_time", self.memory_time));
+        }
+        if !(self.memory_voxel.is_finite() && self.memory_voxel > 0.0) {
+            return Err(bad("memory_voxel", self.memory_voxel));
+        }
+        if !(self.memory_period.is_finite() && self.memory_period >= 0.0) {
+            return Err(bad("memory_period", self.memory_period));
+        }
         if !(self.motion_lag.is_finite() && self.motion_lag >= 0.0) {
             return Err(bad("motion_lag", self.motion_lag));
         }
@@ -587,7 +606,8 @@ impl PerceptionParams {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapParams {
-    /// Use the world model (off = the thesis: the current scan only, unknown space is free).
+    /// Use the world model instead of the return memory (off: unknown space counts as free;
+    /// opt-in until it measures as well on held-out scenes, docs/experiments.md).
     pub enabled: bool,
     /// Cell side [m].
     pub voxel: f64,

@@ -269,8 +269,8 @@ fn run_config_set_reaches_nested_fields_and_names_errors() {
     assert_eq!(c.planner.d_security, 0.03);
     c.set("mpc.w", "[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]").unwrap();
     assert_eq!(c.mpc.w[5], 6.0);
-    c.set("perception.motion_lag", "0").unwrap();
-    assert_eq!(c.perception.motion_lag, 0.0);
+    c.set("perception.memory_time", "0").unwrap();
+    assert_eq!(c.perception.memory_time, 0.0);
     // Bare words are strings: names need no TOML quotes (quoted ones still work).
     c.set("planner.orient_toward", "target").unwrap();
     assert_eq!(c.planner.orient_toward, twin::params::OrientToward::Target);

@@ -797,6 +797,7 @@ fn lidar_settings_are_validated_by_key() {
     }
     let mut c = RunConfig::default();
     // A turning primary LiDAR is fine once nothing looks its rays up by world direction.
+    c.set("perception.memory_time", "0").unwrap();
     c.set("perception.motion_lag", "0").unwrap();
     c.set("lidar.frame", "link").unwrap();
     c.validate().unwrap();

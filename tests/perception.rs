@@ -223,6 +223,75 @@ fn the_world_model_keeps_out_of_view_surfaces_and_clears_what_rays_show_free() {
     assert!(k >= 4, "cleared after {k} scans");
 }
 
+/// The return memory keeps what went out of range, forgets what a later ray shows free, and
+/// forgets everything after `memory_time`.
+#[test]
+fn return_memory_keeps_out_of_view_returns_and_carves_free_space() {
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
+    let lidar_p = LidarParams::default();
+    let mut lidar = Lidar::new(&lidar_p).unwrap();
+    let params = PerceptionParams {
+        memory_time: 5.0,
+        memory_period: 0.0,
+        ..PerceptionParams::default()
+    };
+    let mut finder = ObstacleFinder::with_memory(params, &lidar_p).unwrap();
+    let centre = Vector3::new(0.2, 0.0, 0.2);
+    let with = SceneGeometry::new(&[Obstacle::sphere("s", centre, 0.05)], -10.0);
+    let without = SceneGeometry::new(&[], -10.0);
+    let a = Vector3::new(0.0, 0.0, 0.2);
+    let far = Vector3::new(-0.5, 0.0, 0.2); // 0.65 m from the sphere: beyond the 0.5 m range
+
+    let s1 = lidar.scan(&with, &a, 0.0);
+    assert!(s1.n_returns() > 20);
+    finder.cluster(&s1);
+    assert_eq!(finder.cloud().len(), s1.n_returns());
+
+    // Out of range: nothing returns, the remembered surface points stay.
+    let s2 = lidar.scan(&with, &far, 0.1);
+    assert_eq!(s2.n_returns(), 0);
+    finder.cluster(&s2);
+    assert!(!finder.cloud().is_empty());
+    for p in finder.cloud() {
+        assert!(
+            ((p - centre).norm() - 0.05).abs() < 0.02,
+            "{p:?} is not on the sphere"
+        );
+    }
+
+    // The sphere has gone: rays from A now pass where it was, so the memory forgets it.
+    let s3 = lidar.scan(&without, &a, 0.2);
+    finder.cluster(&s3);
+    assert!(
+        finder.cloud().is_empty(),
+        "{} points left",
+        finder.cloud().len()
+    );
+
+    // Expiry: remembered out of view, then older than memory_time.
+    finder.cluster(&lidar.scan(&with, &a, 1.0));
+    finder.cluster(&lidar.scan(&with, &far, 1.1));
+    assert!(!finder.cloud().is_empty());
+    finder.cluster(&lidar.scan(&with, &far, 7.0));
+    assert!(finder.cloud().is_empty());
+
+    // Bad settings are refused by name.
+    for (k, v) in [
+        ("memory_time", -1.0),
+        ("memory_voxel", 0.0),
+        ("memory_period", f64::NAN),
+    ] {
+        let mut p = PerceptionParams::default();
+        match k {
+            "memory_time" => p.memory_time = v,
+            "memory_voxel" => p.memory_voxel = v,
+            _ => p.memory_period = v,
+        }
+        let e = ObstacleFinder::new(p).unwrap_err().to_string();
+        assert!(e.contains(k), "{e}");
+    }
+}
+
 /// The blocked nearest-centroid pass labels every point with its nearest centroid, across block
 /// boundaries (64 points) and for clouds shorter than one block.
 #[test]
@@ -307,7 +376,7 @@ fn motion_detector_flags_what_moved_in_and_not_what_stayed() {
     };
     let origin = |t: f64| Vector3::new(0.0, 0.02 * t / 0.3, 0.2);
     let run = |moving: bool| {
-        let mut finder = ObstacleFinder::with_motion(params.clone(), &lidar_p).unwrap();
+        let mut finder = ObstacleFinder::with_memory(params.clone(), &lidar_p).unwrap();
         let mut lidar = Lidar::new(&lidar_p).unwrap();
         let mut last = Vec::new();
         for k in 0..=30 {
@@ -330,7 +399,7 @@ fn motion_detector_flags_what_moved_in_and_not_what_stayed() {
     }
     assert!(run(false).is_empty(), "static returns flagged");
     // Off by default, and bad settings are refused by name.
-    let finder = ObstacleFinder::with_motion(PerceptionParams::default(), &lidar_p).unwrap();
+    let finder = ObstacleFinder::with_memory(PerceptionParams::default(), &lidar_p).unwrap();
     assert!(finder.motion.is_none());
     for k in ["motion_lag", "motion_slack"] {
         let mut p = PerceptionParams::default();

@@ -4,15 +4,16 @@
 
 pub mod closest;
 pub mod cluster;
+pub mod memory;
 pub mod motion;
 pub mod occupancy;
-pub mod ray_grid;
 pub mod scan;
 pub mod self_filter;
 pub mod world_model;
 
 pub use closest::{closest_on_segment, closest_to_points, closest_to_segments, ObstaclePoints};
 pub use cluster::{Clusters, KMeans};
+pub use memory::ReturnMemory;
 pub use motion::MotionDetector;
 pub use occupancy::OccupancyMap;
 pub use scan::Scan;
@@ -63,18 +64,21 @@ impl Percept {
 /// closest return in each cluster.
 #[derive(Clone, Debug, Default)]
 pub struct ObstacleFinder {
-    /// The perception settings (`perception.*`: N_obs, k-means, motion detection).
+    /// The perception settings (`perception.*`: N_obs, memory, motion detection).
     pub params: PerceptionParams,
     kmeans: KMeans,
     cloud: Vec<Vector3<f64>>,
     frontier: Vec<Vector3<f64>>,
     /// The clusters of the last published cloud.
     pub clusters: Clusters,
+    /// Returns of past scans (when `params.memory_time` > 0 and a LiDAR grid was given).
+    pub memory: Option<ReturnMemory>,
+    last_memory_update: f64,
     /// The last clusters' centroids, the warm start of the next k-means.
     prev_centroids: Vec<Vector3<f64>>,
     /// Moving-obstacle detection (when `params.motion_lag` > 0 and a LiDAR grid was given).
     pub motion: Option<MotionDetector>,
-    /// The world model (`map.enabled`).
+    /// The world model (`map.enabled`): it replaces the return memory.
     pub world_model: Option<WorldModel>,
 }
 
@@ -84,14 +88,18 @@ impl ObstacleFinder {
         params.validate()?;
         Ok(ObstacleFinder {
             params,
+            last_memory_update: f64::NEG_INFINITY,
             ..ObstacleFinder::default()
         })
     }
 
-    /// [`ObstacleFinder::new`] with the moving-return detection for scans of `lidar` (active
-    /// when `params.motion_lag` > 0).
-    pub fn with_motion(params: PerceptionParams, lidar: &LidarParams) -> crate::Result<Self> {
+    /// [`ObstacleFinder::new`] with the return memory for scans of `lidar` (active when
+    /// `params.memory_time` > 0).
+    pub fn with_memory(params: PerceptionParams, lidar: &LidarParams) -> crate::Result<Self> {
         let mut f = ObstacleFinder::new(params)?;
+        if f.params.memory_time > 0.0 {
+            f.memory = Some(ReturnMemory::new(&f.params, lidar));
+        }
         f.motion = MotionDetector::new(&f.params, lidar);
         Ok(f)
     }
@@ -128,6 +136,13 @@ impl ObstacleFinder {
             if let Some(m) = &mut self.motion {
                 m.update(scan);
             }
+        }
+        if let (Some(m), None) = (&mut self.memory, &self.world_model) {
+            if scan.time - self.last_memory_update >= self.params.memory_period - 1e-9 {
+                m.update(scan);
+                self.last_memory_update = scan.time;
+            }
+            m.extend_unseen(scan, &mut self.cloud);
         }
         let p = &self.params;
         if p.kmeans_warm_start {

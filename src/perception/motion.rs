@@ -17,7 +17,7 @@ use std::collections::VecDeque;
 use nalgebra::Vector3;
 
 use super::closest::closest_on_segment;
-use super::ray_grid::RayGrid;
+use super::memory::RayGrid;
 use super::Scan;
 use crate::params::{LidarParams, PerceptionParams};
 use crate::robot::N_JOINTS;

@@ -41,7 +41,7 @@ pub enum Preset {
     Default,
     /// The thesis' printed parameters and choices and none of the twin's additions: the LiDAR
     /// every 0.5 s, dampers on the joint origins, the six joint-origin self-collision pairs,
-    /// eq. 3.15 as printed, no world model, no reconfiguration, no margins or headroom.
+    /// eq. 3.15 as printed, no return memory, no reconfiguration, no margins or headroom.
     Thesis,
 }
 
@@ -97,7 +97,7 @@ pub struct RunConfig {
     pub rig: Vec<LidarParams>,
     /// The local planner and the reconfiguration.
     pub planner: PlannerParams,
-    /// Clustering and the moving-obstacle detection.
+    /// Clustering, the return memory and the moving-obstacle detection.
     pub perception: PerceptionParams,
     /// The world model: the three-state voxel map.
     pub map: MapParams,
@@ -127,12 +127,11 @@ impl Default for RunConfig {
             controller_velocity_fraction: 0.97,
             controller_acceleration_fraction: 0.85,
             // Scan every control step (the thesis: every 0.5 s). Rays pass through the arm, as
-            // in the thesis: with them stopped at it (`lidar.self_occlusion`), the wrist LiDAR
-            // cannot see round the forearm, the upper arm's surroundings stay unknown and
-            // cluttered 0..20 fell from 18 to 5 successes (docs/experiments.md).
+            // in the thesis: with them stopped at it (`lidar.self_occlusion`) and the world
+            // model on, the wrist LiDAR cannot see round the forearm and cluttered 0..20 fell
+            // from 18 to 5 successes (docs/experiments.md).
             lidar: LidarParams {
                 period: 0.0,
-                self_occlusion: false,
                 ..thesis.lidar
             },
             planner: PlannerParams {
@@ -153,6 +152,9 @@ impl Default for RunConfig {
                 ..thesis.planner
             },
             perception: PerceptionParams {
+                // Returns remembered for 5 s: the wrist LiDAR loses sight of what the upper arm
+                // passes.
+                memory_time: 5.0,
                 // Online k-means: one Lloyd iteration per scan from the last centroids.
                 kmeans_warm_start: true,
                 kmeans_warm_iter: 1,
@@ -160,11 +162,9 @@ impl Default for RunConfig {
                 motion_lag: 0.3,
                 ..thesis.perception
             },
-            // The world model: unknown space is not free.
-            map: MapParams {
-                enabled: true,
-                ..thesis.map
-            },
+            // The world model (`map.enabled`) is opt-in: on the held-out scenes it lost both
+            // ways (792 of 1001 succeeded against 896, 33 runs with contact against 6;
+            // docs/experiments.md), the return memory above stays the default.
             mpc: MpcParams {
                 // Link bodies, not joint origins.
                 link_model: LinkModel::Segments,
@@ -300,7 +300,9 @@ impl RunConfig {
         for (i, l) in self.rig.iter().enumerate() {
             l.validate_as(&format!("rig.{i}"))?;
         }
-        if !self.lidar.world_aligned() && self.perception.motion_lag > 0.0 {
+        if !self.lidar.world_aligned()
+            && (self.perception.memory_time > 0.0 || self.perception.motion_lag > 0.0)
+        {
             let key = if self.lidar.frame == RayFrame::Link {
                 "lidar.frame"
             } else {
@@ -309,7 +311,7 @@ impl RunConfig {
             return Err(Error::invalid(
                 key,
                 "the primary LiDAR must keep the world-aligned ray grid (frame = world, rpy = 0) \
-                 while perception.motion_lag is on: it looks rays up \
+                 while perception.memory_time or perception.motion_lag is on: they look rays up \
                  by world direction (mount a turning LiDAR in rig)",
             ));
         }

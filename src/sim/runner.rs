@@ -586,7 +586,7 @@ impl Sensing {
     }
 }
 
-/// The perception stage: the clusters of the latest scan (with the world model and the
+/// The perception stage: the clusters of the latest scan (with the return memory and the
 /// moving-obstacle detection) and, each step, the obstacle points the MPC's dampers act on.
 struct Perception {
     finder: ObstacleFinder,
@@ -604,7 +604,7 @@ struct Perception {
 impl Perception {
     fn new(config: &RunConfig) -> Result<Self> {
         Ok(Perception {
-            finder: ObstacleFinder::with_motion(config.perception.clone(), &config.lidar)?,
+            finder: ObstacleFinder::with_memory(config.perception.clone(), &config.lidar)?,
             percept: Percept::default(),
             fresh: false,
             obs: ObstaclePoints::default(),
