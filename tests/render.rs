@@ -434,6 +434,8 @@ fn cli_frame_map_draws_the_world_model_and_needs_it() {
             "--size",
             "160x90",
             "--json",
+            "--set",
+            "map.enabled=true",
         ];
         if map {
             args.push("--frame-map");
@@ -444,8 +446,9 @@ fn cli_frame_map_draws_the_world_model_and_needs_it() {
     };
     assert_ne!(frame(false), frame(true), "--frame-map changes the frames");
     let _ = std::fs::remove_dir_all(&base);
-    // With the world model off there is nothing to draw: a bad flag, before any run.
-    let (code, out, err) = twin(&["--scenario", "sphere", "--preset", "thesis", "--frame-map"]);
+    // With the world model off (the default) there is nothing to draw: a bad flag, before any
+    // run.
+    let (code, out, err) = twin(&["--scenario", "sphere", "--frame-map"]);
     assert_eq!(code, 2, "{err}");
     assert!(
         err.contains("--frame-map") && err.contains("map.enabled") && err.lines().count() == 1,
