@@ -24,6 +24,35 @@ struct Cli {
     run: run_cli::RunArgs,
 }
 
+/// `println!` for the program's output: a reader that went away (a closed pipe: `twin … | head`)
+/// ends the program quietly with status 0, as Unix tools do, instead of the panic `println!`
+/// gives; any other write error is exit 3 with one line on stderr.
+macro_rules! outln {
+    ($($t:tt)*) => { $crate::emit(format_args!($($t)*), true) };
+}
+
+/// `print!` with [`outln!`]'s handling of a closed pipe.
+macro_rules! out {
+    ($($t:tt)*) => { $crate::emit(format_args!($($t)*), false) };
+}
+
+/// Writes `args` (and a newline) to stdout, see [`outln!`].
+fn emit(args: std::fmt::Arguments, newline: bool) {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    let r = o
+        .write_fmt(args)
+        .and_then(|_| if newline { o.write_all(b"\n") } else { Ok(()) })
+        .and_then(|_| o.flush());
+    if let Err(e) = r {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: writing to stdout: {e}");
+        std::process::exit(3);
+    }
+}
+
 mod run_cli;
 
 #[derive(Subcommand)]
@@ -171,7 +200,7 @@ fn run(cli: Cli) -> twin::Result<u8> {
 fn config(preset: Option<twin::sim::Preset>) -> twin::Result<()> {
     let c = twin::sim::RunConfig::preset(preset.unwrap_or_default());
     let text = toml::to_string_pretty(&c).map_err(|e| twin::Error::serialize("config", e))?;
-    print!("{text}");
+    out!("{text}");
     Ok(())
 }
 
@@ -190,9 +219,9 @@ fn print_report<T: serde::Serialize>(
 ) -> twin::Result<()> {
     if json {
         let text = serde_json::to_string(value).map_err(|e| twin::Error::serialize(what, e))?;
-        println!("{text}");
+        outln!("{text}");
     } else {
-        print!("{}", table());
+        out!("{}", table());
     }
     Ok(())
 }
@@ -211,10 +240,10 @@ fn report(out: &Path, json: bool) -> twin::Result<()> {
                 })
             })
             .collect();
-        println!("{}", serde_json::json!({ "figures": figs }));
+        outln!("{}", serde_json::json!({ "figures": figs }));
     } else {
         for w in &written {
-            println!("wrote {} ({}×{})", w.path.display(), w.size.0, w.size.1);
+            outln!("wrote {} ({}×{})", w.path.display(), w.size.0, w.size.1);
         }
     }
     Ok(())
@@ -229,16 +258,20 @@ fn fk(urdf: &Option<PathBuf>, json: bool, q: &[f64]) -> twin::Result<()> {
     let a = fk.ee_zyz();
     if json {
         let v = serde_json::json!({"position": [p.x, p.y, p.z], "zyz": [a.x, a.y, a.z]});
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!("end effector ({}, frame '{}')", chain.name, chain.ee_link);
-        println!(
+        outln!("end effector ({}, frame '{}')", chain.name, chain.ee_link);
+        outln!(
             "  position [m]   x {:+.6}  y {:+.6}  z {:+.6}",
-            p.x, p.y, p.z
+            p.x,
+            p.y,
+            p.z
         );
-        println!(
+        outln!(
             "  ZYZ [rad]    phi {:+.6} theta {:+.6} psi {:+.6}",
-            a.x, a.y, a.z
+            a.x,
+            a.y,
+            a.z
         );
     }
     Ok(())
@@ -262,9 +295,9 @@ fn check_scenario(name: &str, seed: Option<u64>, json: bool) -> twin::Result<()>
                 "moving": o.is_moving(),
             }))
             .collect::<Vec<_>>());
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "{}: valid ({}), seed {}, {} obstacles",
             scenario.name,
             scenario.source,
@@ -273,7 +306,7 @@ fn check_scenario(name: &str, seed: Option<u64>, json: bool) -> twin::Result<()>
         );
         for o in &world.obstacles {
             let p = o.pose.translation.vector;
-            println!(
+            outln!(
                 "  {:<10} at ({:+.4}, {:+.4}, {:+.4}) m, {} part(s){}",
                 o.name,
                 p.x,
@@ -295,10 +328,10 @@ fn list_scenarios(json: bool) {
         .collect();
     if json {
         let items: Vec<_> = list.iter().map(scenario_json).collect();
-        println!("{}", serde_json::json!({ "scenarios": items }));
+        outln!("{}", serde_json::json!({ "scenarios": items }));
     } else {
         for s in &list {
-            println!(
+            outln!(
                 "{:<10} {} ({} fixed + {} random obstacles)",
                 s.name,
                 s.description,

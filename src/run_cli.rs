@@ -287,20 +287,20 @@ fn print_run(
     exporter: Option<&QpExporter>,
 ) -> Result<()> {
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string(&result.summary).map_err(|e| Error::serialize("summary", e))?
         );
     } else {
-        print!("{}", result.summary.text());
-        println!(
+        out!("{}", result.summary.text());
+        outln!(
             "  wrote {}, {} and {}",
             out.join("summary.json").display(),
             out.join("trajectory.csv").display(),
             out.join("distances.csv").display()
         );
         if let (Some(ex), Some(dir)) = (exporter, &args.export_qp) {
-            println!("  wrote {} QPs into {}", ex.written(), dir.display());
+            outln!("  wrote {} QPs into {}", ex.written(), dir.display());
         }
     }
     Ok(())
@@ -350,12 +350,12 @@ pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
     })?;
     pb.finish_and_clear();
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string(&rep).map_err(|e| Error::serialize("report", e))?
         );
     } else {
-        print!("{}", rep.table());
+        out!("{}", rep.table());
     }
     Ok(if rep.failures.is_empty() { 0 } else { 1 })
 }

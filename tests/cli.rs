@@ -449,3 +449,24 @@ fn fk_at_the_zyz_singularity_gives_psi_zero() {
         assert!((r - fk.ee().rotation.matrix()).amax() < 1e-12, "{out}");
     }
 }
+
+/// Regression: `twin scenarios --json | head -c 10` panicked with "failed printing to stdout:
+/// Broken pipe" (exit 101). A reader that goes away ends the program quietly with status 0.
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    for args in [&["scenarios", "--json"][..], &["config"][..]] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_twin"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The pipe's reading end goes away before twin writes (`head` that has had enough):
+        // every write of twin's then fails with a broken pipe.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
