@@ -470,3 +470,34 @@ fn a_closed_pipe_ends_the_output_quietly() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// Regressions: `--seeds 0..18446744073709551615` panicked with a capacity overflow,
+/// `0..10000000000` tried to allocate 19 TB, `--jobs 100000` started 100 000 threads. Each is
+/// now a one-line error naming the flag, exit 2, at once.
+#[test]
+fn huge_seed_ranges_and_thread_counts_are_refused_by_name() {
+    for (args, flag) in [
+        (&["--seeds", "0..18446744073709551615"][..], "--seeds"),
+        (&["--seeds", "0..10000000000"][..], "--seeds"),
+        (&["--seeds", "0..2", "--jobs", "100000"][..], "--jobs"),
+    ] {
+        let mut all = vec!["validate", "--scenario", "circle"];
+        all.extend_from_slice(args);
+        let t0 = std::time::Instant::now();
+        let (code, out, err) = twin(&all);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains(flag) && err.lines().count() == 1,
+            "{args:?}: {err}"
+        );
+        assert!(out.is_empty());
+        assert!(
+            t0.elapsed().as_secs() < 20,
+            "{args:?} took {:?}",
+            t0.elapsed()
+        );
+    }
+    // A shard of a huge range is a range like any other.
+    let s = twin::sim::validate::shard(0..u64::MAX, (3, 100_000_000_000_000));
+    assert!((184_467..=184_468).contains(&(s.end - s.start)));
+}

@@ -21,6 +21,28 @@ pub fn parse_seeds(s: &str) -> Result<std::ops::Range<u64>> {
     Ok(a..b)
 }
 
+/// Refuses to run more than [`MAX_SEEDS`] seeds in one process (after `--shard`).
+pub fn check_seed_count(seeds: &std::ops::Range<u64>) -> Result<()> {
+    let n = seeds.end - seeds.start;
+    if n > MAX_SEEDS {
+        return Err(Error::invalid(
+            "--seeds",
+            format!(
+                "{}..{} is {n} seeds, more than {MAX_SEEDS} in one process (split it with --shard)",
+                seeds.start, seeds.end
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Most seeds one `twin validate` runs: at about a second a run, 10 M seeds are months of one
+/// machine (and every result is kept until the report); more is a typo or a job for `--shard`.
+pub const MAX_SEEDS: u64 = 10_000_000;
+
+/// Most threads `--jobs` may ask for.
+pub const MAX_JOBS: usize = 1024;
+
 /// `--shard I/N` (1-based I): the I-th of N contiguous parts of the seed range.
 pub fn parse_shard(s: &str) -> Result<(u64, u64)> {
     let bad = || Error::invalid("--shard", format!("'{s}' is not I/N with 1 ≤ I ≤ N"));
@@ -35,9 +57,10 @@ pub fn parse_shard(s: &str) -> Result<(u64, u64)> {
 
 /// The seeds of shard (i, n) of `range`.
 pub fn shard(range: std::ops::Range<u64>, (i, n): (u64, u64)) -> std::ops::Range<u64> {
-    let len = range.end - range.start;
-    let lo = range.start + len * (i - 1) / n;
-    let hi = range.start + len * i / n;
+    // In u128: len · i overflows u64 for ranges near the top of the seeds.
+    let len = (range.end - range.start) as u128;
+    let lo = range.start + (len * (i - 1) as u128 / n as u128) as u64;
+    let hi = range.start + (len * i as u128 / n as u128) as u64;
     lo..hi
 }
 
@@ -96,10 +119,18 @@ pub fn validate(
     let t0 = std::time::Instant::now();
     let mut cfg = config.clone();
     cfg.keep_rows = false;
+    check_seed_count(&seeds)?;
     let total = (seeds.end - seeds.start) as usize;
+    if jobs > MAX_JOBS {
+        return Err(Error::invalid(
+            "--jobs",
+            format!("{jobs} is more than {MAX_JOBS} threads"),
+        ));
+    }
     let done = std::sync::atomic::AtomicUsize::new(0);
+    // No more threads than runs.
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
+        .num_threads(jobs.clamp(1, total.max(1)))
         .build()
         .map_err(|e| Error::invalid("--jobs", e.to_string()))?;
     let results: Vec<(u64, Result<RunSummary>)> = pool.install(|| {
