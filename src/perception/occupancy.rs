@@ -146,9 +146,15 @@ impl OccupancyMap {
         self.n
     }
 
-    /// Lower corner of the grid [m].
-    pub fn lower(&self) -> Vector3<f64> {
-        self.lo
+    /// The cells of the box `lo`..`hi`, clipped to the grid: index ranges along x, y, z (empty
+    /// where the box misses the grid).
+    fn cell_range(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> [std::ops::Range<usize>; 3] {
+        let a = self.coords(lo);
+        let b = self.coords(hi);
+        [0, 1, 2].map(|i| {
+            let n = self.n[i] as i64;
+            (a[i].clamp(0, n) as usize)..((b[i] + 1).clamp(0, n) as usize)
+        })
     }
 
     /// Integer cell coordinates of `p` (may lie outside the grid).
@@ -179,12 +185,6 @@ impl OccupancyMap {
         let (nx, ny) = (self.n[0], self.n[1]);
         let (x, y, z) = (c % nx, (c / nx) % ny, c / (nx * ny));
         self.lo + Vector3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5) * self.h
-    }
-
-    /// Whether the last [`OccupancyMap::integrate`] updated cell `c`.
-    #[inline]
-    pub fn updated_by_last_scan(&self, c: usize) -> bool {
-        self.stamp[c] == self.scan_id
     }
 
     /// Whether motion has been seen somewhere (some free observations expire).
@@ -226,12 +226,10 @@ impl OccupancyMap {
         hi: &Vector3<f64>,
         inside: impl Fn(&Vector3<f64>) -> bool,
     ) {
-        let a = self.coords(lo).map(|v| v.max(0) as usize);
-        let b = self.coords(hi);
-        let b = [0, 1, 2].map(|i| (b[i].max(-1) + 1).min(self.n[i] as i64) as usize);
-        for z in a[2]..b[2] {
-            for y in a[1]..b[1] {
-                for x in a[0]..b[0] {
+        let [xs, ys, zs] = self.cell_range(lo, hi);
+        for z in zs {
+            for y in ys.clone() {
+                for x in xs.clone() {
                     let c = (z * self.n[1] + y) * self.n[0] + x;
                     let settled = self.log_odds[c] <= self.params.clamp_min && !self.dynamic[c];
                     if !settled && self.state[c] != OCCUPIED && inside(&self.center(c)) {
@@ -308,10 +306,9 @@ impl OccupancyMap {
         self.last_updates = 0;
         let t = scan.time as f32;
         let (hit, miss) = (self.params.hit, -self.params.miss);
-        let valid = |k: usize| ray_valid(scan, k);
         let self_hit = |k: usize| on_arm.get(k).copied().unwrap_or(false);
         for k in 0..scan.len() {
-            if !(scan.hit[k] && valid(k)) || self_hit(k) {
+            if !scan.is_return(k) || self_hit(k) {
                 continue;
             }
             let p = scan.points[k];
@@ -338,8 +335,8 @@ impl OccupancyMap {
             cache.hits.resize(n, false);
         }
         for k in 0..n {
-            if !valid(k) {
-                continue;
+            if !scan.is_valid(k) {
+                continue; // a lost reading says nothing
             }
             if cache.distances[k] == scan.distances[k] && cache.hits[k] == scan.hit[k] {
                 continue; // carved from (about) here already
@@ -446,15 +443,13 @@ impl OccupancyMap {
         occupied: &mut Vec<Vector3<f64>>,
         frontier: &mut Vec<Vector3<f64>>,
     ) {
-        let a = self.coords(lo).map(|v| v.max(0) as usize);
-        let b = self.coords(hi);
-        let b = [0, 1, 2].map(|i| (b[i].max(-1) + 1).min(self.n[i] as i64) as usize);
+        let [xs, ys, zs] = self.cell_range(lo, hi);
         let nb = neighbours(self.n);
         let n = self.n;
-        for z in a[2]..b[2] {
-            for y in a[1]..b[1] {
+        for z in zs {
+            for y in ys.clone() {
                 let row = (z * n[1] + y) * n[0];
-                for x in a[0]..b[0] {
+                for x in xs.clone() {
                     let c = row + x;
                     match self.cell_state(c, t) {
                         OCCUPIED => {
@@ -515,12 +510,6 @@ impl OccupancyMap {
             self.lo + Vector3::new(self.n[0] as f64, self.n[1] as f64, self.n[2] as f64) * self.h;
         self.barrier(&self.lo.clone(), &hi, t, false, occupied, frontier);
     }
-}
-
-/// Whether ray `k` of `scan` carries information (a dropped return carries none).
-#[inline]
-fn ray_valid(scan: &Scan, k: usize) -> bool {
-    scan.valid.get(k).copied().unwrap_or(true)
 }
 
 #[cfg(test)]

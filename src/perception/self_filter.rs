@@ -50,6 +50,16 @@ impl SelfFilter {
         })
     }
 
+    /// How far the shapes reach from their body frames, at most [m] (0.166 m for the
+    /// MyCobot280: a turn of a frame by θ moves no point of its shapes more than θ times this).
+    pub fn reach(&self) -> f64 {
+        self.arm
+            .shapes
+            .iter()
+            .map(|s| s.local.translation.length() + s.radius)
+            .fold(0.0, f64::max)
+    }
+
     /// Flags, per ray of `scan`, the returns within `pad` of the arm (`out[k]`); misses are
     /// never flagged.
     pub fn flag(&self, scan: &Scan, pad: f64, out: &mut Vec<bool>) {
@@ -95,5 +105,7 @@ mod tests {
         let mut flags = Vec::new();
         f.flag(&scan, 0.015, &mut flags);
         assert_eq!(flags, vec![true, false]);
+        // The shapes reach 10–20 cm from their frames (0.166 m: link 2's).
+        assert!((0.1..0.2).contains(&f.reach()), "{}", f.reach());
     }
 }

@@ -1,6 +1,8 @@
 //! The world model as perception runs it: the self-filter, then the occupancy map's update, per
-//! scan; and the map's barrier near the arm for the clustering (so the dampers, the polytope's
-//! check and the reconfiguration's routes all see the same map).
+//! scan; and the map's barrier near the arm: its occupied cells join the current returns in the
+//! cloud the dampers and the reconfiguration's routes see, its boundary of unknown space goes to
+//! the dampers with its own distances. (The planner's polytope still grows from the primary
+//! scan alone.)
 
 use nalgebra::Vector3;
 
@@ -43,9 +45,8 @@ impl WorldModel {
         params.validate()?;
         let mut filter = SelfFilter::new(chain)?;
         filter.set_bodies(bodies0);
-        let margin = prior_margin;
         let mut map = OccupancyMap::for_workspace(params, ws);
-        map.mark_prior(0.0, margin, |p, m| filter.near_arm(p, m));
+        map.mark_prior(0.0, prior_margin, |p, m| filter.near_arm(p, m));
         Ok(WorldModel {
             map,
             filter,
@@ -69,13 +70,15 @@ impl WorldModel {
         self.filter.set_bodies(bodies);
         let pad = self.self_padding(sensor);
         self.filter.flag(scan, pad, &mut self.on_arm);
-        // The arm's own volume, when it has moved by a quarter cell (or always where things
-        // move, to keep its time fresh).
+        // The arm's own volume, when a body has moved by a quarter cell (a turn moves a shape's
+        // point by at most the angle times the shapes' reach from their frames), or always
+        // where things move, to keep its time fresh.
         let h = 0.25 * self.map.voxel();
+        let reach = self.filter.reach();
         let moved_arm = self.marked.is_none_or(|m| {
             m.iter().zip(bodies).any(|(a, b)| {
                 (a.translation.vector - b.translation.vector).norm() > h
-                    || (a.rotation.matrix() - b.rotation.matrix()).amax() > h / 0.1
+                    || (a.rotation.matrix() - b.rotation.matrix()).amax() * reach > h
             })
         });
         if moved_arm || self.map.moving() {
@@ -108,12 +111,9 @@ impl WorldModel {
         frontier: &mut Vec<Vector3<f64>>,
     ) {
         cloud.extend(
-            scan.points
-                .iter()
-                .zip(&scan.hit)
-                .zip(&self.on_arm)
-                .filter(|((_, &h), &a)| h && !a)
-                .map(|((p, _), _)| *p),
+            (0..scan.len())
+                .filter(|&k| scan.is_return(k) && !self.on_arm[k])
+                .map(|k| scan.points[k]),
         );
         let (lo, hi) = body_box(bodies, self.map.params().reach);
         self.map.barrier(&lo, &hi, t, true, cloud, frontier);

@@ -570,14 +570,14 @@ impl Sensing {
     /// uses) first, then the rig's in the order of `rig`; a LiDAR none of whose scans has
     /// arrived yet gives an empty scan. Each scan carries its own origin, world directions
     /// and time taken.
-    #[allow(dead_code)] // for perception, which takes every scan; the tests use it until then
+    #[cfg(test)]
     fn scans(&self) -> impl Iterator<Item = &Scan> + '_ {
         std::iter::once(&self.front).chain(&self.rig)
     }
 
     /// The scans that reached the robot's side this step (after [`Sensing::publish`]), in the
     /// order of [`Sensing::scans`].
-    #[allow(dead_code)] // for perception, which takes every scan once; the tests use it until then
+    #[cfg(test)]
     fn arrived(&self) -> impl Iterator<Item = &Scan> + '_ {
         self.scans()
             .zip(&self.arrived)
