@@ -68,9 +68,8 @@ enum Command {
         /// Print JSON only: {"position":[x,y,z],"zyz":[phi,theta,psi]}.
         #[arg(long)]
         json: bool,
-        /// The six joint values Q1 … Q6 [rad].
-        #[arg(num_args = 6, value_names = ["Q1", "Q2", "Q3", "Q4", "Q5", "Q6"], allow_negative_numbers = true, required = true)]
-        q: Vec<f64>,
+        #[command(flatten)]
+        q: Joints,
     },
     /// List the built-in scenarios (one line each; --json for the full description).
     Scenarios {
@@ -79,7 +78,7 @@ enum Command {
         #[arg(long, value_name = "NAME|FILE")]
         check: Option<String>,
         /// Seed of the random obstacles for --check (default: the scenario's own).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         seed: Option<u64>,
         /// Print JSON only: {"scenarios": [{"name", "description", "q_init", "p_init", "target", …}]}.
         #[arg(long)]
@@ -97,10 +96,10 @@ enum Command {
         #[arg(long)]
         urdf: Option<PathBuf>,
         /// Joint grid step [rad].
-        #[arg(long, default_value_t = twin::robot::workspace::DEFAULT_WORKSPACE_STEP)]
+        #[arg(long, allow_hyphen_values = true, default_value_t = twin::robot::workspace::DEFAULT_WORKSPACE_STEP)]
         step: f64,
         /// Simplify the hull to the support vertices of this many directions (0 = keep all).
-        #[arg(long, default_value_t = twin::robot::workspace::DEFAULT_WORKSPACE_DIRECTIONS)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = twin::robot::workspace::DEFAULT_WORKSPACE_DIRECTIONS)]
         directions: usize,
         /// Output file (the project's copy lives in assets/workspace.json).
         #[arg(long)]
@@ -116,7 +115,7 @@ enum Command {
         #[arg(long, value_enum)]
         solver: Option<twin::control::SolverKind>,
         /// Only this horizon (1, 5 or 10 have thesis numbers; any M ≥ 1 runs).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         horizon: Option<usize>,
     },
     /// The performance figures: median, unit, goal and a baseline per kernel (docs/reference.md).
@@ -140,6 +139,39 @@ enum Command {
     },
 }
 
+/// The six joint values of `twin fk` [rad], each its own positional argument that takes a
+/// leading hyphen (`-1`, `-inf`), so that a value is never read as a flag and a bad one is
+/// named Q1 … Q6.
+#[derive(clap::Args)]
+struct Joints {
+    /// Joint 1 [rad].
+    #[arg(value_name = "Q1", allow_hyphen_values = true)]
+    q1: f64,
+    /// Joint 2 [rad].
+    #[arg(value_name = "Q2", allow_hyphen_values = true)]
+    q2: f64,
+    /// Joint 3 [rad].
+    #[arg(value_name = "Q3", allow_hyphen_values = true)]
+    q3: f64,
+    /// Joint 4 [rad].
+    #[arg(value_name = "Q4", allow_hyphen_values = true)]
+    q4: f64,
+    /// Joint 5 [rad].
+    #[arg(value_name = "Q5", allow_hyphen_values = true)]
+    q5: f64,
+    /// Joint 6 [rad].
+    #[arg(value_name = "Q6", allow_hyphen_values = true)]
+    q6: f64,
+}
+
+impl Joints {
+    /// Q1 … Q6 in order.
+    fn values(&self) -> [f64; 6] {
+        [self.q1, self.q2, self.q3, self.q4, self.q5, self.q6]
+    }
+}
+
+/// The chain of `--urdf FILE`, or the built-in MyCobot280.
 fn load_chain(path: &Option<PathBuf>) -> twin::Result<Chain> {
     match path {
         Some(p) => urdf::load_file(p),
@@ -147,6 +179,7 @@ fn load_chain(path: &Option<PathBuf>) -> twin::Result<Chain> {
     }
 }
 
+/// The JSON description of a scenario (`twin scenarios --json`).
 fn scenario_json(s: &Scenario) -> serde_json::Value {
     serde_json::json!({
         "name": s.name,
@@ -165,6 +198,7 @@ fn scenario_json(s: &Scenario) -> serde_json::Value {
     })
 }
 
+/// Runs the command; returns the exit status of a task (0 success, 1 failed).
 fn run(cli: Cli) -> twin::Result<u8> {
     let Some(command) = cli.command else {
         return run_cli::run_scenario(&cli.run);
@@ -174,7 +208,7 @@ fn run(cli: Cli) -> twin::Result<u8> {
         Command::Config { preset } => config(preset)?,
         Command::Bench { json, quick } => bench(json, quick)?,
         Command::Report { out, json } => report(&out, json)?,
-        Command::Fk { urdf, json, q } => fk(&urdf, json, &q)?,
+        Command::Fk { urdf, json, q } => fk(&urdf, json, &q.values())?,
         Command::Scenarios {
             check: Some(name),
             seed,
@@ -226,8 +260,11 @@ fn print_report<T: serde::Serialize>(
     Ok(())
 }
 
-/// `twin report --out DIR`.
+/// `twin report --out DIR`. An existing DIR is proved writable before the figures are drawn.
 fn report(out: &Path, json: bool) -> twin::Result<()> {
+    if out.is_dir() {
+        twin::sim::record::prepare_output_dir(out)?;
+    }
     let written = twin::report::report(out)?;
     if json {
         let figs: Vec<_> = written
@@ -249,10 +286,17 @@ fn report(out: &Path, json: bool) -> twin::Result<()> {
     Ok(())
 }
 
-/// `twin fk Q1 … Q6`.
+/// `twin fk Q1 … Q6`. A bad joint value is named by its argument, e.g. `Q3 (joint 3, NAME)`.
 fn fk(urdf: &Option<PathBuf>, json: bool, q: &[f64]) -> twin::Result<()> {
     let chain = load_chain(urdf)?;
-    chain.check_configuration(q)?;
+    chain.check_configuration(q).map_err(|e| match e {
+        twin::Error::JointValue {
+            joint,
+            name,
+            message,
+        } => twin::Error::invalid(format!("Q{joint} (joint {joint}, {name})"), message),
+        e => e,
+    })?;
     let fk = chain.fk(&JointVector::from_column_slice(q));
     let p = fk.ee_position();
     let a = fk.ee_zyz();
@@ -342,11 +386,24 @@ fn list_scenarios(json: bool) {
     }
 }
 
-/// `twin workspace --out FILE`.
+/// `twin workspace --out FILE`. The flags and FILE's folder are checked before the sampling;
+/// FILE is written atomically (a temporary file renamed into place).
 fn workspace(urdf: &Option<PathBuf>, step: f64, directions: usize, out: &Path) -> twin::Result<()> {
+    if (1..4).contains(&directions) {
+        return Err(twin::Error::invalid(
+            "--directions",
+            format!("{directions} must be 0 (keep every vertex) or at least 4"),
+        ));
+    }
     let chain = load_chain(urdf)?;
+    twin::sim::record::prepare_output_file(out)?;
     let t0 = std::time::Instant::now();
-    let full = Workspace::sample(&chain, step)?;
+    let full = Workspace::sample(&chain, step).map_err(|e| match e {
+        twin::Error::Invalid { what, message } if what == "workspace step" => {
+            twin::Error::invalid("--step", message)
+        }
+        e => e,
+    })?;
     let dt = t0.elapsed().as_secs_f64();
     eprintln!(
         "full hull: {} vertices, {} half-spaces",
@@ -359,7 +416,7 @@ fn workspace(urdf: &Option<PathBuf>, step: f64, directions: usize, out: &Path) -
         full
     };
     let text = serde_json::to_string(&ws).map_err(|e| twin::Error::serialize("workspace", e))?;
-    std::fs::write(out, text).map_err(|e| twin::Error::write(out, e))?;
+    twin::sim::record::write_file_atomic(out, text.as_bytes())?;
     eprintln!(
         "workspace: step {step} rad, {} configurations sampled in {dt:.2} s; {} vertices, {} half-spaces, inset {:.2} mm -> {}",
         ws.samples,
@@ -371,7 +428,7 @@ fn workspace(urdf: &Option<PathBuf>, step: f64, directions: usize, out: &Path) -
     Ok(())
 }
 
-/// `twin ik-bench`.
+/// `twin ik-bench` (`--horizon 0` is refused by name).
 fn ik_bench(
     json: bool,
     solver: Option<twin::control::SolverKind>,
@@ -403,18 +460,26 @@ fn ik_bench(
 }
 
 /// A command-line error of clap as one line, like every other error of `twin`: its first
-/// paragraph (the message and, for a bad enum value, the possible values), without the usage
-/// and the hint that follow.
+/// paragraph (the message and, for a bad enum value, the possible values) and its tips (a
+/// similar flag or subcommand), without the usage and the hint that follow.
 fn one_line(e: &clap::Error) -> String {
     let text = e.render().to_string();
-    let first: Vec<&str> = text
-        .lines()
-        .map(str::trim)
-        .take_while(|l| !l.is_empty())
-        .collect();
-    first.join(" ")
+    let mut parts: Vec<String> = Vec::new();
+    for (i, para) in text.split("\n\n").enumerate() {
+        let joined = para
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .collect::<Vec<_>>()
+            .join(" ");
+        if !joined.is_empty() && (i == 0 || joined.starts_with("tip:")) {
+            parts.push(joined);
+        }
+    }
+    parts.join("; ")
 }
 
+/// Parses the command line, runs it and maps the outcome to the exit status.
 fn main() -> ExitCode {
     // Mesa's Vulkan device-select layer prints "XDG_RUNTIME_DIR is invalid" twice per instance on
     // a headless machine, and selects nothing the renderer needs: silence it. Set here, before

@@ -10,7 +10,7 @@ use twin::params::LinkModel;
 use twin::render::frames::FrameOptions;
 use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
 use twin::sim::qp_export::QpExporter;
-use twin::sim::record::{write_distances, write_summary, write_trajectory};
+use twin::sim::record::{prepare_output_dir, write_run};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
 use twin::sim::{run, PlantKind, Preset, RunConfig, RunResult};
 use twin::world::Scenario;
@@ -33,21 +33,21 @@ pub struct RunFlags {
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
     /// MPC horizon M [default: the preset's, 5].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub horizon: Option<usize>,
     /// LiDAR refresh period τ_Li [s], or `step` (or 0) to scan every control step [default: the
     /// preset's: step, or 0.5 with `--preset thesis`].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub lidar_period: Option<String>,
     /// Obstacle dampers on `joint-origins` (the thesis' link points) or `segments` (link bodies)
     /// [default: the preset's: segments, or joint-origins with `--preset thesis`].
     #[arg(long, value_enum)]
     pub link_model: Option<LinkModel>,
     /// Goal tolerance [m] [default: the preset's, 0.01].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub goal_tolerance: Option<f64>,
     /// Time limit [s] (default: the scenario's).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub time_limit: Option<f64>,
     /// Set any run setting, KEY=VALUE with a dotted key and a TOML value or a bare word
     /// (repeatable), e.g. `--set planner.d_security=0.03 --set planner.orient_toward=target`
@@ -82,16 +82,28 @@ impl RunFlags {
             c.mpc.link_model = m;
         }
         if let Some(g) = self.goal_tolerance {
-            c.goal_tolerance = g;
+            c.goal_tolerance = positive_flag("--goal-tolerance", g, "m")?;
         }
         if let Some(t) = self.time_limit {
-            c.time_limit = Some(t);
+            c.time_limit = Some(positive_flag("--time-limit", t, "s")?);
         }
         for kv in &self.set {
             c.set_pair(kv)?;
         }
         c.validate()?;
         Ok(c)
+    }
+}
+
+/// The value `v` of `flag`, which must be a positive finite number of `unit`.
+fn positive_flag(flag: &str, v: f64, unit: &str) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(
+            flag,
+            format!("{v} must be a positive number [{unit}]"),
+        ))
     }
 }
 
@@ -116,13 +128,13 @@ pub struct RunArgs {
     #[arg(long, value_name = "NAME|FILE")]
     pub scenario: Option<String>,
     /// Seed of the random obstacles (default: the scenario's own).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Write rendered PNG frames into DIR (frame_00000.png, …, and final.png of the whole run).
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
     /// Control steps between two frames of --frames.
-    #[arg(long, value_name = "N", default_value_t = twin::render::frames::DEFAULT_EVERY)]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, default_value_t = twin::render::frames::DEFAULT_EVERY)]
     pub frame_every: usize,
     /// Frames of --frames also draw the world model: its occupied cells (violet cubes) and the
     /// boundary of unknown space near the arm (translucent teal). Needs the world model (on by
@@ -130,7 +142,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub frame_map: bool,
     /// Frame size in pixels, WIDTHxHEIGHT.
-    #[arg(long, value_name = "WxH", default_value = "1280x720")]
+    #[arg(
+        long,
+        value_name = "WxH",
+        allow_hyphen_values = true,
+        default_value = "1280x720"
+    )]
     pub size: String,
     /// Camera of the frames: iso, top, side, or an eye EX,EY,EZ[:TX,TY,TZ] looking at a target [m].
     #[arg(
@@ -152,15 +169,26 @@ pub struct RunArgs {
     #[arg(long, value_name = "DIR")]
     pub export_qp: Option<PathBuf>,
     /// With --export-qp: only every K-th control step.
-    #[arg(long, value_name = "K", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "K",
+        allow_negative_numbers = true,
+        default_value_t = 1
+    )]
     pub export_qp_every: usize,
     /// With --export-qp: at most N files (20–60 kB each at M = 5).
-    #[arg(long, value_name = "N", default_value_t = 1000)]
+    #[arg(
+        long,
+        value_name = "N",
+        allow_negative_numbers = true,
+        default_value_t = 1000
+    )]
     pub export_qp_max: usize,
     #[command(flatten)]
     pub flags: RunFlags,
 }
 
+/// A progress bar of `total` steps on stderr, labelled `what`.
 fn bar(total: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::stderr());
     if let Ok(style) =
@@ -186,11 +214,13 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         .clone()
         .or_else(|| args.frames.clone())
         .unwrap_or_else(|| PathBuf::from("out"));
-    let mut recorder = frame_recorder(args, &config)?;
-    let pb = bar(
-        (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
-        &scenario.name,
-    );
+    // The frame flags and the adapter are checked before any folder is created; then every
+    // output folder is created and proved writable before the run, so that a bad one fails at
+    // once.
+    let mut recorder = match frame_options(args, &config)? {
+        Some(options) => Some(FrameRecorder::start(options)?),
+        None => None,
+    };
     let mut exporter = match &args.export_qp {
         Some(dir) => Some(QpExporter::new(
             dir,
@@ -199,6 +229,11 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         )?),
         None => None,
     };
+    prepare_output_dir(&out)?;
+    let pb = bar(
+        (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
+        &scenario.name,
+    );
     let mut export_err: Option<Error> = None;
     let result = run(&scenario, args.seed, &config, &mut |v| {
         if v.k % 25 == 0 {
@@ -239,10 +274,10 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     Ok(if result.summary.success { 0 } else { 1 })
 }
 
-/// The frame recorder of `--frames`, started (None without it). The frame flags are checked
-/// whether or not --frames is given; the adapter is only created with --frames, and before the
-/// run, so a machine without one fails at once.
-fn frame_recorder(args: &RunArgs, config: &RunConfig) -> Result<Option<FrameRecorder>> {
+/// What `--frames` asks for (None without it). The frame flags are checked whether or not
+/// --frames is given; the recorder (its folder and adapter) is started from them before the
+/// run, so a bad folder or a machine without an adapter fails at once.
+fn frame_options(args: &RunArgs, config: &RunConfig) -> Result<Option<FrameOptions>> {
     let (width, height) = parse_size(&args.size)?;
     if args.frame_every == 0 {
         return Err(Error::invalid("--frame-every", "0 must be at least 1"));
@@ -253,30 +288,32 @@ fn frame_recorder(args: &RunArgs, config: &RunConfig) -> Result<Option<FrameReco
             "the world model is off (map.enabled = false, as with --preset thesis): add --set map.enabled=true",
         ));
     }
-    Ok(match &args.frames {
-        Some(dir) => Some(FrameRecorder::start(FrameOptions {
-            dir: dir.clone(),
-            every: args.frame_every,
-            width,
-            height,
-            camera: args.camera.clone(),
-            map: args.frame_map,
-        })?),
-        None => None,
-    })
+    Ok(args.frames.as_ref().map(|dir| FrameOptions {
+        dir: dir.clone(),
+        every: args.frame_every,
+        width,
+        height,
+        camera: args.camera.clone(),
+        map: args.frame_map,
+    }))
 }
 
-/// `summary.json`, `trajectory.csv` and `distances.csv` of a finished run into `out`.
+/// `summary.json`, `trajectory.csv` and `distances.csv` of a finished run into `out`, all or
+/// none ([`write_run`]).
 fn write_outputs(out: &Path, result: &RunResult) -> Result<()> {
-    write_summary(out, &result.summary)?;
-    write_trajectory(out, &result.rows)?;
     let names: Vec<String> = result
         .world
         .obstacles
         .iter()
         .map(|o| o.name.clone())
         .collect();
-    write_distances(out, &names, &result.truth_steps)
+    write_run(
+        out,
+        &result.summary,
+        &result.rows,
+        &names,
+        &result.truth_steps,
+    )
 }
 
 /// The summary on stdout: JSON alone with --json, else the text and what was written.
@@ -313,13 +350,13 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "NAME|FILE")]
     pub scenario: String,
     /// Seed range A..B (B exclusive).
-    #[arg(long, value_name = "A..B")]
+    #[arg(long, value_name = "A..B", allow_hyphen_values = true)]
     pub seeds: String,
     /// Parallel runs (default: the number of cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub jobs: Option<usize>,
     /// Run only shard I of N of the seed range (1-based), for a cluster's job array.
-    #[arg(long, value_name = "I/N")]
+    #[arg(long, value_name = "I/N", allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// Print JSON only.
     #[arg(long)]
@@ -328,6 +365,7 @@ pub struct ValidateArgs {
     pub flags: RunFlags,
 }
 
+/// Runs `twin validate`; returns the exit status (0 every seed succeeded, 1 some failed).
 pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
     let scenario = Scenario::resolve(&args.scenario)?;
     let config = args.flags.config()?;

@@ -151,14 +151,15 @@ pub struct FrameRecorder {
 }
 
 impl FrameRecorder {
-    /// Creates the frames folder and the renderer (failing here, before any run, when there is
-    /// no adapter) and starts the worker thread.
+    /// Creates the renderer, then the frames folder, proved writable (failing here, before any
+    /// run, when there is no adapter, with nothing written, or when the folder cannot be
+    /// written), and starts the worker thread.
     pub fn start(options: FrameOptions) -> Result<FrameRecorder> {
         if options.every == 0 {
             return Err(Error::invalid("--frame-every", "0 must be at least 1"));
         }
         let mut renderer = Renderer::new(options.width, options.height)?;
-        std::fs::create_dir_all(&options.dir).map_err(|e| Error::write(&options.dir, e))?;
+        crate::sim::record::prepare_output_dir(&options.dir)?;
         let (tx, rx) = sync_channel::<Job>(QUEUE_FRAMES);
         let spec = options.camera.clone();
         let worker = std::thread::Builder::new()

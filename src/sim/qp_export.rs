@@ -171,12 +171,13 @@ fn io_err(path: &Path, source: std::io::Error) -> Error {
 }
 
 impl QpExporter {
-    /// An exporter into `dir` (created); `every` ≥ 1.
+    /// An exporter into `dir` (created and proved writable, so that a bad folder fails before
+    /// the run); `every` ≥ 1.
     pub fn new(dir: &Path, every: usize, max: usize) -> Result<QpExporter> {
         if every == 0 {
             return Err(Error::invalid("--export-qp-every", "0 must be at least 1"));
         }
-        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+        super::record::prepare_output_dir(dir)?;
         Ok(QpExporter {
             dir: dir.to_path_buf(),
             every,

@@ -1,5 +1,8 @@
 //! What a run did: `summary.json`, `trajectory.csv` (one row per control step, every column named
 //! in the header) and `distances.csv`; docs/reference.md describes each field and column.
+//! Every file is written atomically (a temporary `.NAME.tmp` in the same folder, then a rename),
+//! and a run's three together ([`write_run`]); [`prepare_output_dir`] proves an output folder
+//! writable before a run.
 
 use std::io::Write;
 use std::path::Path;
@@ -388,20 +391,191 @@ fn io_err(path: &Path, source: std::io::Error) -> Error {
     Error::write(path, source)
 }
 
-/// Writes `summary.json` into `dir` (created if needed).
-pub fn write_summary(dir: &Path, s: &RunSummary) -> Result<()> {
+/// Creates the output folder `dir` (and its parents) and proves it writable by creating and
+/// deleting a probe file in it, so that a folder that cannot take a run's output is refused
+/// before the run. Fails with "cannot write DIR: reason" ([`Error::Write`]).
+pub fn prepare_output_dir(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(io_err(
+            dir,
+            std::io::Error::other("it is a file, not a folder"),
+        ));
+    }
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    let path = dir.join("summary.json");
-    let text = serde_json::to_string_pretty(s).map_err(|e| Error::serialize("summary", e))?;
-    std::fs::write(&path, text + "\n").map_err(|e| io_err(&path, e))
+    let probe = dir.join(format!(".twin-write-probe-{}", std::process::id()));
+    let written = std::fs::write(&probe, b"probe");
+    let removed = std::fs::remove_file(&probe);
+    written.and(removed).map_err(|e| io_err(dir, e))
 }
 
-/// Writes `trajectory.csv` into `dir`.
+/// Proves that the file `path` can be written later: its folder is created and writable (an
+/// error names the folder) and `path` is not a folder. The probe is the temporary name
+/// [`write_file_atomic`] will use, so a name too long for the file system fails here too.
+/// `path` itself is not touched.
+pub fn prepare_output_file(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(io_err(
+            path,
+            std::io::Error::other("it is a folder, not a file"),
+        ));
+    }
+    let (dir, tmp) = temp_of(path)?;
+    prepare_output_dir(&dir)?;
+    let written = std::fs::write(&tmp, b"probe");
+    let removed = std::fs::remove_file(&tmp);
+    written.and(removed).map_err(|e| io_err(path, e))
+}
+
+/// The folder of `path` ("." for a bare name) and the temporary file `.NAME.tmp` beside it.
+fn temp_of(path: &Path) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| io_err(path, std::io::Error::other("it names no file")))?;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let mut tmp = std::ffi::OsString::from(".");
+    tmp.push(name);
+    tmp.push(".tmp");
+    let tmp = dir.join(tmp);
+    Ok((dir, tmp))
+}
+
+/// What writes one record file's content.
+type Fill<'a> = Box<dyn FnOnce(&mut dyn Write) -> std::io::Result<()> + 'a>;
+
+/// A file written under its temporary name, waiting to be renamed into place.
+struct Staged {
+    tmp: std::path::PathBuf,
+    target: std::path::PathBuf,
+}
+
+/// Writes a file's content with `fill` to the temporary name of `target` (`.NAME.tmp` in the
+/// same folder); an error names `target` and leaves no temporary behind.
+fn stage(
+    target: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<Staged> {
+    let (_, tmp) = temp_of(target)?;
+    let written = std::fs::File::create(&tmp).and_then(|f| {
+        let mut w = std::io::BufWriter::new(f);
+        fill(&mut w)?;
+        w.flush()
+    });
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io_err(target, e));
+    }
+    Ok(Staged {
+        tmp,
+        target: target.to_path_buf(),
+    })
+}
+
+/// Renames staged files into place, in order (the last one marks a whole set, e.g.
+/// `summary.json`). First every target is checked not to be a folder, so the common failures
+/// leave every old file untouched; on any failure the temporaries are removed, and when some
+/// files were already replaced, the last target is removed too, so that the folder no longer
+/// claims a whole set.
+fn commit(staged: Vec<Staged>) -> Result<()> {
+    let cleanup = |from: usize| {
+        for s in &staged[from..] {
+            let _ = std::fs::remove_file(&s.tmp);
+        }
+    };
+    if let Some(s) = staged.iter().find(|s| s.target.is_dir()) {
+        let target = s.target.clone();
+        cleanup(0);
+        return Err(io_err(
+            &target,
+            std::io::Error::other("it is a folder, not a file"),
+        ));
+    }
+    for (i, s) in staged.iter().enumerate() {
+        if let Err(e) = std::fs::rename(&s.tmp, &s.target) {
+            cleanup(i);
+            if i > 0 {
+                if let Some(last) = staged.last() {
+                    let _ = std::fs::remove_file(&last.target);
+                }
+            }
+            return Err(io_err(&s.target, e));
+        }
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically: to `.NAME.tmp` beside it, then renamed into place, so
+/// that `path` holds either its old content or the whole new one.
+pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    commit(vec![stage(path, |w| w.write_all(bytes))?])
+}
+
+/// The text of `summary.json`.
+fn summary_text(s: &RunSummary) -> Result<String> {
+    let text = serde_json::to_string_pretty(s).map_err(|e| Error::serialize("summary", e))?;
+    Ok(text + "\n")
+}
+
+/// Writes `summary.json` into `dir` (created if needed), atomically (see [`write_run`]).
+pub fn write_summary(dir: &Path, s: &RunSummary) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let text = summary_text(s)?;
+    commit(vec![stage(&dir.join("summary.json"), |w| {
+        w.write_all(text.as_bytes())
+    })?])
+}
+
+/// Writes `trajectory.csv` into `dir` (created if needed), atomically.
 pub fn write_trajectory(dir: &Path, rows: &[StepRow]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    let path = dir.join("trajectory.csv");
-    let f = std::fs::File::create(&path).map_err(|e| io_err(&path, e))?;
-    let mut w = std::io::BufWriter::new(f);
+    commit(vec![stage(&dir.join("trajectory.csv"), |w| {
+        trajectory_csv(w, rows)
+    })?])
+}
+
+/// Writes the records of a run into `dir` (created if needed): `trajectory.csv`,
+/// `distances.csv` and `summary.json`, each first to a temporary `.NAME.tmp` in `dir`; only when
+/// all three are written are they renamed into place, `summary.json` last, so that its presence
+/// marks a whole run. On a failure the temporaries are removed and the old files are left as
+/// they were, except when a rename fails after another succeeded (the checks before make that
+/// very unlikely): then the old `summary.json` is removed too, so that the folder does not
+/// claim a run it does not hold whole.
+pub fn write_run(
+    dir: &Path,
+    summary: &RunSummary,
+    rows: &[StepRow],
+    names: &[String],
+    steps: &[TruthStep],
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let text = summary_text(summary)?;
+    let mut staged = Vec::with_capacity(3);
+    let files: [(&str, Fill); 3] = [
+        ("trajectory.csv", Box::new(|w| trajectory_csv(w, rows))),
+        (
+            "distances.csv",
+            Box::new(|w| distances_csv(w, names, steps)),
+        ),
+        ("summary.json", Box::new(|w| w.write_all(text.as_bytes()))),
+    ];
+    for (name, fill) in files {
+        match stage(&dir.join(name), fill) {
+            Ok(s) => staged.push(s),
+            Err(e) => {
+                for s in &staged {
+                    let _ = std::fs::remove_file(&s.tmp);
+                }
+                return Err(e);
+            }
+        }
+    }
+    commit(staged)
+}
+
+/// The content of `trajectory.csv`: the header, then one line per row.
+fn trajectory_csv(w: &mut dyn Write, rows: &[StepRow]) -> std::io::Result<()> {
     let mut header = vec!["t_s".to_string()];
     for name in ["q", "qd", "qdd"] {
         for j in 1..=6 {
@@ -424,8 +598,7 @@ pub fn write_trajectory(dir: &Path, rows: &[StepRow]) -> Result<()> {
         ]
         .map(String::from),
     );
-    let e = |r: std::io::Result<()>| r.map_err(|x| io_err(&path, x));
-    e(writeln!(w, "{}", header.join(",")))?;
+    writeln!(w, "{}", header.join(","))?;
     for r in rows {
         let mut line = format!("{:.4}", r.t);
         for v in
@@ -453,9 +626,9 @@ pub fn write_trajectory(dir: &Path, rows: &[StepRow]) -> Result<()> {
             r.fallback as u8,
             fin(r.d_security_m)
         ));
-        e(writeln!(w, "{line}"))?;
+        writeln!(w, "{line}")?;
     }
-    e(w.flush())
+    Ok(())
 }
 
 /// Name of arm body `b` in `distances.csv` (0 = `base`, 1…6 = `link1` … `link6`).
@@ -492,17 +665,21 @@ pub fn distances_header(names: &[String]) -> Vec<String> {
     h
 }
 
-/// Writes `distances.csv` into `dir`: per step, the true distance of every arm body to every
-/// obstacle (`names`, in the scenario's order) and to the ground, and between every pair of
-/// non-adjacent bodies [m]; negative is penetration. Pairs farther apart than the truth's
-/// `exact_within` (0.1 m) carry a lower bound, never below `exact_within`.
+/// Writes `distances.csv` into `dir` (created if needed), atomically: per step, the true
+/// distance of every arm body to every obstacle (`names`, in the scenario's order) and to the
+/// ground, and between every pair of non-adjacent bodies [m]; negative is penetration. Pairs
+/// farther apart than the truth's `exact_within` (0.1 m) carry a lower bound, never below
+/// `exact_within`.
 pub fn write_distances(dir: &Path, names: &[String], steps: &[TruthStep]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    let path = dir.join("distances.csv");
-    let f = std::fs::File::create(&path).map_err(|e| io_err(&path, e))?;
-    let mut w = std::io::BufWriter::new(f);
-    let e = |r: std::io::Result<()>| r.map_err(|x| io_err(&path, x));
-    e(writeln!(w, "{}", distances_header(names).join(",")))?;
+    commit(vec![stage(&dir.join("distances.csv"), |w| {
+        distances_csv(w, names, steps)
+    })?])
+}
+
+/// The content of `distances.csv` (see [`write_distances`]).
+fn distances_csv(w: &mut dyn Write, names: &[String], steps: &[TruthStep]) -> std::io::Result<()> {
+    writeln!(w, "{}", distances_header(names).join(","))?;
     let fin = |v: f64| {
         if v.is_finite() {
             format!(",{v:.5}")
@@ -526,7 +703,7 @@ pub fn write_distances(dir: &Path, names: &[String], steps: &[TruthStep]) -> Res
                 line.push_str(&fin(st.self_bodies[a][b]));
             }
         }
-        e(writeln!(w, "{line}"))?;
+        writeln!(w, "{line}")?;
     }
-    e(w.flush())
+    Ok(())
 }
