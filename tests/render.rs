@@ -75,12 +75,44 @@ fn is_arm(px: [u8; 4]) -> bool {
     mx - mn <= 8
 }
 
+/// `is_arm`, which the tests read frames with, tells the arm from the rest of a rendered frame:
+/// the pixels of the arm's bodies (each collision primitive's centre, inside the body, and the
+/// flange) are arm grey under the lighting they get; the background, the ground, the obstacle
+/// and the target are not.
 #[test]
-fn palette_background_and_ground_are_not_arm_grey() {
-    for c in [palette::BACKGROUND, palette::GROUND] {
-        let px = c.map(|v| (v * 255.0) as u8);
-        assert!(!is_arm(px), "{c:?} reads as an arm grey");
+fn is_arm_tells_the_arm_from_the_rest_of_a_frame() {
+    let mut r = renderer(640, 360);
+    let snap = Snapshot {
+        target: Vector3::new(0.12, 0.14, 0.36),
+        ..known_scene()
+    };
+    let cam = r.camera_for(&snap, &CameraSpec::default());
+    let frame = r.render_with(&snap, &cam).unwrap();
+    let chain = Chain::mycobot280();
+    let fk = chain.fk(&snap.q);
+    let mut arm = vec![ee_probe_point(&chain, &snap.q, 0.006)];
+    for (b, body) in chain.bodies.iter().enumerate().skip(1) {
+        for c in &body.collisions {
+            arm.push((fk.bodies[b] * c.pose).translation.vector);
+        }
     }
+    for p in &arm {
+        let px = at(&frame, &cam, p);
+        assert!(is_arm(px), "arm point {p:?} shows {px:?}");
+    }
+    let bg = frame.pixel(2, 2).unwrap();
+    let ground = at(&frame, &cam, &Vector3::new(0.175, 0.075, snap.ground_z));
+    let obstacle = at(&frame, &cam, &Vector3::from(OBSTACLE_CENTER));
+    let target = at(&frame, &cam, &snap.target);
+    for (what, px) in [
+        ("background", bg),
+        ("ground", ground),
+        ("obstacle", obstacle),
+        ("target", target),
+    ] {
+        assert!(!is_arm(px), "the {what} reads as arm grey: {px:?}");
+    }
+    assert!(is_obstacle(obstacle) && is_lit(target, palette::TARGET));
 }
 
 #[test]
@@ -225,7 +257,8 @@ fn cli_writes_frames_and_final_png() {
         "side",
         "--json",
     ]);
-    assert!(code == 0 || code == 1, "{err}");
+    // 0.3 s is too short to reach the target: the run fails, exit 1.
+    assert_eq!(code, 1, "{err}");
     let first = image::open(dir.join("frame_00000.png")).expect("first frame");
     assert_eq!((first.width(), first.height()), (160, 90));
     let last = image::open(dir.join("final.png")).expect("final frame");
@@ -441,7 +474,8 @@ fn cli_frame_map_draws_the_world_model_and_needs_it() {
             args.push("--frame-map");
         }
         let (code, _, err) = twin(&args);
-        assert!(code == 0 || code == 1, "{err}");
+        // 0.2 s is too short to reach the target: the run fails, exit 1.
+        assert_eq!(code, 1, "{err}");
         std::fs::read(dir.join("frame_00001.png")).expect("second frame")
     };
     assert_ne!(frame(false), frame(true), "--frame-map changes the frames");
@@ -455,4 +489,357 @@ fn cli_frame_map_draws_the_world_model_and_needs_it() {
         "{err}"
     );
     assert!(out.is_empty());
+}
+
+/// Frames at 720 rows, where the overlays have their nominal sizes (a LiDAR return 5 px wide,
+/// the plan and the path 3 px, polytope edges 1.25 px).
+const OVERLAY_SIZE: (u32, u32) = (960, 720);
+
+/// A palette colour as the 8-bit image stores it (overlays are not lit).
+fn rgb8(c: [f32; 4]) -> [i32; 3] {
+    [c[0], c[1], c[2]].map(|v| (v * 255.0).round() as i32)
+}
+
+/// Whether `px` is `want` to within 2 levels per channel.
+fn same(px: [u8; 4], want: [i32; 3]) -> bool {
+    (0..3).all(|k| (px[k] as i32 - want[k]).abs() <= 2)
+}
+
+/// Whether `px` is lit palette colour `c`: its hue, scaled by a shade in [0.3, 1.1].
+fn is_lit(px: [u8; 4], c: [f32; 4]) -> bool {
+    let v = [px[0], px[1], px[2]].map(|v| v as f32 / 255.0);
+    let k = (0..3)
+        .max_by(|&a, &b| c[a].total_cmp(&c[b]))
+        .expect("three channels");
+    let shade = v[k] / c[k];
+    (0.3..=1.1).contains(&shade) && (0..3).all(|i| (v[i] - c[i] * shade).abs() < 0.05)
+}
+
+/// The pixel that world point `p` projects to through `cam`.
+fn at(frame: &Frame, cam: &twin::render::Camera, p: &Vector3<f64>) -> [u8; 4] {
+    let (x, y, _) = cam
+        .project(p, frame.width, frame.height)
+        .expect("in front of the camera");
+    frame
+        .pixel(x.floor() as u32, y.floor() as u32)
+        .unwrap_or_else(|| panic!("{p:?} projects to ({x:.1}, {y:.1}), outside the frame"))
+}
+
+/// Writes `frame` as `name` into the folder `TWIN_RENDER_DUMP` names, when it is set (to look).
+fn dump(frame: &Frame, name: &str) {
+    if let Some(dir) = std::env::var_os("TWIN_RENDER_DUMP") {
+        frame
+            .write_png(&std::path::Path::new(&dir).join(name))
+            .unwrap();
+    }
+}
+
+/// Points in the open space above and beside the known scene's arm, where only the background
+/// or the ground lies behind (checked in each test on the frame without the overlay).
+const FREE_A: [f64; 3] = [0.12, 0.14, 0.36];
+const FREE_B: [f64; 3] = [-0.14, -0.02, 0.40];
+
+/// The LiDAR returns, the planned segment and the executed path: each drawn alone into the
+/// known scene, the pixel a known point of it projects to takes its palette colour exactly (the
+/// overlays are not lit), and without it that pixel is something else.
+#[test]
+fn returns_plan_and_path_are_drawn_where_they_project() {
+    let mut r = renderer(OVERLAY_SIZE.0, OVERLAY_SIZE.1);
+    let base = known_scene();
+    let cam = r.camera_for(&base, &CameraSpec::default());
+    let plain = r.render_with(&base, &cam).unwrap();
+    let (a, b) = (Vector3::from(FREE_A), Vector3::from(FREE_B));
+    let mid = (a + b) / 2.0;
+    let cases: [(&str, Snapshot, Vector3<f64>, [f32; 4]); 3] = [
+        (
+            "returns",
+            Snapshot {
+                returns: vec![a, b],
+                ..base.clone()
+            },
+            a,
+            palette::LIDAR,
+        ),
+        (
+            "plan",
+            Snapshot {
+                planned: vec![a, b],
+                ..base.clone()
+            },
+            mid,
+            palette::PLAN,
+        ),
+        (
+            "path",
+            Snapshot {
+                path: vec![a, mid, b],
+                ..base.clone()
+            },
+            (a + mid) / 2.0,
+            palette::PATH,
+        ),
+    ];
+    for (what, snap, p, colour) in cases {
+        assert_eq!(r.camera_for(&snap, &CameraSpec::default()), cam);
+        let f = r.render_with(&snap, &cam).unwrap();
+        dump(&f, &format!("overlay_{}.png", what.replace(' ', "_")));
+        let want = rgb8(colour);
+        let (with, without) = (at(&f, &cam, &p), at(&plain, &cam, &p));
+        assert!(
+            same(with, want),
+            "{what}: {with:?} at its point, not its colour {want:?}"
+        );
+        assert!(!same(without, want), "{what}: {without:?} without it");
+        assert!(
+            !is_arm(without) && !is_obstacle(without),
+            "{what}: {without:?}"
+        );
+        // Drawn at the point, not everywhere.
+        let changed = f
+            .rgba
+            .chunks(4)
+            .zip(plain.rgba.chunks(4))
+            .filter(|(x, y)| x != y)
+            .count();
+        assert!(
+            changed > 0 && changed < 5000,
+            "{what}: {changed} pixels changed"
+        );
+    }
+}
+
+/// A box of half extents `h` about `c`, as a polytope (8 vertices, 12 triangles).
+fn box_polytope(c: Vector3<f64>, h: Vector3<f64>) -> twin::planner::Polytope {
+    let vertices: Vec<Vector3<f64>> = (0..8)
+        .map(|i| {
+            let s = |bit: usize| if i & (1 << bit) != 0 { 1.0 } else { -1.0 };
+            c + Vector3::new(s(0) * h.x, s(1) * h.y, s(2) * h.z)
+        })
+        .collect();
+    // Two triangles per face: the faces x = ±, y = ±, z = ± (corner indices by their bits).
+    let mut triangles = Vec::new();
+    for axis in 0..3 {
+        for side in [0, 1] {
+            let corners: Vec<u32> = (0..8u32)
+                .filter(|i| ((i >> axis) & 1) as usize == side)
+                .collect();
+            // Corners of a face in bit order: 0, 1, 3, 2 go round it.
+            let [p, q, r, s] = [corners[0], corners[1], corners[3], corners[2]];
+            triangles.push([p, q, r]);
+            triangles.push([p, r, s]);
+        }
+    }
+    twin::planner::Polytope {
+        vertices,
+        triangles,
+        center: c,
+        ..Default::default()
+    }
+}
+
+/// The free-space polytope: its faces tint what lies behind them with the polytope's green at
+/// its opacity (one face crossed, lit by some shade), and its edges blend the edge colour over
+/// the face at a fraction the line covers the pixel; without them the pixels are untouched.
+#[test]
+fn the_polytope_tints_what_is_behind_it_and_draws_its_edges() {
+    let mut r = renderer(OVERLAY_SIZE.0, OVERLAY_SIZE.1);
+    let base = known_scene();
+    let cam = r.camera_for(&base, &CameraSpec::default());
+    let chain = Chain::mycobot280();
+    let (c, h) = (Vector3::from(FREE_A), Vector3::new(0.03, 0.03, 0.02));
+    let snap = Snapshot {
+        polytopes: vec![box_polytope(c, h)],
+        ..base.clone()
+    };
+    let plain = r.render_with(&base, &cam).unwrap();
+    let with = r.render_with(&snap, &cam).unwrap();
+    dump(&with, "overlay_polytope.png");
+    // Faces only: the draw list without the edges' overlay.
+    let mut faces = twin::render::scene::build(&snap, &chain, OVERLAY_SIZE.1);
+    faces
+        .overlay
+        .vertices
+        .retain(|v| v.color != palette::POLYTOPE_EDGE);
+    let faces = r.render(&faces, &cam).unwrap();
+    // The middle of the top face (seen from above): one face between the eye and the ground.
+    let top = c + Vector3::new(0.0, 0.0, h.z);
+    let (under, tinted) = (at(&plain, &cam, &top), at(&faces, &cam, &top));
+    assert_eq!(tinted, at(&with, &cam, &top), "no edge there");
+    let p = palette::POLYTOPE;
+    let a = p[3];
+    // tinted = a·shade·P + (1 − a)·under, channel by channel, for one shade.
+    let shade = (tinted[1] as f32 / 255.0 - (1.0 - a) * under[1] as f32 / 255.0) / (a * p[1]);
+    assert!(
+        (0.3..=1.1).contains(&shade),
+        "shade {shade}: {tinted:?} over {under:?}"
+    );
+    for k in 0..3 {
+        let want = (a * shade * p[k] + (1.0 - a) * under[k] as f32 / 255.0) * 255.0;
+        assert!(
+            (tinted[k] as f32 - want).abs() <= 2.5,
+            "channel {k}: {tinted:?}, want {want} (over {under:?}, shade {shade})"
+        );
+    }
+    // An edge: the middle of the top face's edge towards −y (its near side from the camera).
+    let edge = c + Vector3::new(0.0, -h.y, h.z);
+    let (x, y, _) = cam.project(&edge, with.width, with.height).unwrap();
+    let e = rgb8(palette::POLYTOPE_EDGE);
+    let alpha = palette::POLYTOPE_EDGE[3];
+    // The pixels about the edge's middle: each is the face-only pixel moved towards the edge
+    // colour by the share f of it the line covers (f ≤ the edge's opacity); the best covered
+    // one is moved by at least a sample's share.
+    let mut best = 0.0f32;
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            let (px, py) = (
+                (x.floor() as i32 + dx) as u32,
+                (y.floor() as i32 + dy) as u32,
+            );
+            let (w, u) = (with.pixel(px, py).unwrap(), faces.pixel(px, py).unwrap());
+            let k = (0..3).max_by_key(|&k| (e[k] - u[k] as i32).abs()).unwrap();
+            let f = (w[k] as f32 - u[k] as f32) / (e[k] as f32 - u[k] as f32);
+            assert!(f > -0.02 && f <= alpha + 0.02, "({px}, {py}): f {f}");
+            for c in 0..3 {
+                let want = u[c] as f32 + f * (e[c] - u[c] as i32) as f32;
+                assert!(
+                    (w[c] as f32 - want).abs() <= 2.5,
+                    "({px}, {py}) channel {c}: {w:?} is not {u:?} moved towards {e:?}"
+                );
+            }
+            best = best.max(f);
+        }
+    }
+    assert!(
+        best >= 0.25 * alpha - 0.02,
+        "the edge covers {best} of its pixels"
+    );
+}
+
+/// The target and the temporary target: lit spheres of their colours where they are (the known
+/// scene's target is hidden behind the arm, the temporary one absent: there the pixels are the
+/// background's).
+#[test]
+fn the_target_and_the_temporary_target_are_drawn_where_they_are() {
+    let mut r = renderer(OVERLAY_SIZE.0, OVERLAY_SIZE.1);
+    let base = known_scene();
+    let cam = r.camera_for(&base, &CameraSpec::default());
+    let (a, b) = (Vector3::from(FREE_A), Vector3::from(FREE_B));
+    // The target at A (the camera stays: the one of the known scene).
+    let moved = Snapshot {
+        target: a,
+        temp_target: Some(b),
+        ..base.clone()
+    };
+    let f = r.render_with(&moved, &cam).unwrap();
+    dump(&f, "overlay_targets.png");
+    let plain = r.render_with(&base, &cam).unwrap();
+    for (what, p, c) in [
+        ("target", a, palette::TARGET),
+        ("temporary target", b, palette::TEMP_TARGET),
+    ] {
+        let (with, without) = (at(&f, &cam, &p), at(&plain, &cam, &p));
+        assert!(is_lit(with, c), "{what}: {with:?} is not {c:?} lit");
+        assert!(!is_lit(without, c), "{what}: {without:?} without it");
+    }
+    // A temporary target on the target is not drawn.
+    let on_target = Snapshot {
+        temp_target: Some(base.target),
+        ..base.clone()
+    };
+    assert!(r.render_with(&on_target, &cam).unwrap() == plain);
+}
+
+/// A cylinder obstacle is drawn: the pixel of its centre has the obstacle colour.
+#[test]
+fn a_cylinder_obstacle_is_drawn_in_the_obstacle_colour() {
+    let mut r = renderer(640, 360);
+    let c = Vector3::new(0.05, 0.22, 0.08);
+    let mut snap = known_scene();
+    snap.obstacles.push(PlacedPrimitive {
+        pose: Iso::from_parts(
+            nalgebra::Translation3::from(c),
+            nalgebra::Rotation3::from_euler_angles(0.4, 0.2, 0.0),
+        ),
+        primitive: Primitive::Cylinder {
+            radius: 0.03,
+            half_length: 0.06,
+        },
+    });
+    let cam = r.camera_for(&snap, &CameraSpec::default());
+    let f = r.render_with(&snap, &cam).unwrap();
+    dump(&f, "cylinder.png");
+    let px = at(&f, &cam, &c);
+    assert!(is_obstacle(px), "cylinder centre shows {px:?}");
+    // Its ends too: points 5 cm along the axis either side of the centre.
+    let axis = nalgebra::Rotation3::from_euler_angles(0.4, 0.2, 0.0) * Vector3::z();
+    for s in [-1.0, 1.0] {
+        let px = at(&f, &cam, &(c + axis * (0.05 * s)));
+        assert!(is_obstacle(px), "{s}: {px:?}");
+    }
+    let without = r.render_with(&known_scene(), &cam).unwrap();
+    assert!(!is_obstacle(at(&without, &cam, &c)));
+}
+
+/// The final frame of a run (`final.png`): `final_snapshot` holds every polytope of the run as
+/// the map, the whole path and the arm where it stopped, and draws the arm as a ghost: where
+/// one of its surfaces lies in front of the ground, the pixel is the opaque arm's colour blended
+/// at `GHOST_ALPHA` over what the frame shows there without the arm.
+#[test]
+fn the_final_frame_draws_the_arm_as_a_ghost() {
+    use twin::render::frames::final_snapshot;
+    use twin::render::scene::GHOST_ALPHA;
+    let chain = Chain::mycobot280();
+    let scenario = twin::world::Scenario::resolve("sphere").unwrap();
+    let config = twin::sim::RunConfig {
+        plant: twin::sim::PlantKind::Ideal,
+        time_limit: Some(0.5),
+        ..twin::sim::RunConfig::default()
+    };
+    let (mut path, mut last) = (Vec::new(), JointVector::zeros());
+    let result = twin::sim::run(&scenario, None, &config, &mut |v| {
+        path.push(chain.fk(v.q).ee_position());
+        last = *v.q;
+        true
+    })
+    .unwrap();
+    let snap = final_snapshot(&result, &last, &path);
+    assert!(snap.map, "the final frame draws the run's map");
+    let plans_with_polytopes = result.plans.iter().filter(|p| p.polytope.is_some());
+    assert!(snap.polytopes.len() == plans_with_polytopes.count() && !snap.polytopes.is_empty());
+    assert_eq!((snap.q, &snap.path), (last, &path));
+    assert_eq!(snap.t, result.summary.sim_time_s);
+    // The ghost alone (no map, no path over it), the same state with the arm solid, and with
+    // the arm turned away (what is behind it).
+    let ghost = Snapshot {
+        polytopes: Vec::new(),
+        path: Vec::new(),
+        ..snap.clone()
+    };
+    let solid = Snapshot {
+        map: false,
+        ..ghost.clone()
+    };
+    let mut away = ghost.clone();
+    away.q[0] += std::f64::consts::PI;
+    let mut r = renderer(640, 360);
+    let cam = r.camera_for(&solid, &CameraSpec::default());
+    let [g, s, a] = [&ghost, &solid, &away].map(|x| r.render_with(x, &cam).unwrap());
+    dump(&g, "ghost.png");
+    let probe = ee_probe_point(&chain, &ghost.q, 0.006);
+    let (pg, ps, pa) = (
+        at(&g, &cam, &probe),
+        at(&s, &cam, &probe),
+        at(&a, &cam, &probe),
+    );
+    assert!(is_arm(ps), "the solid arm at the probe: {ps:?}");
+    assert!(!is_arm(pa), "behind the arm: {pa:?}");
+    for k in 0..3 {
+        let want = GHOST_ALPHA * ps[k] as f32 + (1.0 - GHOST_ALPHA) * pa[k] as f32;
+        assert!(
+            (pg[k] as f32 - want).abs() <= 3.0,
+            "ghost {pg:?} is not {GHOST_ALPHA} of the arm {ps:?} over {pa:?}"
+        );
+    }
+    // Nothing but the arm changes.
+    assert!(g != s && a != s);
 }

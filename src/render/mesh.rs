@@ -313,10 +313,13 @@ impl Overlay {
             color,
         };
         // The shader offsets each vertex to the left of the direction pos → other, so the far
-        // end's vertices (whose direction is reversed) take the opposite side.
+        // end's vertices (whose direction is reversed) take the opposite side: a0 and b0 lie on
+        // one side of the line, a1 and b1 on the other. The two triangles share the diagonal
+        // a0–b1 (a0, a1, b0 with a0, b0, b1 overlapped on one side and left the other side
+        // bare, a bow tie half the width in the middle).
         let (a0, a1) = (v(a, b, 1.0), v(a, b, -1.0));
         let (b0, b1) = (v(b, a, -1.0), v(b, a, 1.0));
-        self.vertices.extend_from_slice(&[a0, a1, b0, a0, b0, b1]);
+        self.vertices.extend_from_slice(&[a0, a1, b1, a0, b1, b0]);
     }
 
     /// A polyline through `points`, with round joins (a dot at every inner vertex).
