@@ -197,21 +197,27 @@ fn cli_bad_input_exits_2() {
     }
 }
 
+/// `twin validate --json` reports what the seeds' single runs did: the counts are the runs'
+/// verdicts counted, the failures are the failed seeds in order with their own reasons, the
+/// smallest clearance is the smallest of the runs', the seeds are the range asked for, and the
+/// timings are finite and ordered. The scenario (tests/fixtures/mixed_verdicts.toml) gives
+/// both verdicts among seeds 0..6, so that a count that ignored either would show.
 #[test]
 fn cli_validate_reports_json() {
+    let scenario = common::fixture("mixed_verdicts.toml");
+    let sc = scenario.to_str().unwrap();
     let (code, out, err) = twin(&[
         "validate",
         "--scenario",
-        "circle",
+        sc,
         "--seeds",
-        "0..2",
+        "0..6",
         "--plant",
         "ideal",
         "--jobs",
         "2",
         "--json",
     ]);
-    assert!(code == 0 || code == 1, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON");
     for k in [
         "runs",
@@ -227,7 +233,76 @@ fn cli_validate_reports_json() {
     ] {
         assert!(v.get(k).is_some(), "field {k}");
     }
-    assert_eq!(v["runs"], 2);
+    assert_eq!(v["scenario"], "mixed_verdicts");
+    assert_eq!(v["seeds"], serde_json::json!([0, 6]));
+    assert_eq!(v["runs"], 6);
+    // Each seed on its own, through the same binary and flags.
+    let dir = std::env::temp_dir().join(format!("twin-validate-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let runs: Vec<serde_json::Value> = (0..6)
+        .map(|seed| {
+            let s = seed.to_string();
+            let (code, out, err) = twin(&[
+                "--scenario",
+                sc,
+                "--seed",
+                &s,
+                "--plant",
+                "ideal",
+                "--out",
+                d,
+                "--json",
+            ]);
+            let r: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON");
+            assert_eq!(code, if r["success"] == true { 0 } else { 1 }, "{err}");
+            assert_eq!(r["seed"], seed);
+            r
+        })
+        .collect();
+    let _ = std::fs::remove_dir_all(&dir);
+    let count = |k: &str| runs.iter().filter(|r| r[k] == true).count();
+    let sum = |k: &str| runs.iter().map(|r| r[k].as_u64().unwrap()).sum::<u64>();
+    let succeeded = count("success");
+    assert!(
+        succeeded > 0 && succeeded < 6,
+        "both verdicts among the seeds ({succeeded} of 6 succeeded): re-pick the fixture's time limit"
+    );
+    assert_eq!(v["succeeded"], succeeded);
+    assert_eq!(v["reached"], count("reached_target"));
+    assert_eq!(v["returned"], count("returned_home"));
+    for k in [
+        "collisions",
+        "self_collisions",
+        "limit_violations",
+        "qp_failures",
+    ] {
+        assert_eq!(v[k], sum(k), "{k}");
+    }
+    let failed: Vec<serde_json::Value> = runs
+        .iter()
+        .filter(|r| r["success"] == false)
+        .map(|r| serde_json::json!({"seed": r["seed"], "reason": r["failure"]}))
+        .collect();
+    assert_eq!(&failed, v["failures"].as_array().unwrap());
+    assert_eq!(code, 1, "a seed failed: {err}");
+    let min = runs
+        .iter()
+        .map(|r| r["min_clearance_m"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(v["min_clearance_m"].as_f64().unwrap(), min);
+    assert!(min > 0.0 && min < 0.5, "{min}");
+    let t = &v["mpc_step_us"];
+    let (med, p99, max) = (
+        t["median"].as_f64().unwrap(),
+        t["p99"].as_f64().unwrap(),
+        t["max"].as_f64().unwrap(),
+    );
+    assert!(
+        med > 0.0 && med <= p99 && p99 <= max && max.is_finite(),
+        "{t}"
+    );
+    let wall = v["wall_time_s"].as_f64().unwrap();
+    assert!(wall > 0.0 && wall.is_finite(), "{wall}");
 }
 
 /// `cluttered` over seeds 0..9 (the loop is chaotic: which seeds get stuck changes with any

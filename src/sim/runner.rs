@@ -1052,10 +1052,11 @@ impl Mission {
         progress
     }
 
-    /// The time limit was reached with the end effector at `p_ee`.
+    /// The time limit was reached with the end effector at `p_ee`. The limit is printed as
+    /// given (`{:?}`: 20.0, 4.5, 0.05), not rounded to one decimal (0.05 read "0.1 s").
     fn time_out(&mut self, p_ee: &Vector3<f64>) {
         self.failure = Some(format!(
-            "time limit of {:.1} s reached at {:.3} m from the {}",
+            "time limit of {:?} s reached at {:.3} m from the {}",
             self.time_limit,
             (p_ee - self.goal()).norm(),
             self.goal_name()
