@@ -873,3 +873,167 @@ fn an_imperfect_rig_runs_and_repeats_with_the_seed() {
     assert_ne!(lost_a, lost_c, "another seed, other lost readings");
     assert_eq!(a.summary.config.rig.len(), 1, "summary.json keeps the rig");
 }
+
+/// Where the ray `o + t·d` (t ≥ 0, `d` a unit vector) first enters `p`, in the primitive's own
+/// frame, worked out in closed form (not by Parry): a quadratic for the sphere, the slabs of the
+/// box, the quadratic of the mantle and the planes of the caps of the cylinder (axis z). The
+/// origin is outside.
+fn closed_form_entry(p: &Primitive, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<f64> {
+    let ahead = |t: f64| (t >= 0.0).then_some(t);
+    match p {
+        Primitive::Sphere { radius } => {
+            let b = o.dot(d);
+            let disc = b * b - (o.norm_squared() - radius * radius);
+            (disc >= 0.0).then(|| -b - disc.sqrt()).and_then(ahead)
+        }
+        Primitive::Box { half_extents: h } => {
+            let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+            for i in 0..3 {
+                if d[i] == 0.0 {
+                    if o[i].abs() > h[i] {
+                        return None;
+                    }
+                    continue;
+                }
+                let (a, b) = ((-h[i] - o[i]) / d[i], (h[i] - o[i]) / d[i]);
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
+            }
+            (t0 <= t1).then_some(t0).and_then(ahead)
+        }
+        Primitive::Cylinder {
+            radius: r,
+            half_length: h,
+        } => {
+            let mut best: Option<f64> = None;
+            let mut take = |t: f64| {
+                if t >= 0.0 && best.is_none_or(|b| t < b) {
+                    best = Some(t);
+                }
+            };
+            let a = d.x * d.x + d.y * d.y;
+            if a > 0.0 {
+                let b = o.x * d.x + o.y * d.y;
+                let disc = b * b - a * (o.x * o.x + o.y * o.y - r * r);
+                if disc >= 0.0 {
+                    let t = (-b - disc.sqrt()) / a;
+                    if (o.z + t * d.z).abs() <= *h {
+                        take(t);
+                    }
+                }
+            }
+            if d.z != 0.0 {
+                for cap in [-h, *h] {
+                    let t = (cap - o.z) / d.z;
+                    let (x, y) = (o.x + t * d.x, o.y + t * d.y);
+                    if x * x + y * y <= r * r {
+                        take(t);
+                    }
+                }
+            }
+            best
+        }
+    }
+}
+
+/// Every ray of the grid against every primitive shape the scenes use (sphere, box, cylinder),
+/// each turned and offset within its obstacle (whose frame is turned too), from three origins
+/// around it: the exact first-hit distance (`Lidar::raw`) equals the closed-form entry of the
+/// ray into the shape (or into the ground, whichever is nearer) to 1e-9 m, misses are misses,
+/// and the readings are those distances quantised.
+#[test]
+fn every_shape_is_scanned_at_its_closed_form_range() {
+    let p = LidarParams::default();
+    let mut lidar = Lidar::new(&p).unwrap();
+    let shapes = [
+        Primitive::Sphere { radius: 0.05 },
+        Primitive::Box {
+            half_extents: Vector3::new(0.06, 0.03, 0.045),
+        },
+        Primitive::Cylinder {
+            radius: 0.035,
+            half_length: 0.07,
+        },
+        // Flat and wide: most rays that hit it meet a cap.
+        Primitive::Cylinder {
+            radius: 0.08,
+            half_length: 0.01,
+        },
+    ];
+    let centre = Vector3::new(0.12, -0.08, 0.2);
+    let obstacle_pose = Iso::from_parts(
+        Translation3::from(centre),
+        Rotation3::from_euler_angles(0.4, -0.7, 1.1),
+    );
+    let part_pose = Iso::from_parts(
+        Translation3::new(0.01, -0.02, 0.015),
+        Rotation3::from_euler_angles(-0.3, 0.5, 0.2),
+    );
+    let mut worst = 0.0f64;
+    let origins = [
+        centre + Vector3::new(-0.2, 0.05, 0.1),
+        centre + Vector3::new(0.1, 0.25, -0.05),
+        centre + Vector3::new(0.02, -0.03, -0.22),
+    ];
+    for shape in &shapes {
+        let o = Obstacle {
+            name: "shape".into(),
+            pose: obstacle_pose,
+            parts: vec![Part {
+                pose: part_pose,
+                primitive: shape.clone(),
+            }],
+            motion: Motion::Static,
+        };
+        let scene = SceneGeometry::new(std::slice::from_ref(&o), GROUND);
+        // World → the primitive's frame.
+        let to_local = (obstacle_pose * part_pose).inverse();
+        // Rays whose entry is on a cylinder's caps, and on its mantle.
+        let (mut caps, mut mantle) = (0, 0);
+        for origin in &origins {
+            let local_origin = (to_local * nalgebra::Point3::from(*origin)).coords;
+            assert!(closed_form_entry(shape, &local_origin, &Vector3::z()) != Some(0.0));
+            let scan = lidar.scan(&scene, origin, 0.0);
+            let mut on_shape = 0;
+            for (k, d) in lidar.directions().iter().enumerate() {
+                let ground = (d.z < 0.0).then(|| (GROUND - origin.z) / d.z);
+                let local_d = to_local.rotation * d;
+                let entry = closed_form_entry(shape, &local_origin, &local_d);
+                let want = [ground, entry]
+                    .into_iter()
+                    .flatten()
+                    .fold(f64::INFINITY, f64::min);
+                let want = if want <= p.range { want } else { f64::INFINITY };
+                let got = lidar.raw[k];
+                assert!(
+                    (want.is_infinite() && got.is_infinite()) || (got - want).abs() < 1e-9,
+                    "{shape:?} from {origin:?}, ray {k}: {got} m, closed form {want} m"
+                );
+                if let Some(e) = entry.filter(|&e| e <= want) {
+                    on_shape += 1;
+                    worst = worst.max((got - want).abs());
+                    if let Primitive::Cylinder { half_length, .. } = shape {
+                        if (local_origin.z + e * local_d.z).abs() > half_length - 1e-12 {
+                            caps += 1;
+                        } else {
+                            mantle += 1;
+                        }
+                    }
+                }
+                assert_eq!(scan.distances[k], quantise(want, &p).unwrap_or(p.range));
+                assert_eq!(scan.hit[k], want.is_finite());
+            }
+            assert!(
+                on_shape >= 12,
+                "{shape:?} from {origin:?}: only {on_shape} rays reach it"
+            );
+        }
+        if matches!(shape, Primitive::Cylinder { .. }) {
+            assert!(
+                caps >= 10 && mantle >= 10,
+                "{shape:?}: {caps} rays enter by a cap, {mantle} by the mantle"
+            );
+        }
+    }
+    eprintln!("largest difference from the closed form on a shape: {worst:e} m");
+}

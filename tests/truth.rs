@@ -6,7 +6,7 @@ mod common;
 
 use nalgebra::Vector3;
 use twin::params::MotionLimits;
-use twin::robot::{Chain, Iso, JointVector, N_JOINTS};
+use twin::robot::{Chain, Iso, JointVector, Shape, N_JOINTS};
 use twin::world::geometry::ArmGeometry;
 use twin::world::physics::Owner;
 use twin::world::truth::signed_distance;
@@ -488,4 +488,276 @@ fn folding_the_arm_onto_itself_makes_physical_self_contact() {
     assert!(s.min_self_clearance_m > -0.005, "the links stop each other");
     let (q_end, _) = plant.joint_state();
     assert!((q_end - fold).amax() > 0.02, "held short of the fold");
+}
+
+/// Signed distance from the world point `x` to a URDF collision primitive at world pose `pose`
+/// (negative inside), in closed form from the primitive's numbers alone (not Parry's).
+fn closed_form_distance(shape: &Shape, pose: &Iso, x: &Vector3<f64>) -> f64 {
+    let l = (pose.inverse() * nalgebra::Point3::from(*x)).coords;
+    // Outside: the length of the positive parts; inside: the largest (least negative) part.
+    let combine = |parts: &[f64]| {
+        let out = parts.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+        if out > 0.0 {
+            out
+        } else {
+            parts.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        }
+    };
+    match shape {
+        Shape::Sphere { radius } => l.norm() - radius,
+        Shape::Box { half_extents: h } => {
+            combine(&[l.x.abs() - h.x, l.y.abs() - h.y, l.z.abs() - h.z])
+        }
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => combine(&[l.x.hypot(l.y) - radius, l.z.abs() - half_length]),
+        Shape::Capsule {
+            radius,
+            half_length,
+        } => (l - Vector3::z() * l.z.clamp(-half_length, *half_length)).norm() - radius,
+        Shape::Mesh { .. } => panic!("the arm's collision geometry is primitives"),
+    }
+}
+
+/// Height of the lowest point of a URDF collision primitive at world pose `pose` above the
+/// ground, in closed form.
+fn closed_form_ground(shape: &Shape, pose: &Iso) -> f64 {
+    let r = pose.rotation.matrix();
+    let z = pose.translation.vector.z;
+    // The primitive's axes' z components.
+    let az = [r[(2, 0)], r[(2, 1)], r[(2, 2)]];
+    let round = |radius: f64, half: f64, cap: bool| {
+        let across = (1.0 - az[2] * az[2]).max(0.0).sqrt();
+        z - half * az[2].abs() - if cap { radius } else { radius * across }
+    };
+    (match shape {
+        Shape::Sphere { radius } => z - radius,
+        Shape::Box { half_extents: h } => z - (0..3).map(|i| h[i] * az[i].abs()).sum::<f64>(),
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => round(*radius, *half_length, false),
+        Shape::Capsule {
+            radius,
+            half_length,
+        } => round(*radius, *half_length, true),
+        Shape::Mesh { .. } => panic!("the arm's collision geometry is primitives"),
+    }) - GROUND
+}
+
+/// Points on the surface of a URDF primitive with their outward normals, in its own frame: for
+/// a cylinder two points of its mantle and one of each cap; for a box one point on each face.
+fn surface_points(shape: &Shape) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    match shape {
+        Shape::Cylinder {
+            radius: r,
+            half_length: h,
+        } => {
+            let mut v: Vec<_> = [0.3f64, 2.5]
+                .iter()
+                .map(|&a| {
+                    let n = Vector3::new(a.cos(), a.sin(), 0.0);
+                    (n * *r + Vector3::z() * (0.3 * h), n)
+                })
+                .collect();
+            for s in [-1.0, 1.0] {
+                v.push((Vector3::new(0.2 * r, -0.1 * r, s * h), Vector3::z() * s));
+            }
+            v
+        }
+        Shape::Box { half_extents: h } => (0..6)
+            .map(|k| {
+                let mut n = Vector3::zeros();
+                n[k / 2] = if k % 2 == 0 { -1.0 } else { 1.0 };
+                let mut p = n.component_mul(h);
+                p[(k / 2 + 1) % 3] += 0.3 * h[(k / 2 + 1) % 3];
+                (p, n)
+            })
+            .collect(),
+        other => panic!("no surface points for {other:?}"),
+    }
+}
+
+/// The truth measured against closed-form distances (not against Parry): a 1 cm sphere placed
+/// 1.5 cm out from each collision primitive of each arm body (base included), off the mantle
+/// and off both caps of every cylinder and off every face of the base's box, for three
+/// configurations. Every body's distance to it under `exact_within` equals the smallest closed-
+/// form distance from the centre to that body's primitives, minus the radius, to 1e-9 m (farther
+/// ones are lower bounds); every body's ground distance is its lowest point's height; the
+/// clearance is the smallest of them all and is found at the right body.
+#[test]
+fn clearances_equal_closed_form_distances_for_every_body() {
+    let chain = Chain::mycobot280();
+    let params = TruthParams::default();
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &params).unwrap();
+    let configurations = [
+        Scenario::builtin("circle").unwrap().q_init,
+        Scenario::builtin("cluttered").unwrap().q_init,
+        JointVector::from_column_slice(&[-0.8, 0.6, -1.1, 0.9, 0.7, -1.3]),
+    ];
+    let (gap, radius) = (0.015, 0.01);
+    let (mut placements, mut exact, mut worst) = (0, 0, 0.0f64);
+    for q in &configurations {
+        let fk = chain.fk(q);
+        // Every primitive at its world pose, with its body.
+        let prims: Vec<(usize, &Shape, Iso)> = chain
+            .bodies
+            .iter()
+            .enumerate()
+            .flat_map(|(b, body)| {
+                let pose = fk.bodies[b];
+                body.collisions
+                    .iter()
+                    .map(move |c| (b, &c.shape, pose * c.pose))
+            })
+            .collect();
+        let mut ground = [f64::INFINITY; N_JOINTS + 1];
+        for (b, shape, pose) in &prims {
+            if *b > 0 {
+                ground[*b] = ground[*b].min(closed_form_ground(shape, pose));
+            }
+        }
+        for (body, shape, pose) in &prims {
+            for (p, n) in surface_points(shape) {
+                let centre = (pose * nalgebra::Point3::from(p + n * (gap + radius))).coords;
+                let ball = Obstacle::sphere("ball", centre, radius);
+                let scene = SceneGeometry::new(std::slice::from_ref(&ball), GROUND);
+                let d = truth.distances(&fk.bodies, &scene);
+                let mut want = [f64::INFINITY; N_JOINTS + 1];
+                for (b, s, ps) in &prims {
+                    want[*b] = want[*b].min(closed_form_distance(s, ps, &centre) - radius);
+                }
+                assert!(
+                    (want[*body] - gap).abs() < 1e-12 || want[*body] < gap,
+                    "placed {gap} m from body {body}"
+                );
+                placements += 1;
+                for b in 0..=N_JOINTS {
+                    let got = d.obstacle[0][b];
+                    if want[b] < params.exact_within {
+                        exact += 1;
+                        worst = worst.max((got - want[b]).abs());
+                        assert!(
+                            (got - want[b]).abs() < 1e-9,
+                            "q {q:?}, ball off body {body}: body {b} at {got} m, closed form {} m",
+                            want[b]
+                        );
+                    } else {
+                        assert!(got <= want[b] + 1e-12 && got >= params.exact_within - 1e-12);
+                    }
+                    assert!(
+                        b == 0 && d.ground[0].is_infinite()
+                            || (d.ground[b] - ground[b]).abs() < 1e-9,
+                        "body {b}: ground {} vs {}",
+                        d.ground[b],
+                        ground[b]
+                    );
+                }
+                let best = want
+                    .iter()
+                    .chain(ground.iter())
+                    .copied()
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    (d.clearance - best).abs() < 1e-9,
+                    "{} vs {best}",
+                    d.clearance
+                );
+                let at = match d.closest.1 {
+                    Owner::Obstacle(0) => want[d.closest.0],
+                    Owner::Ground => ground[d.closest.0],
+                    other => panic!("closest to {other:?}"),
+                };
+                assert!((at - best).abs() < 1e-9, "closest {:?}", d.closest);
+            }
+        }
+    }
+    eprintln!(
+        "{placements} placements, {exact} exact body distances, largest difference from the closed form {worst:e} m"
+    );
+    assert!(placements >= 3 * 4 * 13);
+}
+
+/// A cylinder obstacle touched: a post of radius 3 cm laid along the flange's cylinder (link 6,
+/// radius 2 cm), 1.5 mm apart, then 4 mm into it. Side by side along their whole overlap, their
+/// distance is the distance of the axes less both radii (closed form): the truth reads +1.5 mm,
+/// then −4 mm and a collision; and the physics' narrow phase reports the contact of link 6 with
+/// the post, which pushes the arm aside.
+#[test]
+fn a_cylinder_obstacle_touching_the_flange_is_measured_and_reported() {
+    let chain = Chain::mycobot280();
+    let q = Scenario::builtin("circle").unwrap().q_init;
+    let fk = chain.fk(&q);
+    let flange = &chain.bodies[6].collisions;
+    assert_eq!(flange.len(), 1, "link 6 is one cylinder");
+    let Shape::Cylinder {
+        radius,
+        half_length,
+    } = flange[0].shape
+    else {
+        panic!("link 6 is a cylinder")
+    };
+    let pose = fk.bodies[6] * flange[0].pose;
+    let (axis, side) = (pose.rotation * Vector3::z(), pose.rotation * Vector3::x());
+    let post = |apart: f64| {
+        let (r, h) = (0.03, 0.04);
+        // From 2 mm above the bottom of link 6's cylinder out past the flange face.
+        let along = -half_length + 0.002 + h;
+        let c = pose.translation.vector + axis * along + side * (radius + r + apart);
+        Obstacle {
+            name: "post".into(),
+            pose: Iso::from_parts(nalgebra::Translation3::from(c), pose.rotation),
+            parts: vec![Part {
+                pose: Iso::identity(),
+                primitive: Primitive::Cylinder {
+                    radius: r,
+                    half_length: h,
+                },
+            }],
+            motion: Motion::Static,
+        }
+    };
+    let mut truth = Truth::new(&chain, &MotionLimits::default(), &TruthParams::default()).unwrap();
+    for apart in [0.0015, -0.004] {
+        let obstacles = vec![post(apart)];
+        let scene = SceneGeometry::new(&obstacles, GROUND);
+        let d = truth.distances(&fk.bodies, &scene);
+        assert!(
+            (d.obstacle[0][6] - apart).abs() < 1e-9,
+            "link 6 to the post: {} m, closed form {apart} m",
+            d.obstacle[0][6]
+        );
+        let rec = truth.record(0.01, &q, &JointVector::zeros(), &fk.bodies, &scene, &[]);
+        assert_eq!(rec.collision, apart < 0.0, "apart {apart}");
+        if apart > 0.0 {
+            continue;
+        }
+        // Five control steps holding q, with the post and without.
+        let params = PhysicsParams::default();
+        let hold = |obstacles: &[Obstacle]| {
+            let mut plant = Plant::new(&chain, obstacles, GROUND, &params, &q).unwrap();
+            let mut contacts = Vec::new();
+            let mut seen = 0;
+            for _ in 0..5 {
+                plant.step();
+                plant.contacts(0.0, &mut contacts);
+                seen += contacts
+                    .iter()
+                    .filter(|c| c.body == 6 && c.other == Owner::Obstacle(0) && c.depth <= 0.0)
+                    .count();
+            }
+            (seen, (plant.joint_state().0 - q).amax())
+        };
+        let (seen, pushed) = hold(&obstacles);
+        let (none, held) = hold(&[]);
+        assert!(
+            seen > 0 && none == 0,
+            "contacts of link 6 with the post: {seen}"
+        );
+        assert!(
+            pushed > 10.0 * held && pushed > 1e-3,
+            "the post pushes the arm aside: {pushed} rad (held alone: {held} rad)"
+        );
+    }
 }
