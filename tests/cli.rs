@@ -31,29 +31,60 @@ fn fk_json_gives_position_and_zyz() {
     assert_eq!(v["zyz"].as_array().unwrap().len(), 3);
 }
 
+/// `fk --urdf` computes with the file's arm, not the built-in one: tests/fixtures/long_arm.urdf
+/// is a 6R arm of other link lengths whose joint origins are offsets along their parent's z
+/// (0.1, 0.05, 0.2, 0.15, 0.05, 0.03 m) and whose axes are z, y, y, z, y, z, so its end effector
+/// is worked out by hand: at q = (π/2, π/2, −π/2, 0, π/2, 0) joint 1 turns x to y, joint 2
+/// lays the 0.2 m upper arm along +y, joint 3 stands the 0.15 + 0.05 m forearm back up, and
+/// joint 5 lays the 0.03 m flange along +y: (0, 0.23, 0.35), ZYZ (π/2, π/2, 0). With joint 4 at
+/// π/2 as well, the flange points along −x instead: (−0.03, 0.2, 0.35). The vendor-style file,
+/// DH-equivalent to our arm, gives the built-in arm's answer at the same q ≠ 0.
 #[test]
 fn fk_with_another_urdf() {
-    let f = common::fixture("vendor_style.urdf");
-    let (code, out, _) = twin(&[
-        "fk",
-        "--json",
-        "--urdf",
-        f.to_str().unwrap(),
-        "0",
-        "0",
-        "0",
-        "0",
-        "0",
-        "0",
-    ]);
-    assert_eq!(code, 0, "{out}");
-    let (_, ours, _) = twin(&["fk", "--json", "0", "0", "0", "0", "0", "0"]);
-    let a: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    let b: serde_json::Value = serde_json::from_str(ours.trim()).unwrap();
-    for k in 0..3 {
-        let d = a["position"][k].as_f64().unwrap() - b["position"][k].as_f64().unwrap();
-        assert!(d.abs() < 1e-12, "the fixture is DH-equivalent to our arm");
-    }
+    use std::f64::consts::FRAC_PI_2 as H;
+    let fk = |urdf: Option<&std::path::Path>, q: [f64; 6]| -> (Vec<f64>, Vec<f64>) {
+        let qs: Vec<String> = q.iter().map(|v| format!("{v:?}")).collect();
+        let mut args = vec!["fk", "--json"];
+        if let Some(u) = urdf {
+            args.extend(["--urdf", u.to_str().unwrap()]);
+        }
+        args.extend(qs.iter().map(String::as_str));
+        let (code, out, err) = twin(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let get = |k: &str| {
+            v[k].as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect::<Vec<f64>>()
+        };
+        (get("position"), get("zyz"))
+    };
+    let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+    let long = common::fixture("long_arm.urdf");
+    let qa = [H, H, -H, 0.0, H, 0.0];
+    let (p, zyz) = fk(Some(&long), qa);
+    assert!(close(&p, &[0.0, 0.23, 0.35]), "{p:?}");
+    assert!(close(&zyz, &[H, H, 0.0]), "{zyz:?}");
+    let qb = [H, H, -H, H, H, 0.7];
+    let (p, _) = fk(Some(&long), qb);
+    assert!(close(&p, &[-0.03, 0.2, 0.35]), "{p:?}");
+    // The built-in arm is elsewhere at the same q.
+    let (ours, _) = fk(None, qa);
+    let d: f64 = ours
+        .iter()
+        .zip([0.0, 0.23, 0.35])
+        .map(|(a, b)| (a - b).powi(2))
+        .sum();
+    assert!(d.sqrt() > 0.05, "the built-in arm at qa: {ours:?}");
+    // A file equal to the built-in arm (other frames, the same kinematics) agrees with it.
+    let vendor = common::fixture("vendor_style.urdf");
+    let q = [0.4, -0.3, 0.9, 0.2, -1.1, 0.6];
+    let (a, za) = fk(Some(&vendor), q);
+    let (b, zb) = fk(None, q);
+    assert!(close(&a, &b), "{a:?} vs {b:?}");
+    assert!(close(&za, &zb), "{za:?} vs {zb:?}");
 }
 
 #[test]

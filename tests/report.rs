@@ -116,3 +116,90 @@ fn report_bad_input_exits_2() {
     bad(&dir, "malformed summary.json");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Rewrites column `col` of `dir/trajectory.csv` as `f(t)`.
+fn rewrite_column(dir: &Path, col: &str, f: impl Fn(f64) -> f64) {
+    let path = dir.join("trajectory.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let names: Vec<&str> = header.split(',').collect();
+    let (it, ic) = (
+        names.iter().position(|c| *c == "t_s").unwrap(),
+        names.iter().position(|c| *c == col).unwrap(),
+    );
+    let mut out = format!("{header}\n");
+    for l in lines {
+        let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+        let t: f64 = cells[it].parse().unwrap();
+        cells[ic] = format!("{:.9}", f(t));
+        out += &cells.join(",");
+        out.push('\n');
+    }
+    std::fs::write(&path, out).unwrap();
+}
+
+/// The rows (from the top of `img`) holding a pixel of colour `c` in column `x` within rows
+/// `rows`.
+fn rows_of(img: &image::RgbImage, x: u32, rows: std::ops::Range<u32>, c: [u8; 3]) -> Vec<u32> {
+    rows.filter(|&y| img.get_pixel(x, y).0 == c).collect()
+}
+
+/// What a figure draws is the data: joint 1's position made a step (30 % of the way from its
+/// lower to its upper limit over the first half of the run, 55 % over the second), its chart in
+/// `joint_positions.png` (top left cell) has the series' blue at the rows the limits' red lines
+/// put those values at, left and right of the step; and a run with other data draws another
+/// figure.
+#[test]
+fn a_figure_draws_the_data_where_the_axes_put_it() {
+    const BLUE: [u8; 3] = [31, 119, 180];
+    const RED: [u8; 3] = [214, 39, 40];
+    let dir = scratch("report_content");
+    short_run("sphere", 2.0, &dir);
+    let before = {
+        twin::report::report(&dir).unwrap();
+        std::fs::read(dir.join("joint_positions.png")).unwrap()
+    };
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let (lo, hi) = (
+        summary["constraints"]["q_min"][0].as_f64().unwrap(),
+        summary["constraints"]["q_max"][0].as_f64().unwrap(),
+    );
+    let (a, b) = (lo + 0.30 * (hi - lo), lo + 0.55 * (hi - lo));
+    rewrite_column(&dir, "q1", |t| if t < 1.0 { a } else { b });
+    let written = twin::report::report(&dir).unwrap();
+    let path = dir.join("joint_positions.png");
+    assert!(written.iter().any(|w| w.path == path));
+    let after = std::fs::read(&path).unwrap();
+    assert_ne!(before, after, "other data, the same figure");
+    let img = image::open(&path).unwrap().to_rgb8();
+    // The grid: a 50 px title band, then cells of 620 × 420 px, three to a row.
+    let (cx, cy, cw, ch) = (0u32, 50u32, 620u32, 420u32);
+    let cell_rows = cy..cy + ch;
+    // The blue series spans the run's time: its leftmost and rightmost columns in the cell.
+    let blue_cols: Vec<u32> = (cx..cx + cw)
+        .filter(|&x| !rows_of(&img, x, cell_rows.clone(), BLUE).is_empty())
+        .collect();
+    let (x0, x1) = (blue_cols[0], *blue_cols.last().unwrap());
+    assert!(x1 - x0 > cw / 2, "the series spans the chart: {x0}..{x1}");
+    // The limit lines (dashed red) in a column a little right of the start.
+    let limits = (x0..x0 + 40)
+        .map(|x| rows_of(&img, x, cell_rows.clone(), RED))
+        .find(|r| r.len() >= 2 && r.last().unwrap() - r[0] > ch / 3)
+        .expect("both limit lines cross one of the first 40 columns");
+    let (y_hi, y_lo) = (limits[0] as f64, *limits.last().unwrap() as f64);
+    let row = |v: f64| y_hi + (hi - v) / (hi - lo) * (y_lo - y_hi);
+    for (frac, v) in [(0.25, a), (0.75, b)] {
+        let x = x0 + ((x1 - x0) as f64 * frac) as u32;
+        let ys = rows_of(&img, x, cell_rows.clone(), BLUE);
+        assert!(!ys.is_empty(), "no blue in column {x}");
+        let mean = ys.iter().sum::<u32>() as f64 / ys.len() as f64;
+        assert!(
+            (mean - row(v)).abs() <= 2.0 && ys.len() <= 4,
+            "column {x}: blue at rows {ys:?}, the value {v:.3} rad is at row {:.1} (limits at rows {y_hi}, {y_lo})",
+            row(v)
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
