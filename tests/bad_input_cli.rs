@@ -251,7 +251,7 @@ fn run_records_are_replaced_whole_or_not_at_all() {
     // Writable again: all three are replaced.
     std::fs::remove_dir(dir.join("distances.csv")).unwrap();
     let (code, out, err) = twin(&short_run(d));
-    assert!(code == 0 || code == 1, "{err}");
+    assert_eq!(code, 1, "0.02 s is too short to reach the target: {err}");
     assert!(out.contains("wrote"), "{out}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())

@@ -226,7 +226,7 @@ fn enum_flags_take_their_names_and_reject_others_in_one_line() {
         "--link-model",
         "joint-origins",
     ]);
-    assert!(code == 0 || code == 1, "{err}");
+    assert_eq!(code, 1, "0.02 s is too short to reach the target: {err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
     assert_eq!(v["config"]["plant"], "ideal");
     assert_eq!(v["config"]["solver"], "clarabel");
@@ -293,7 +293,7 @@ fn run_flags_start_from_the_preset() {
         args.extend_from_slice(&["--json", "--preset", "thesis"]);
         args.extend_from_slice(extra);
         let (code, out, err) = twin(&args);
-        assert!(code == 0 || code == 1, "{extra:?}: {err}");
+        assert_eq!(code, 1, "0.04 s is too short to reach the target: {extra:?}: {err}");
         let file = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
         let v: serde_json::Value = serde_json::from_str(&file).unwrap();
         let printed: serde_json::Value = serde_json::from_str(out.trim()).unwrap();

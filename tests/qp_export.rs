@@ -174,7 +174,7 @@ fn cli_export_qp_writes_files() {
         "--export-qp-max",
         "4",
     ]);
-    assert!(code == 0 || code == 1, "{err}");
+    assert_eq!(code, 1, "0.1 s is too short to reach the target: {err}");
     let n = std::fs::read_dir(&dir).unwrap().count();
     assert_eq!(n, 4);
     assert!(dir.join("qp_00000.json").exists());
