@@ -15,7 +15,8 @@ use std::path::PathBuf;
 /// Errors of the twin. Each variant's documentation gives its exit status (see the module docs).
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// A file could not be read ("cannot read PATH"). Exit status 2.
+    /// A file could not be read ("cannot read PATH"), is larger than its limit or is not UTF-8
+    /// text ([`crate::input::read_text`]). Exit status 2.
     #[error("cannot read {path}: {source}")]
     Io {
         /// The file.
@@ -152,6 +153,21 @@ impl Error {
             message: error.to_string(),
         }
     }
+}
+
+/// `text` with every control character (a newline, a carriage return, NUL, …) written as its
+/// escape (`\n`, `\r`, `\0`, `\u{e}`): a message that quotes the user's input, a name, a cell or
+/// a parser's complaint about a stray byte, stays one plain line on stderr.
+pub fn plain(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
+    }
+    out
 }
 
 /// Crate-wide result alias.

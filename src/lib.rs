@@ -20,14 +20,16 @@
 //! return memory, moving returns, closest points), [`planner`] (polytopes, temporary targets,
 //! segments, reconfiguration), [`control`] (the IK-MPC and its QP solvers), [`sim`] (the loop of
 //! Fig. 3.14 as stages, the run settings and presets, records, batches), [`render`] (off-screen
-//! frames), [`report`] (figures of a finished run) and [`bench`] (`twin bench`). The design and
-//! its invariants: docs/design.md; the commands and file formats: docs/reference.md.
+//! frames), [`report`] (figures of a finished run), [`bench`] (`twin bench`) and [`input`] (the
+//! bounded reader of the user's files). The design and its invariants: docs/design.md; the
+//! commands and file formats: docs/reference.md.
 
 #![warn(missing_docs)]
 
 pub mod bench;
 pub mod control;
 pub mod error;
+pub mod input;
 pub mod params;
 pub mod perception;
 pub mod planner;

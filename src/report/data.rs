@@ -22,7 +22,8 @@ pub struct Table {
 impl Table {
     /// Parses `text` (a header line, then rows of numbers) read from `path`.
     pub fn parse(path: &Path, text: &str) -> Result<Table> {
-        let bad = |msg: String| Error::invalid(path.display().to_string(), msg);
+        let bad =
+            |msg: String| Error::invalid(path.display().to_string(), crate::error::plain(&msg));
         let mut lines = text
             .lines()
             .enumerate()
@@ -70,10 +71,7 @@ impl Table {
 
     /// Reads and parses the file at `path`.
     pub fn read(path: &Path) -> Result<Table> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::input::read_text(path, crate::input::CSV_LIMIT, "a run's CSV file")?;
         Table::parse(path, &text)
     }
 
@@ -237,10 +235,7 @@ impl RunData {
             ));
         }
         let sp = dir.join("summary.json");
-        let text = std::fs::read_to_string(&sp).map_err(|source| Error::Io {
-            path: sp.clone(),
-            source,
-        })?;
+        let text = crate::input::read_text(&sp, crate::input::SUMMARY_LIMIT, "summary.json")?;
         let summary: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| Error::invalid(sp.display().to_string(), e.to_string()))?;
         if !summary.is_object() {

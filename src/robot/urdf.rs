@@ -19,15 +19,16 @@ use crate::{Error, Result};
 
 /// Reads and loads a URDF file.
 pub fn load_file(path: &Path) -> Result<Chain> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::input::read_text(path, crate::input::URDF_LIMIT, "a URDF file")?;
     load_str(&text, &path.display().to_string())
 }
 
 /// Loads a URDF from its text; `origin` names it in error messages.
 pub fn load_str(text: &str, origin: &str) -> Result<Chain> {
+    check_nesting(text).map_err(|message| Error::UrdfParse {
+        origin: origin.to_string(),
+        message,
+    })?;
     let robot = urdf_rs::read_from_string(text).map_err(|e| Error::UrdfParse {
         origin: origin.to_string(),
         message: one_line(&e.to_string()),
@@ -35,15 +36,118 @@ pub fn load_str(text: &str, origin: &str) -> Result<Chain> {
     from_robot(&robot, origin)
 }
 
+/// Deepest nesting of XML elements a URDF may have. Real URDFs nest fewer than 10 deep
+/// (robot > link > visual > geometry > mesh is 5); urdf-rs recurses per level and overflowed
+/// the stack (exit 134) at 20 000.
+pub const MAX_XML_DEPTH: usize = 64;
+
+/// Refuses XML whose elements nest deeper than [`MAX_XML_DEPTH`], with the depth and the line
+/// where the limit was first passed.
+///
+/// Hand-written because no crate puts a depth limit in front of urdf-rs: it parses the text into
+/// a RustyXML tree (built, printed and dropped by recursion per level), prints it back and hands
+/// that to serde-xml-rs, and none of the three takes a depth limit; a full XML parser run first
+/// would be one more parser to trust. This one only counts tags: it skips comments, CDATA sections,
+/// processing instructions and `<!DOCTYPE …>` (with its internal subset), reads quoted attribute
+/// values whole (a `>` inside one ends nothing), and does not count self-closing tags. It
+/// judges nothing else: malformed XML is urdf-rs's to refuse.
+fn check_nesting(text: &str) -> std::result::Result<(), String> {
+    let b = text.as_bytes();
+    let (mut i, mut depth, mut deepest) = (0, 0usize, 0usize);
+    let mut first_over: Option<usize> = None; // byte offset where the limit was first passed
+    while let Some(k) = find(b, i, b"<") {
+        let rest = &b[k..];
+        i = if rest.starts_with(b"<!--") {
+            find(b, k + 4, b"-->").map_or(b.len(), |e| e + 3)
+        } else if rest.starts_with(b"<![CDATA[") {
+            find(b, k + 9, b"]]>").map_or(b.len(), |e| e + 3)
+        } else if rest.starts_with(b"<?") {
+            find(b, k + 2, b"?>").map_or(b.len(), |e| e + 2)
+        } else if rest.starts_with(b"<!") {
+            declaration_end(b, k + 2)
+        } else {
+            let (end, self_closing) = tag_end(b, k + 1);
+            if rest.starts_with(b"</") {
+                depth = depth.saturating_sub(1);
+            } else if !self_closing {
+                depth += 1;
+                deepest = deepest.max(depth);
+                if depth > MAX_XML_DEPTH && first_over.is_none() {
+                    first_over = Some(k);
+                }
+            }
+            end
+        };
+    }
+    match first_over {
+        None => Ok(()),
+        Some(at) => Err(format!(
+            "XML elements nest {deepest} deep (line {}), more than the {MAX_XML_DEPTH} levels the loader takes",
+            b[..at].iter().filter(|&&c| c == b'\n').count() + 1
+        )),
+    }
+}
+
+/// Offset of the first `pat` in `b` at or after `from`.
+fn find(b: &[u8], from: usize, pat: &[u8]) -> Option<usize> {
+    b.get(from..)?
+        .windows(pat.len())
+        .position(|w| w == pat)
+        .map(|p| p + from)
+}
+
+/// Offset just past the `>` that ends the tag whose name starts at `from`, skipping quoted
+/// attribute values, and whether the tag closes itself (`/>`).
+fn tag_end(b: &[u8], from: usize) -> (usize, bool) {
+    let mut quote: Option<u8> = None;
+    for (k, &c) in b.iter().enumerate().skip(from) {
+        match quote {
+            Some(q) if c == q => quote = None,
+            Some(_) => {}
+            None if c == b'"' || c == b'\'' => quote = Some(c),
+            None if c == b'>' => return (k + 1, k > from && b[k - 1] == b'/'),
+            None => {}
+        }
+    }
+    (b.len(), false)
+}
+
+/// Offset just past the `>` that ends a declaration (`<!DOCTYPE …>`, `<!ELEMENT …>`) whose body
+/// starts at `from`: quoted strings and comments are skipped, and a `>` inside the `[…]` internal
+/// subset ends only the markup declaration around it.
+fn declaration_end(b: &[u8], from: usize) -> usize {
+    let (mut k, mut brackets, mut quote) = (from, 0usize, None::<u8>);
+    while k < b.len() {
+        let c = b[k];
+        match quote {
+            Some(q) if c == q => quote = None,
+            Some(_) => {}
+            None if b[k..].starts_with(b"<!--") => {
+                k = find(b, k + 4, b"-->").map_or(b.len(), |e| e + 3);
+                continue;
+            }
+            None if c == b'"' || c == b'\'' => quote = Some(c),
+            None if c == b'[' => brackets += 1,
+            None if c == b']' => brackets = brackets.saturating_sub(1),
+            None if c == b'>' && brackets == 0 => return k + 1,
+            None => {}
+        }
+        k += 1;
+    }
+    b.len()
+}
+
+/// urdf-rs's message on one plain line: runs of white space as one space, other control
+/// characters escaped.
 fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
+    crate::error::plain(&s.split_whitespace().collect::<Vec<_>>().join(" "))
 }
 
 /// Builds the chain from a parsed URDF.
 pub fn from_robot(robot: &urdf_rs::Robot, origin: &str) -> Result<Chain> {
     let fail = |message: String| Error::Chain {
         origin: origin.to_string(),
-        message,
+        message: crate::error::plain(&message),
     };
     let links = index_links(robot).map_err(fail)?;
     let tree = collect_joints(robot, &links).map_err(fail)?;

@@ -134,15 +134,44 @@ impl SceneGeometry {
         let v = vec_to_glam(x);
         self.parts
             .iter()
-            .map(|p| {
-                let proj = p.shape.project_point(&p.world, v, false);
-                let d = (proj.point - v).length();
-                if proj.is_inside {
-                    -d
-                } else {
-                    d
-                }
-            })
+            .map(|p| p.signed_distance(v))
             .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// How far aside a point is measured where the projection is degenerate [m].
+const DEGENERATE_NUDGE: f64 = 1e-9;
+
+impl ScenePart {
+    /// Exact signed distance from the world point `v` to the part (negative inside).
+    ///
+    /// At the centre of a ball every boundary point is nearest, and Parry's projection divides
+    /// by the zero distance to the centre and returns NaN, which `f64::min` then dropped, so a
+    /// point at the exact centre of a sphere counted as outside. Where the projection is not
+    /// finite, the point [`DEGENERATE_NUDGE`] aside is measured instead: the signed distance
+    /// moves by at most that much. Should that fail too, Parry's inside test decides (0 inside,
+    /// on the boundary, which every caller counts as touching).
+    pub fn signed_distance(&self, v: Vector) -> f64 {
+        let measure = |v: Vector| {
+            let proj = self.shape.project_point(&self.world, v, false);
+            let d = (proj.point - v).length();
+            if proj.is_inside {
+                -d
+            } else {
+                d
+            }
+        };
+        let d = measure(v);
+        if d.is_finite() {
+            return d;
+        }
+        let d = measure(v + Vector::new(DEGENERATE_NUDGE, 0.0, 0.0));
+        if d.is_finite() {
+            d
+        } else if self.shape.contains_point(&self.world, v) {
+            0.0
+        } else {
+            f64::INFINITY
+        }
     }
 }

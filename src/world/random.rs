@@ -82,8 +82,16 @@ fn default_attempts() -> usize {
     2000
 }
 
+/// Random obstacle k (1-based) is named `random{k}`; fixed obstacles may not take these names.
+pub const NAME_PREFIX: &str = "random";
+
 /// Upper bound on `count` (a scene is for a 30 cm arm).
 pub const MAX_RANDOM_OBSTACLES: usize = 64;
+
+/// Upper bound on `max_attempts` (50 times the default): a candidate costs 1 to 5 µs (measured:
+/// 100 000 refused by the arm or the gap in 0.1 to 0.4 s), so even 64 obstacles that each need
+/// nearly every attempt take well under a minute instead of drawing for days.
+pub const MAX_ATTEMPTS: usize = 100_000;
 
 impl RandomSpec {
     /// Checks every field.
@@ -126,6 +134,16 @@ impl RandomSpec {
         }
         if self.max_attempts == 0 {
             return Err(err(file, "random.max_attempts", "must be at least 1"));
+        }
+        if self.max_attempts > MAX_ATTEMPTS {
+            return Err(err(
+                file,
+                "random.max_attempts",
+                format!(
+                    "{} exceeds the maximum of {MAX_ATTEMPTS}",
+                    self.max_attempts
+                ),
+            ));
         }
         Ok(())
     }
@@ -248,7 +266,7 @@ fn draw_candidate(
     }
     let pose = Iso::from_parts(Translation3::from(c), rot);
     Some(Obstacle {
-        name: format!("random{}", i + 1),
+        name: format!("{NAME_PREFIX}{}", i + 1),
         pose,
         parts: vec![Part {
             pose: Iso::identity(),
@@ -312,13 +330,12 @@ impl KeepClear {
                 .map(|d| d.distance)
                 .unwrap_or(0.0)
         };
-        if self
-            .arm
-            .shapes
-            .iter()
-            .zip(&self.arm_poses)
-            .any(|(s, p)| dist(p, s.shape.as_ref()) < spec.arm_clearance)
-        {
+        if self.arm.shapes.iter().zip(&self.arm_poses).any(|(s, p)| {
+            // Parry's distance is 0 for overlapping shapes: with arm_clearance = 0 an
+            // overlap would otherwise pass.
+            let d = dist(p, s.shape.as_ref());
+            d < spec.arm_clearance || d <= 0.0
+        }) {
             return None;
         }
         if spec.line_of_sight_clearance > 0.0

@@ -14,7 +14,10 @@ use serde::{Deserialize, Serialize};
 
 use super::geometry::{iso_to_pose, primitive_shape, ArmGeometry};
 use super::obstacle::{Motion, Obstacle, Part, Primitive};
+use super::physics::Owner;
 use super::random::{self, RandomSpec};
+use super::truth::{Truth, TruthParams};
+use crate::params::MotionLimits;
 use crate::robot::{Chain, Iso, JointVector, Workspace, N_JOINTS};
 use crate::{Error, Result};
 
@@ -250,12 +253,13 @@ pub struct Scenario {
 /// The prior margin of a scenario file that gives none [m].
 pub const DEFAULT_PRIOR_MARGIN: f64 = 0.05;
 
-/// A scenario error naming the file and the field.
+/// A scenario error naming the file and the field; control characters quoted from the file
+/// are escaped ([`crate::error::plain`]).
 pub(crate) fn err(file: &str, field: impl Into<String>, message: impl Into<String>) -> Error {
     Error::Scenario {
-        file: file.to_string(),
-        field: field.into(),
-        message: message.into(),
+        file: crate::error::plain(file),
+        field: crate::error::plain(&field.into()),
+        message: crate::error::plain(&message.into()),
     }
 }
 
@@ -378,9 +382,41 @@ fn table_parts(file: &str, field: &str, t: &TableSpec) -> Result<Vec<Part>> {
     Ok(parts)
 }
 
+/// Longest obstacle name [characters].
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Checks an obstacle name written in a file: 1 to [`MAX_NAME_LEN`] ASCII letters, digits, `_`,
+/// `-` or `.`. Names become `distances.csv` column names (`obstacle:NAME@BODY`) and lines of
+/// `twin scenarios --check`, so anything that could split a cell, a column name or a line is
+/// refused rather than quoted: a quoted name would still have to be unquoted by every script
+/// that reads the columns.
+fn check_name(file: &str, field: &str, name: &str) -> Result<()> {
+    let shown: String = name.escape_debug().take(MAX_NAME_LEN + 8).collect();
+    let bad = |m: String| err(file, format!("{field}.name"), format!("\"{shown}\" {m}"));
+    if name.is_empty() {
+        return Err(bad("must not be empty".into()));
+    }
+    if name.chars().count() > MAX_NAME_LEN {
+        return Err(bad(format!("is longer than {MAX_NAME_LEN} characters")));
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')))
+    {
+        return Err(bad(format!(
+            "contains {:?}; a name is ASCII letters, digits, '_', '-' and '.'",
+            c
+        )));
+    }
+    Ok(())
+}
+
 impl ObstacleSpec {
     /// Builds and checks the obstacle; `field` names it in errors (e.g. `obstacles[2]`).
     pub fn build(&self, file: &str, field: &str, index: usize) -> Result<Obstacle> {
+        if let Some(n) = &self.name {
+            check_name(file, field, n)?;
+        }
         let name = self
             .name
             .clone()
@@ -484,10 +520,83 @@ pub(crate) fn arm_obstacle_distance(
     best
 }
 
+/// Refuses a scene in which the arm at `q_init` touches the ground, one of `obstacles` (at
+/// t = 0) or itself (two non-adjacent bodies): a run of it would be in contact from the first
+/// step. The distances are the collision truth's own ([`Truth::distances`]), so what is refused
+/// here is exactly what a run would count as a collision at t = 0.
+pub(crate) fn check_q_init_clear(
+    file: &str,
+    chain: &Chain,
+    q_init: &JointVector,
+    ground_z: f64,
+    obstacles: &[Obstacle],
+) -> Result<()> {
+    let mut truth = Truth::new(chain, &MotionLimits::default(), &TruthParams::default())?;
+    let scene = super::geometry::SceneGeometry::new(obstacles, ground_z);
+    let d = truth.distances(&chain.fk(q_init).bodies, &scene);
+    let link = |b: usize| chain.bodies.get(b).map_or("?", |body| body.name.as_str());
+    if d.clearance <= 0.0 {
+        let (b, owner) = d.closest;
+        let other = match owner {
+            Owner::Ground => format!("the ground at z = {ground_z} m"),
+            Owner::Obstacle(i) => format!(
+                "obstacle '{}'",
+                obstacles.get(i).map_or("?", |o| o.name.as_str())
+            ),
+            Owner::Link(a) => format!("link '{}'", link(a)),
+        };
+        return Err(err(
+            file,
+            "q_init",
+            format!(
+                "puts link '{}' in contact with {other} (clearance {:.1} mm)",
+                link(b),
+                d.clearance * 1e3
+            ),
+        ));
+    }
+    if d.self_clearance <= 0.0 {
+        let (a, b) = d.self_pair;
+        return Err(err(
+            file,
+            "q_init",
+            format!(
+                "puts link '{}' in contact with link '{}' of the arm itself (clearance {:.1} mm)",
+                link(a),
+                link(b),
+                d.self_clearance * 1e3
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Signed distance from a world point to an obstacle at t = 0 (negative inside).
 pub(crate) fn point_obstacle_distance(p: &Vector3<f64>, obstacle: &Obstacle) -> f64 {
     let g = super::geometry::SceneGeometry::new(std::slice::from_ref(obstacle), f64::NEG_INFINITY);
     g.obstacle_distance(p)
+}
+
+/// Refuses a fixed obstacle named like one of the `count` random ones (`random1` …), which
+/// [`random::generate`] names after them.
+fn check_random_names(file: &str, obstacles: &[Obstacle], count: usize) -> Result<()> {
+    for (i, o) in obstacles.iter().enumerate() {
+        let k = o
+            .name
+            .strip_prefix(random::NAME_PREFIX)
+            .filter(|n| !n.starts_with('0') && n.bytes().all(|c| c.is_ascii_digit()))
+            .and_then(|n| n.parse::<usize>().ok());
+        if let Some(k) = k.filter(|&k| (1..=count).contains(&k)) {
+            return Err(err(
+                file,
+                format!("obstacles[{i}] ('{}')", o.name),
+                format!(
+                    "has the name of random obstacle {k} of [random] (count = {count}); rename it"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 impl ScenarioFile {
@@ -521,6 +630,7 @@ impl ScenarioFile {
         }
         let q_init = self.checked_q_init(file, chain)?;
         self.check_ground_and_time(file)?;
+        check_q_init_clear(file, chain, &q_init, self.ground_z, &[])?;
         if !(self.prior_margin.is_finite() && self.prior_margin >= 0.0) {
             return Err(err(
                 file,
@@ -532,6 +642,7 @@ impl ScenarioFile {
         let obstacles = self.checked_obstacles(file, chain, &q_init, &target)?;
         if let Some(r) = &self.random {
             r.validate(file)?;
+            check_random_names(file, &obstacles, r.count)?;
         }
         let p_init = chain.fk(&q_init).ee_position();
         Ok(Scenario {
@@ -647,10 +758,17 @@ impl ScenarioFile {
         target: &Vector3<f64>,
     ) -> Result<Vec<Obstacle>> {
         let arm = ArmGeometry::new(chain)?;
-        let mut obstacles = Vec::new();
+        let mut obstacles: Vec<Obstacle> = Vec::new();
         for (i, spec) in self.obstacles.iter().enumerate() {
             let field = format!("obstacles[{i}]");
             let o = spec.build(file, &field, i)?;
+            if let Some(j) = obstacles.iter().position(|p| p.name == o.name) {
+                return Err(err(
+                    file,
+                    format!("{field} ('{}')", o.name),
+                    format!("has the name of obstacles[{j}]; names must differ (they name the columns of distances.csv)"),
+                ));
+            }
             if point_obstacle_distance(target, &o) <= 0.0 {
                 return Err(err(
                     file,
@@ -697,10 +815,7 @@ impl Scenario {
 
     /// Reads and validates a scenario file for the MyCobot280.
     pub fn from_file(path: &Path) -> Result<Scenario> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::input::read_text(path, crate::input::SCENARIO_LIMIT, "a scenario file")?;
         Scenario::from_toml(&text, &path.display().to_string())
     }
 
@@ -763,6 +878,7 @@ impl Scenario {
             let extra = random::generate(r, seed, self, chain, ws)?;
             obstacles.extend(extra);
         }
+        check_q_init_clear(&self.source, chain, &self.q_init, self.ground_z, &obstacles)?;
         Ok(super::World::new(self.clone(), seed, obstacles))
     }
 }
