@@ -17,7 +17,7 @@ use std::path::PathBuf;
 pub enum Error {
     /// A file could not be read ("cannot read PATH"), is larger than its limit or is not UTF-8
     /// text ([`crate::input::read_text`]). Exit status 2.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {}: {source}", plain_path(path))]
     Io {
         /// The file.
         path: PathBuf,
@@ -27,7 +27,7 @@ pub enum Error {
     },
     /// An output file or folder could not be created or written ("cannot write PATH"). Exit
     /// status 3.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {}: {source}", plain_path(path))]
     Write {
         /// The file or folder.
         path: PathBuf,
@@ -153,6 +153,11 @@ impl Error {
             message: error.to_string(),
         }
     }
+}
+
+/// A path for a message: [`plain`] applied to its display form (a file named with a newline).
+fn plain_path(path: &std::path::Path) -> String {
+    plain(&path.display().to_string())
 }
 
 /// `text` with every control character (a newline, a carriage return, NUL, …) written as its

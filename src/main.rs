@@ -501,7 +501,8 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            eprintln!("error: {e}");
+            // Escaped whole: whatever part quotes the input (a path, a name), one line.
+            eprintln!("error: {}", twin::error::plain(&e.to_string()));
             ExitCode::from(e.exit_code() as u8)
         }
     }

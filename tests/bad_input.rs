@@ -13,9 +13,15 @@
 //! * **a target inside an obstacle, wherever**: at the exact centre of a sphere, a box, a
 //!   cylinder and a compound obstacle's sphere part;
 //! * **q_init in contact**: the arm at q_init under the ground, in self-collision, or
-//!   overlapping an obstacle.
+//!   overlapping an obstacle;
+//! * and, in [`cli`] (`tests/bad_input/cli.rs`), the command line: negative numbers as flag
+//!   values, output folders refused before the run (exit 3, "cannot write"), run records
+//!   replaced whole or not at all, and one-line command-line errors.
 
 mod common;
+
+#[path = "bad_input/cli.rs"]
+mod cli;
 
 use std::path::PathBuf;
 
@@ -240,6 +246,27 @@ fn a_q_init_in_contact_with_the_ground_itself_or_an_obstacle_is_refused() {
     refused(
         &["scenarios", "--check", &f],
         &["touching.toml", "'slab'", "overlaps link"],
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_path_with_a_newline_and_a_set_without_key_stay_one_line() {
+    let dir = scratch("newline");
+    let odd = dir.join("a\nb.toml");
+    // Missing, then present but not TOML: both messages quote the path, escaped.
+    refused(
+        &["scenarios", "--check", odd.to_str().unwrap()],
+        &["a\\nb.toml"],
+    );
+    std::fs::write(&odd, "q_init = [").unwrap();
+    refused(
+        &["scenarios", "--check", odd.to_str().unwrap()],
+        &["a\\nb.toml"],
+    );
+    refused(
+        &["--scenario", "circle", "--set", "=1"],
+        &["--set", "no KEY"],
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -293,7 +293,10 @@ fn run_flags_start_from_the_preset() {
         args.extend_from_slice(&["--json", "--preset", "thesis"]);
         args.extend_from_slice(extra);
         let (code, out, err) = twin(&args);
-        assert_eq!(code, 1, "0.04 s is too short to reach the target: {extra:?}: {err}");
+        assert_eq!(
+            code, 1,
+            "0.04 s is too short to reach the target: {extra:?}: {err}"
+        );
         let file = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
         let v: serde_json::Value = serde_json::from_str(&file).unwrap();
         let printed: serde_json::Value = serde_json::from_str(out.trim()).unwrap();

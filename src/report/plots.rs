@@ -193,7 +193,8 @@ impl Figure {
         ensure_font()?;
         let (w, h) = self.size();
         let mut buf = vec![255u8; w as usize * h as usize * 3];
-        let err = |e: String| Error::invalid(format!("figure {}", path.display()), e);
+        // Drawing into our own buffer fails only on our side (exit 3), writing as any write.
+        let err = |e: String| Error::Internal(format!("drawing figure {}: {e}", path.display()));
         {
             let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
@@ -226,7 +227,10 @@ impl Figure {
             image::ExtendedColorType::Rgb8,
             image::ImageFormat::Png,
         )
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| match e {
+            image::ImageError::IoError(io) => Error::write(path, io),
+            other => Error::write(path, std::io::Error::other(other)),
+        })?;
         Ok((w, h))
     }
 }

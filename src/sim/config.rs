@@ -340,7 +340,14 @@ impl RunConfig {
         let (k, v) = kv
             .split_once('=')
             .ok_or_else(|| Error::invalid("--set", format!("'{kv}' is not KEY=VALUE")))?;
-        self.set(k.trim(), v.trim())
+        let k = k.trim();
+        if k.is_empty() {
+            return Err(Error::invalid(
+                "--set",
+                format!("'{kv}' has no KEY before '='"),
+            ));
+        }
+        self.set(k, v.trim())
     }
 
     /// Sets the field at dotted `path` (e.g. `planner.d_security`, `body_margin`,

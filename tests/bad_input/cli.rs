@@ -2,8 +2,7 @@
 //! values and the error names the flag, output folders are refused before the run, a run's
 //! records are replaced whole or not at all, and every command-line error is one line.
 
-mod common;
-use common::twin;
+use crate::common::twin;
 use std::path::{Path, PathBuf};
 
 /// A fresh scratch folder of this test process.
