@@ -1120,3 +1120,75 @@ fn a_joint_left_just_past_its_limit_does_not_freeze_the_arm() {
     assert_eq!(relaxed, 0);
     assert!(past <= 0.0, "back inside the limit: {past}");
 }
+
+/// Seen danger outranks unseen space: the flange between a point seen moving in (3 cm below)
+/// and the boundary of unknown space (1.25 cm above and on four sides, just outside its d_s of
+/// 1.2 cm). Braking would hold it still in the mover's way; the boundary's rows are lifted,
+/// the flange backs away from the mover. The same points as observed obstacles keep their
+/// bounds.
+#[test]
+fn a_body_between_a_mover_and_unknown_space_yields_into_the_unknown() {
+    let chain = Chain::mycobot280();
+    let q0 = JointVector::from_column_slice(&ikbench::Q_INIT);
+    let fk = chain.fk(&q0);
+    let flange = fk.frame_origin(6);
+    let mover = flange + Vector3::new(0.0, 0.0, -0.03);
+    let around = [
+        Vector3::new(0.0, 0.0, 0.0125),
+        Vector3::new(0.0125, 0.0, 0.0),
+        Vector3::new(-0.0125, 0.0, 0.0),
+        Vector3::new(0.0, 0.0125, 0.0),
+        Vector3::new(0.0, -0.0125, 0.0),
+    ]
+    .map(|d| flange + d);
+    let x = vec![fk.ee_pose(); 5];
+    let xd = vec![Vector6::zeros(); 5];
+    let run = |unknown: bool| {
+        let mut obs = ObstaclePoints::new();
+        obs.push_moving(6, mover, 0.1).unwrap();
+        for p in around {
+            if unknown {
+                obs.push_bounded(6, p, 0.03, 0.012).unwrap();
+            } else {
+                obs.push(6, p).unwrap();
+            }
+        }
+        // The run's defaults: `twin config`'s [mpc].
+        let params = twin::sim::RunConfig::default().mpc;
+        let mut mpc = IkMpc::new(chain.clone(), params).unwrap();
+        let (mut q, mut qd, mut u) = (q0, JointVector::zeros(), JointVector::zeros());
+        let mut nearest = f64::INFINITY;
+        for _ in 0..50 {
+            let inp = MpcInput {
+                q,
+                qd,
+                qdd_prev: u,
+                x_d: &x,
+                xd_d: &xd,
+                obstacles: &obs,
+                d_i: 0.05,
+                d_s: 0.04,
+            };
+            let out = mpc.step(&inp).unwrap();
+            (q, qd, u) = (out.q_next, out.qd_next, out.qdd);
+            let p = chain.fk(&q).frame_origin(6);
+            for a in around {
+                nearest = nearest.min((p - a).norm());
+            }
+        }
+        let gained = (chain.fk(&q).frame_origin(6) - mover).norm() - 0.03;
+        (mpc.counters().yielded_unknown, gained, nearest)
+    };
+    let (yielded, gained, _) = run(true);
+    assert!(yielded > 0, "the boundary's rows were never lifted");
+    assert!(
+        gained > 0.01,
+        "backed away from the mover by {gained} m only"
+    );
+    let (yielded, gained_obs, nearest) = run(false);
+    assert_eq!(yielded, 0, "an observed obstacle's rows are never lifted");
+    assert!(
+        gained_obs < gained,
+        "observed obstacles held the flange less ({gained_obs} m) than unknown space ({gained} m)"
+    );
+}

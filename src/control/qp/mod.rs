@@ -77,6 +77,13 @@ impl RowTag {
     pub fn kind(self) -> u8 {
         (self.0 >> 24) as u8
     }
+    /// The two small indices (for an obstacle damper: the link and the point's index).
+    pub fn indices(self) -> (usize, usize) {
+        (
+            ((self.0 >> 16) & 0xff) as usize,
+            ((self.0 >> 8) & 0xff) as usize,
+        )
+    }
     /// Predicted step s.
     pub fn step(self) -> usize {
         (self.0 & 0xff) as usize
