@@ -1191,4 +1191,8 @@ fn a_body_between_a_mover_and_unknown_space_yields_into_the_unknown() {
         gained_obs < gained,
         "observed obstacles held the flange less ({gained_obs} m) than unknown space ({gained} m)"
     );
+    assert!(
+        nearest > 0.0125 - 1e-4,
+        "came {nearest} m near an observed point (began 12.5 mm away)"
+    );
 }
