@@ -21,6 +21,7 @@ use crate::world::Scenario;
 use crate::{Error, Result};
 
 pub mod fixtures;
+pub mod qp_files;
 
 /// A baseline: the same job done another way (the thesis' method, another solver).
 #[derive(Clone, Debug, Serialize, PartialEq)]

@@ -127,6 +127,19 @@ enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// Re-solve the QPs a run exported (`--export-qp DIR`) with the project's solver, cold and
+    /// warm: median and p95 per solve, and each QP's times (docs/reference.md).
+    QpBench {
+        /// The folder of `qp_KKKKK.json` files.
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+        /// Solves per QP and start (the median is kept).
+        #[arg(long, default_value_t = 21)]
+        reps: usize,
+        /// Print JSON only: {"qps", "cold": {"median_us", "p95_us"}, "warm": {…}, "per_qp": […]}.
+        #[arg(long)]
+        json: bool,
+    },
     /// PNG figures of a finished run in DIR (its summary.json, trajectory.csv and
     /// distances.csv): tracking, joints with limits, distances, self-collision, MPC timings.
     Report {
@@ -208,6 +221,10 @@ fn run(cli: Cli) -> twin::Result<u8> {
         Command::Config { preset } => config(preset)?,
         Command::Bench { json, quick } => bench(json, quick)?,
         Command::Report { out, json } => report(&out, json)?,
+        Command::QpBench { dir, reps, json } => {
+            let r = twin::bench::qp_files::qp_bench(&dir, reps)?;
+            print_report(json, "qp-bench", &r, || r.table())?
+        }
         Command::Fk { urdf, json, q } => fk(&urdf, json, &q.values())?,
         Command::Scenarios {
             check: Some(name),

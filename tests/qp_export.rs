@@ -190,3 +190,76 @@ fn cli_export_qp_writes_files() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `twin qp-bench DIR` re-solves every exported QP: one entry per file, the cold re-solve at the
+/// controller's objective, warm starts that follow the exported row identities, and a clear
+/// exit 2 for a folder without QPs or a broken file.
+#[test]
+fn qp_bench_resolves_the_exported_qps() {
+    let out = scratch("qp_bench_out");
+    let dir = scratch("qp_bench");
+    let (code, _, err) = twin(&[
+        "--scenario",
+        "dynamic",
+        "--time-limit",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--export-qp",
+        dir.to_str().unwrap(),
+        "--export-qp-max",
+        "200",
+    ]);
+    assert_eq!(code, 1, "2 s is too short for the dynamic scenario: {err}");
+    let (code, text, err) = twin(&["qp-bench", dir.to_str().unwrap(), "--json", "--reps", "3"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(text.trim()).expect("JSON alone");
+    assert_eq!(v["qps"], 200);
+    assert_eq!(v["per_qp"].as_array().unwrap().len(), 200);
+    assert_eq!(v["per_qp"][0]["file"], "qp_00000.json");
+    for k in ["cold", "warm"] {
+        let m = v[k]["median_us"].as_f64().unwrap();
+        let p = v[k]["p95_us"].as_f64().unwrap();
+        assert!(m > 0.0 && m <= p, "{k}: median {m}, p95 {p}");
+    }
+    let gaps: Vec<f64> = v["per_qp"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|q| q["objective_gap"].as_f64())
+        .collect();
+    assert!(gaps.len() >= 150, "only {} QPs compared", gaps.len());
+    assert!(gaps.iter().all(|g| *g < 1e-9), "{gaps:?}");
+    // Consecutive steps: the warm start carries active rows over, so it needs fewer
+    // iterations in all than the cold solves (measured: 4795 against 5969).
+    let sum = |key: &str| -> u64 {
+        v["per_qp"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|q| q[key].as_u64().unwrap())
+            .sum()
+    };
+    assert!(
+        sum("warm_iterations") < sum("iterations"),
+        "warm {} against cold {}",
+        sum("warm_iterations"),
+        sum("iterations")
+    );
+    // Bad input: an empty folder, a broken file.
+    let empty = scratch("qp_bench_empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let (code, _, err) = twin(&["qp-bench", empty.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no *.json QP files"), "{err}");
+    std::fs::write(empty.join("qp_00000.json"), "{\"schema\": \"twin-qp/1\"}").unwrap();
+    let (code, _, err) = twin(&["qp-bench", empty.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("qp_00000.json") && err.lines().count() == 1,
+        "{err}"
+    );
+    for d in [&dir, &out, &empty] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -64,6 +64,11 @@ pub struct QpRecord {
     pub row_kind: Vec<String>,
     /// Per row of A, the predicted step s (1…M) it constrains.
     pub row_step: Vec<usize>,
+    /// Per row of A, the controller's row identity (`RowTag`: kind, two indices, step), which
+    /// the active-set warm start follows from one step to the next (`twin qp-bench`). Files
+    /// written before it existed read as empty.
+    #[serde(default)]
+    pub row_tag: Vec<u32>,
     /// The input sequence the controller applied: the QP's solution (clipped to the bounds), or
     /// the braking sequence when `fallback`.
     pub x: Vec<f64>,
@@ -140,6 +145,7 @@ impl QpRecord {
             ub: qp.ub.clone(),
             row_kind: qp.tags.iter().map(|t| kind_name(t.kind()).into()).collect(),
             row_step: qp.tags.iter().map(|t| t.step()).collect(),
+            row_tag: qp.tags.iter().map(|t| t.0).collect(),
             objective: qp.objective(&x),
             max_violation: qp.max_violation(&x),
             x,

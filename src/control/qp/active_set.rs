@@ -30,7 +30,7 @@ struct Progress {
 }
 
 /// The Goldfarb–Idnani backend with its buffers (no allocation once warmed up).
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct ActiveSet {
     n: usize,
     /// Number of general rows (the bounds follow virtually).
