@@ -80,9 +80,14 @@ enum Command {
         /// Seed of the random obstacles for --check (default: the scenario's own).
         #[arg(long, allow_negative_numbers = true)]
         seed: Option<u64>,
-        /// Print JSON only: {"scenarios": [{"name", "description", "q_init", "p_init", "target", …}]}.
+        /// Print JSON only: {"scenarios": [{"name", "description", "q_init", "p_init", "target", …}]};
+        /// with --check, every resolved obstacle's shapes, sizes, poses and motion, and the ground.
         #[arg(long)]
         json: bool,
+        /// With --check: write the resolved scene to FILE, as URDF (FILE.urdf: the obstacles and
+        /// the ground) or MJCF (FILE.xml: with the arm, for MuJoCo); poses at t = 0.
+        #[arg(long, value_name = "FILE", requires = "check")]
+        export_scene: Option<PathBuf>,
     },
     /// Print every run setting with its default as TOML (the keys `--set KEY=VALUE` takes).
     Config {
@@ -213,7 +218,8 @@ fn run(cli: Cli) -> twin::Result<u8> {
             check: Some(name),
             seed,
             json,
-        } => check_scenario(&name, seed, json)?,
+            export_scene,
+        } => check_scenario(&name, seed, json, export_scene.as_deref())?,
         Command::Scenarios { json, .. } => list_scenarios(json),
         Command::Workspace {
             urdf,
@@ -321,10 +327,24 @@ fn fk(urdf: &Option<PathBuf>, json: bool, q: &[f64]) -> twin::Result<()> {
     Ok(())
 }
 
-/// `twin scenarios --check NAME|FILE`.
-fn check_scenario(name: &str, seed: Option<u64>, json: bool) -> twin::Result<()> {
+/// `twin scenarios --check NAME|FILE [--export-scene FILE]`.
+fn check_scenario(
+    name: &str,
+    seed: Option<u64>,
+    json: bool,
+    export: Option<&Path>,
+) -> twin::Result<()> {
+    use twin::world::export;
     let scenario = Scenario::resolve(name)?;
     let world = scenario.instantiate(seed)?;
+    let wrote = match export {
+        Some(path) => {
+            let format = export::export_scene(&world, &Chain::mycobot280(), path)?;
+            let shown = twin::error::plain(&path.display().to_string());
+            Some(format!("wrote {shown} ({})", format.name()))
+        }
+        None => None,
+    };
     if json {
         let mut v = scenario_json(&scenario);
         v["file"] = serde_json::json!(scenario.source);
@@ -332,14 +352,13 @@ fn check_scenario(name: &str, seed: Option<u64>, json: bool) -> twin::Result<()>
         v["obstacles"] = serde_json::json!(world
             .obstacles
             .iter()
-            .map(|o| serde_json::json!({
-                "name": o.name,
-                "position": o.pose.translation.vector.as_slice(),
-                "parts": o.parts.len(),
-                "moving": o.is_moving(),
-            }))
+            .map(export::obstacle_json)
             .collect::<Vec<_>>());
+        v["ground"] = export::ground_json(&world);
         outln!("{v}");
+        if let Some(w) = &wrote {
+            eprintln!("{w}");
+        }
     } else {
         outln!(
             "{}: valid ({}), seed {}, {} obstacles",
@@ -359,6 +378,9 @@ fn check_scenario(name: &str, seed: Option<u64>, json: bool) -> twin::Result<()>
                 o.parts.len(),
                 if o.is_moving() { ", moving" } else { "" }
             );
+        }
+        if let Some(w) = &wrote {
+            outln!("{w}");
         }
     }
     Ok(())

@@ -1,10 +1,12 @@
 //! The world: the truth the robot never sees directly. Scenarios ([`scenario`], seeded random
 //! obstacles in [`random`]), obstacles as Parry shapes ([`obstacle`], [`geometry`]), the Rapier
-//! plant ([`physics`]), the LiDAR (Algorithm 3.1, [`lidar`]) and the collision truth ([`truth`]).
+//! plant ([`physics`]), the LiDAR (Algorithm 3.1, [`lidar`]), the collision truth ([`truth`]) and
+//! the scene written for other engines ([`export`]: JSON, URDF, MJCF).
 //!
 //! Only a [`crate::perception::Scan`] and the joint state cross from here to the robot's side.
 //! Rapier's and Parry's glam types stay inside this module; its API speaks nalgebra.
 
+pub mod export;
 pub mod geometry;
 pub mod lidar;
 pub mod obstacle;
