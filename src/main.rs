@@ -57,8 +57,9 @@ mod run_cli;
 
 #[derive(Subcommand)]
 enum Command {
-    /// Many seeded runs of one scenario in parallel (no rendering): a table, or JSON.
-    Validate(run_cli::ValidateArgs),
+    /// Many seeded runs of one scenario in parallel (no rendering): a table, or JSON; `validate
+    /// merge` joins the JSON reports of shards.
+    Validate(run_cli::ValidateCmd),
     /// End-effector position and ZYZ angles for a joint configuration [rad].
     Fk {
         /// URDF file to use instead of the built-in MyCobot280 (its last frame after its six
@@ -209,7 +210,7 @@ fn run(cli: Cli) -> twin::Result<u8> {
         return run_cli::run_scenario(&cli.run);
     };
     match command {
-        Command::Validate(args) => return run_cli::run_validate(&args),
+        Command::Validate(args) => return run_cli::run_validate_cmd(&args),
         Command::Config { preset } => config(preset)?,
         Command::Bench { json, quick } => bench(json, quick)?,
         Command::Report { out, json } => report(&out, json)?,

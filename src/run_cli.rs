@@ -9,9 +9,11 @@ use twin::control::SolverKind;
 use twin::params::LinkModel;
 use twin::render::frames::FrameOptions;
 use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
+use twin::sim::merge::{merge, read_report};
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{prepare_output_dir, write_run};
-use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
+use twin::sim::shard::resolve_shard;
+use twin::sim::validate::{parse_seeds, shard, validate, ShardInfo};
 use twin::sim::{run, PlantKind, Preset, RunConfig, RunResult};
 use twin::world::Scenario;
 use twin::{Error, Result};
@@ -343,21 +345,68 @@ fn print_run(
     Ok(())
 }
 
-/// `twin validate`.
+/// `twin validate`: a batch (`--scenario … --seeds …`), or `twin validate merge`. Clap's
+/// subcommand of `validate` (no flag of the batch may come with it), so `merge` is never read as
+/// a value: `--scenario merge` still names a scenario.
+#[derive(Args, Clone, Debug)]
+#[command(
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true,
+    disable_help_subcommand = true
+)]
+pub struct ValidateCmd {
+    /// `merge`, or none for a batch.
+    #[command(subcommand)]
+    pub command: Option<ValidateSub>,
+    /// The batch's flags.
+    #[command(flatten)]
+    pub batch: ValidateArgs,
+}
+
+/// The subcommands of `twin validate`.
+#[derive(clap::Subcommand, Clone, Debug)]
+pub enum ValidateSub {
+    /// Merge the JSON reports of shards (`twin validate --shard … --json`) into the totals of
+    /// the whole run; refuses overlapping or missing seeds and different scenarios or settings.
+    Merge(MergeArgs),
+}
+
+/// `twin validate merge A.json B.json …`
+#[derive(Args, Clone, Debug)]
+pub struct MergeArgs {
+    /// The reports, each what `twin validate --json` printed.
+    #[arg(value_name = "REPORT.json", required = true)]
+    pub reports: Vec<PathBuf>,
+    /// Print the merged report as JSON only (the shape of `twin validate --json`).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `twin validate --scenario … --seeds …`.
 #[derive(Args, Clone, Debug)]
 pub struct ValidateArgs {
     /// Built-in scenario or a scenario TOML file.
-    #[arg(long, value_name = "NAME|FILE")]
-    pub scenario: String,
+    #[arg(long, value_name = "NAME|FILE", required = true)]
+    pub scenario: Option<String>,
     /// Seed range A..B (B exclusive).
-    #[arg(long, value_name = "A..B", allow_hyphen_values = true)]
-    pub seeds: String,
+    #[arg(long, value_name = "A..B", allow_hyphen_values = true, required = true)]
+    pub seeds: Option<String>,
     /// Parallel runs (default: the number of cores).
     #[arg(long, allow_negative_numbers = true)]
     pub jobs: Option<usize>,
-    /// Run only shard I of N of the seed range (1-based), for a cluster's job array.
-    #[arg(long, value_name = "I/N", allow_hyphen_values = true)]
+    /// Run only shard I of N of the seed range (1-based), for a cluster's job array; `auto`
+    /// reads I and N from a Slurm array task or a Kubernetes Indexed Job (docs/cluster.md).
+    #[arg(long, value_name = "I/N|auto", allow_hyphen_values = true)]
     pub shard: Option<String>,
+    /// With --shard auto in a Kubernetes Indexed Job: the number of shards (the Job's
+    /// completions; default: $TWIN_SHARD_COUNT). Under Slurm it must match the array's count.
+    #[arg(
+        long,
+        value_name = "N",
+        allow_negative_numbers = true,
+        requires = "shard"
+    )]
+    pub shard_count: Option<u64>,
     /// Print JSON only.
     #[arg(long)]
     pub json: bool,
@@ -365,13 +414,53 @@ pub struct ValidateArgs {
     pub flags: RunFlags,
 }
 
+/// Runs `twin validate` or `twin validate merge`; returns the exit status (0 every seed
+/// succeeded, 1 some failed).
+pub fn run_validate_cmd(cmd: &ValidateCmd) -> Result<u8> {
+    match &cmd.command {
+        Some(ValidateSub::Merge(m)) => run_merge(m),
+        None => run_validate(&cmd.batch),
+    }
+}
+
+/// Runs `twin validate merge`.
+fn run_merge(args: &MergeArgs) -> Result<u8> {
+    let inputs = args
+        .reports
+        .iter()
+        .map(|p| read_report(p))
+        .collect::<Result<Vec<_>>>()?;
+    let rep = merge(&inputs)?;
+    if args.json {
+        outln!(
+            "{}",
+            serde_json::to_string(&rep).map_err(|e| Error::serialize("report", e))?
+        );
+    } else {
+        outln!("merged {} reports (wall time: their sum)", inputs.len());
+        out!("{}", rep.table());
+    }
+    Ok(if rep.failures.is_empty() { 0 } else { 1 })
+}
+
 /// Runs `twin validate`; returns the exit status (0 every seed succeeded, 1 some failed).
 pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
-    let scenario = Scenario::resolve(&args.scenario)?;
+    let need = |v: &Option<String>, flag: &str| {
+        v.clone()
+            .ok_or_else(|| Error::invalid("arguments", format!("give {flag}")))
+    };
+    let scenario = Scenario::resolve(&need(&args.scenario, "--scenario")?)?;
     let config = args.flags.config()?;
-    let mut seeds = parse_seeds(&args.seeds)?;
+    let mut seeds = parse_seeds(&need(&args.seeds, "--seeds")?)?;
+    let mut shard_info = None;
     if let Some(s) = &args.shard {
-        seeds = shard(seeds, parse_shard(s)?);
+        let (index, count) = resolve_shard(s, args.shard_count, &|k| std::env::var(k).ok())?;
+        shard_info = Some(ShardInfo {
+            index,
+            count,
+            of: [seeds.start, seeds.end],
+        });
+        seeds = shard(seeds, (index, count));
     }
     let jobs = args
         .jobs
@@ -383,9 +472,10 @@ pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
         seeds.end - seeds.start,
         &format!("validate {}", scenario.name),
     );
-    let rep = validate(&scenario, seeds, &config, jobs, &|d, _| {
+    let mut rep = validate(&scenario, seeds, &config, jobs, &|d, _| {
         pb.set_position(d as u64)
     })?;
+    rep.shard = shard_info;
     pb.finish_and_clear();
     if args.json {
         outln!(

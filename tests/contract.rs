@@ -409,7 +409,8 @@ fn validate_on_one_thread_equals_validate_on_two() {
 /// `--shard 1/3`, `2/3`, `3/3` of a range are three contiguous parts that cover it once, and
 /// together hold the whole range's results: the counts add up, the failures (seed and reason)
 /// are the whole's in order, the smallest clearance is the whole's; each shard's report is that
-/// of its part run as a range of its own.
+/// of its part run as a range of its own, but for its `shard` record. (The merge of the shards'
+/// reports by `twin validate merge`: tests/scale_out.rs.)
 #[test]
 fn the_shards_of_a_range_add_up_to_the_whole() {
     let (code, whole) = validate("0..9", &["--jobs", "2"]);
@@ -442,9 +443,16 @@ fn the_shards_of_a_range_add_up_to_the_whole() {
         // The same seeds as a range of their own: the same report.
         let (own_code, own) = validate(&format!("{a}..{b}"), &["--jobs", "1"]);
         assert_eq!(code, own_code);
+        // Beside the timings, only the shard's own record differs: which shard of what.
         assert_eq!(
-            strip_top_level(&text, &VALIDATE_TIMINGS),
-            strip_top_level(&own, &VALIDATE_TIMINGS),
+            s["shard"],
+            serde_json::json!({"index": i, "count": 3, "of": [0, 9]})
+        );
+        assert!(json(&own)["shard"].is_null());
+        let shard_keys = [VALIDATE_TIMINGS[0], VALIDATE_TIMINGS[1], "shard"];
+        assert_eq!(
+            strip_top_level(&text, &shard_keys),
+            strip_top_level(&own, &shard_keys),
             "shard {i} vs --seeds {a}..{b}"
         );
         assert_eq!(

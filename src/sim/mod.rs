@@ -1,14 +1,17 @@
 //! The closed loop of Fig. 3.14 ([`runner`]): the LiDAR scans, the planner plans, the IK-MPC
 //! tracks, the plant moves, and the evaluator compares everything with the truth. Only this
-//! module holds both sides; [`record`] writes what a run did, [`validate`] runs seeded batches.
+//! module holds both sides; [`record`] writes what a run did, [`validate`] runs seeded batches,
+//! [`shard`] and [`merge`] split them over a cluster and join the parts.
 
 pub mod config;
 pub mod ikbench_physics;
+pub mod merge;
 pub mod plant;
 pub mod qp_export;
 pub mod record;
 pub mod runner;
 pub mod self_model;
+pub mod shard;
 pub mod validate;
 
 pub use config::{PlantKind, Preset, RunConfig};

@@ -1,7 +1,7 @@
 //! `twin validate`: many seeded runs of one scenario in parallel, their table and JSON, and the
-//! seed range split into shards for a cluster's job array.
+//! seed range split into shards for a cluster's job array (merged back by [`super::merge`]).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::config::RunConfig;
 use super::record::{RunSummary, Spread};
@@ -65,7 +65,7 @@ pub fn shard(range: std::ops::Range<u64>, (i, n): (u64, u64)) -> std::ops::Range
 }
 
 /// One failed run.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Failure {
     /// The seed of the run.
     pub seed: u64,
@@ -73,13 +73,82 @@ pub struct Failure {
     pub reason: String,
 }
 
+/// Which shard of which range a report holds (`--shard I/N` of `--seeds A..B`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardInfo {
+    /// I, 1-based.
+    pub index: u64,
+    /// N.
+    pub count: u64,
+    /// The whole range A..B that was split, [A, B).
+    pub of: [u64; 2],
+}
+
+/// The MPC step times of a batch: the median of the runs' median step times, the median of
+/// their 99th percentiles and the maximum of their maxima [µs], with the runs' own medians and
+/// 99th percentiles (in seed order) from which a merge of shards recomputes the first two
+/// exactly.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BatchTimes {
+    /// Median of the runs' median MPC step times [µs].
+    pub median: f64,
+    /// Median of the runs' 99th percentiles [µs].
+    pub p99: f64,
+    /// Maximum of the runs' maxima [µs].
+    pub max: f64,
+    /// Each run's median step time, in seed order (runs that could not be set up have none) [µs].
+    pub run_medians: Vec<f64>,
+    /// Each run's 99th percentile, in the order of `run_medians` [µs].
+    pub run_p99s: Vec<f64>,
+}
+
+impl BatchTimes {
+    /// The batch figures of the runs' medians, 99th percentiles and maxima.
+    pub fn of(run_medians: Vec<f64>, run_p99s: Vec<f64>, max: f64) -> BatchTimes {
+        BatchTimes {
+            median: Spread::of(&run_medians).median,
+            p99: Spread::of(&run_p99s).median,
+            max,
+            run_medians,
+            run_p99s,
+        }
+    }
+}
+
+/// A digest of the resolved scenario (its name, task, fixed obstacles and random draw, not the
+/// path it was read from): 16 hex digits of FNV-1a 64 over the twin's own description of it.
+/// Two reports of the same digest ran the same scene for each seed.
+pub fn scenario_digest(s: &Scenario) -> String {
+    let mut s = s.clone();
+    s.source.clear();
+    let text = format!("{s:?}");
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// The smallest clearance of a report, read back: `null` (no run gave one: +∞ written by
+/// serde_json as null) is +∞.
+fn clearance_or_inf<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+}
+
 /// The JSON of `twin validate`.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Report {
     /// The scenario's name.
     pub scenario: String,
+    /// [`scenario_digest`] of the scenario.
+    pub scenario_digest: String,
+    /// Every run setting (the [`RunConfig`] as `summary.json`'s `config` writes it).
+    pub settings: serde_json::Value,
     /// The seed range run, [A, B) (the shard's part with `--shard`).
     pub seeds: [u64; 2],
+    /// The shard this report holds (null: a whole range).
+    pub shard: Option<ShardInfo>,
     /// Runs made.
     pub runs: usize,
     /// Runs that reached the target.
@@ -97,10 +166,11 @@ pub struct Report {
     /// QP fallback (braking) steps summed over the runs.
     pub qp_failures: usize,
     /// The smallest true clearance of any run [m]; negative: penetration depth.
+    #[serde(deserialize_with = "clearance_or_inf")]
     pub min_clearance_m: f64,
     /// Median of the runs' median MPC step times, median of their 99th percentiles, maximum of
-    /// their maxima [µs].
-    pub mpc_step_us: Spread,
+    /// their maxima, and the runs' own figures [µs].
+    pub mpc_step_us: BatchTimes,
     /// Every run that did not succeed, in seed order.
     pub failures: Vec<Failure>,
     /// Wall time of the whole batch [s].
@@ -147,7 +217,10 @@ pub fn validate(
     });
     let mut rep = Report {
         scenario: scenario.name.clone(),
+        scenario_digest: scenario_digest(scenario),
+        settings: serde_json::to_value(config).map_err(|e| Error::serialize("settings", e))?,
         seeds: [seeds.start, seeds.end],
+        shard: None,
         runs: 0,
         reached: 0,
         returned: 0,
@@ -157,7 +230,7 @@ pub fn validate(
         limit_violations: 0,
         qp_failures: 0,
         min_clearance_m: f64::INFINITY,
-        mpc_step_us: Spread::default(),
+        mpc_step_us: BatchTimes::default(),
         failures: Vec::new(),
         wall_time_s: 0.0,
     };
@@ -189,11 +262,7 @@ pub fn validate(
             }),
         }
     }
-    rep.mpc_step_us = Spread {
-        median: Spread::of(&medians).median,
-        p99: Spread::of(&p99).median,
-        max,
-    };
+    rep.mpc_step_us = BatchTimes::of(medians, p99, max);
     rep.wall_time_s = t0.elapsed().as_secs_f64();
     Ok(rep)
 }
