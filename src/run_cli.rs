@@ -9,6 +9,7 @@ use twin::control::SolverKind;
 use twin::params::LinkModel;
 use twin::render::frames::FrameOptions;
 use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
+use twin::sim::mcap_record::McapRecorder;
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{prepare_output_dir, write_run};
 use twin::sim::validate::{parse_seeds, parse_shard, shard, validate};
@@ -184,6 +185,10 @@ pub struct RunArgs {
         default_value_t = 1000
     )]
     pub export_qp_max: usize,
+    /// Also record the run as an MCAP file for Foxglove: link frames, arm and obstacle shapes,
+    /// LiDAR returns, polytopes, plans, the path, clearances and joints (docs/reference.md).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     #[command(flatten)]
     pub flags: RunFlags,
 }
@@ -229,6 +234,11 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         )?),
         None => None,
     };
+    let mut mcap = args
+        .record
+        .as_deref()
+        .map(McapRecorder::start)
+        .transpose()?;
     prepare_output_dir(&out)?;
     let pb = bar(
         (config.time_limit.unwrap_or(scenario.time_limit) / config.mpc.ts).ceil() as u64,
@@ -246,12 +256,14 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
                 return false;
             }
         }
-        recorder.as_mut().is_none_or(|r| r.observe(v))
+        let recorded = mcap.as_mut().is_none_or(|r| r.observe(v));
+        recorder.as_mut().is_none_or(|r| r.observe(v)) && recorded
     })?;
     pb.finish_and_clear();
     if let Some(e) = export_err {
         return Err(e);
     }
+    let recording = mcap.map(|r| r.finish(&result)).transpose()?;
     write_outputs(&out, &result)?;
     let frames = match recorder {
         Some(r) => {
@@ -268,6 +280,15 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             stats.adapter,
             stats.render_s,
             stats.encode_s
+        );
+    }
+    if let (Some(s), Some(file)) = (&recording, &args.record) {
+        eprintln!(
+            "record: {} messages on {} topics in {} ({:.2} MB)",
+            s.total(),
+            s.messages.len(),
+            file.display(),
+            s.bytes as f64 / 1e6
         );
     }
     print_run(args, &out, &result, exporter.as_ref())?;

@@ -1,9 +1,11 @@
 //! The closed loop of Fig. 3.14 ([`runner`]): the LiDAR scans, the planner plans, the IK-MPC
 //! tracks, the plant moves, and the evaluator compares everything with the truth. Only this
-//! module holds both sides; [`record`] writes what a run did, [`validate`] runs seeded batches.
+//! module holds both sides; [`record`] writes what a run did ([`mcap_record`]: as an MCAP file
+//! for Foxglove), [`validate`] runs seeded batches.
 
 pub mod config;
 pub mod ikbench_physics;
+pub mod mcap_record;
 pub mod plant;
 pub mod qp_export;
 pub mod record;

@@ -427,7 +427,7 @@ pub fn prepare_output_file(path: &Path) -> Result<()> {
 }
 
 /// The folder of `path` ("." for a bare name) and the temporary file `.NAME.tmp` beside it.
-fn temp_of(path: &Path) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
+pub(crate) fn temp_of(path: &Path) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
     let name = path
         .file_name()
         .ok_or_else(|| io_err(path, std::io::Error::other("it names no file")))?;
