@@ -151,7 +151,7 @@ pub struct RunData {
 }
 
 /// Columns `trajectory.csv` must have for a report.
-fn required_columns() -> Vec<String> {
+pub(crate) fn required_columns() -> Vec<String> {
     let mut v = vec!["t_s".to_string()];
     for p in ["q", "qd", "qdd"] {
         v.extend((1..=N_JOINTS).map(|j| format!("{p}{j}")));

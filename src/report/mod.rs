@@ -141,15 +141,31 @@ fn tracking(run: &RunData) -> Result<Figure> {
         ("psi", "ψ [rad]"),
     ];
     let mut cells = Vec::new();
-    for (a, unit) in axes {
+    for (i, (a, unit)) in axes.into_iter().enumerate() {
         let ee = tr.col(&format!("ee_{a}"))?;
         let rf = tr.col(&format!("ref_{a}"))?;
+        // The ZYZ angles wrap at ±π: drawn unwrapped (no vertical jumps), the reference on the
+        // performed angle's branch.
+        let (ee, rf) = if i >= 3 {
+            let ee = plots::unwrap_angles(ee);
+            let first = ee.iter().copied().find(|v| v.is_finite());
+            let rf = plots::unwrap_angles_near(rf, first);
+            (ee, rf)
+        } else {
+            (ee.to_vec(), rf.to_vec())
+        };
+        let sym = unit.split(' ').next().unwrap_or(a);
+        let title = if i >= 3 {
+            format!("end effector {sym} (unwrapped)")
+        } else {
+            format!("end effector {sym}")
+        };
         cells.push(chart(
-            format!("end effector {}", unit.split(' ').next().unwrap_or(a)),
+            title,
             unit,
             vec![
-                Series::new("performed", t, ee, RED),
-                Series::new("reference", t, rf, BLUE).dashed(),
+                Series::new("performed", t, &ee, RED),
+                Series::new("reference", t, &rf, BLUE).dashed(),
             ],
         ));
     }
@@ -421,4 +437,71 @@ fn mpc_time(run: &RunData) -> Result<Figure> {
         cols: 1,
         cell: (1400, 600),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{PI, TAU};
+
+    /// A run whose φ and ψ turn steadily through ±π (the recorded columns wrap) and whose
+    /// other columns are zero.
+    fn wrapping_run() -> RunData {
+        let n = 300;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * 0.01).collect();
+        let wrap = |a: f64| (a + PI).rem_euclid(TAU) - PI;
+        let mut names = Vec::new();
+        let mut cols = Vec::new();
+        for name in data::required_columns() {
+            let col: Vec<f64> = match name.as_str() {
+                "t_s" => t.clone(),
+                "ee_phi" => t.iter().map(|t| wrap(2.0 + 1.5 * t)).collect(),
+                "ref_phi" => t.iter().map(|t| wrap(2.05 + 1.5 * t)).collect(),
+                "ee_psi" => t.iter().map(|t| wrap(-2.0 - 1.5 * t)).collect(),
+                "ref_psi" => t.iter().map(|t| wrap(-2.0 - 1.5 * t - 0.1)).collect(),
+                _ => vec![0.0; n],
+            };
+            names.push(name);
+            cols.push(col);
+        }
+        RunData {
+            title: "wrapping".into(),
+            limits: data::Limits::default(),
+            trajectory: Table {
+                path: PathBuf::from("trajectory.csv"),
+                names,
+                cols,
+            },
+            distances: None,
+        }
+    }
+
+    #[test]
+    fn the_tracking_figure_draws_wrapping_angles_without_jumps() {
+        let run = wrapping_run();
+        for a in ["ee_phi", "ee_psi"] {
+            let raw = run.trajectory.col(a).unwrap();
+            assert!(
+                raw.windows(2).any(|w| (w[1] - w[0]).abs() > PI),
+                "{a} wraps in the data"
+            );
+        }
+        let fig = tracking(&run).unwrap();
+        for cell in [3, 5] {
+            let Cell::Chart(p) = &fig.cells[cell] else {
+                panic!("cell {cell} is a chart")
+            };
+            for s in &p.series {
+                let y: Vec<f64> = s.points.iter().map(|p| p.1).collect();
+                let jump = y
+                    .windows(2)
+                    .map(|w| (w[1] - w[0]).abs())
+                    .fold(0.0f64, f64::max);
+                assert!(jump < 0.1, "{}: '{}' jumps by {jump}", p.title, s.label);
+            }
+            // Performed and reference on the same branch: 0.05–0.1 rad apart, not 2π.
+            let (a, b) = (&p.series[0].points, &p.series[1].points);
+            assert!(a.iter().zip(b).all(|(a, b)| (a.1 - b.1).abs() < 0.2));
+        }
+    }
 }

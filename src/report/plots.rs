@@ -40,6 +40,36 @@ fn ensure_font() -> Result<()> {
     }
 }
 
+/// `angles` [rad] unwrapped: each finite sample moved by the multiple of 2π that brings it
+/// within π of the previous finite one (as unwrapped), so that a series wrapping at ±π is drawn
+/// without vertical jumps. Non-finite samples stay as they are (gaps in the line) and do not
+/// reset the reference.
+pub fn unwrap_angles(angles: &[f64]) -> Vec<f64> {
+    unwrap_angles_near(angles, None)
+}
+
+/// [`unwrap_angles`], its first finite sample first moved by a multiple of 2π to within π of
+/// `near` when given (so that two series of the same angle, e.g. the performed and the
+/// reference, are drawn on the same branch).
+pub fn unwrap_angles_near(angles: &[f64], near: Option<f64>) -> Vec<f64> {
+    use std::f64::consts::TAU;
+    let mut prev = near.filter(|v| v.is_finite());
+    angles
+        .iter()
+        .map(|&a| {
+            if !a.is_finite() {
+                return a;
+            }
+            let u = match prev {
+                Some(p) => a - TAU * ((a - p) / TAU).round(),
+                None => a,
+            };
+            prev = Some(u);
+            u
+        })
+        .collect()
+}
+
 /// Colours that stay apart on white (Tableau 10).
 pub const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
@@ -521,4 +551,48 @@ fn draw_legend(
         .map_err(|x| e(&x))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{PI, TAU};
+
+    #[test]
+    fn unwrap_removes_the_jumps_at_pi_and_keeps_gaps() {
+        // A φ that turns steadily through +π: wrapped, it jumps from ≈ +π to ≈ −π.
+        let true_angle: Vec<f64> = (0..200).map(|i| 2.5 + 0.02 * i as f64).collect();
+        let wrapped: Vec<f64> = true_angle
+            .iter()
+            .map(|a| (a + PI).rem_euclid(TAU) - PI)
+            .collect();
+        assert!(wrapped.windows(2).any(|w| (w[1] - w[0]).abs() > PI));
+        let u = unwrap_angles(&wrapped);
+        for (a, b) in u.iter().zip(&true_angle) {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        }
+        // Gaps stay gaps; the next finite sample continues the branch.
+        let mut g = wrapped.clone();
+        g[100] = f64::NAN;
+        let ug = unwrap_angles(&g);
+        assert!(ug[100].is_nan());
+        assert!((ug[101] - true_angle[101]).abs() < 1e-9);
+        // Within π of each other everywhere.
+        assert!(ug
+            .windows(2)
+            .filter(|w| w[0].is_finite() && w[1].is_finite())
+            .all(|w| (w[1] - w[0]).abs() <= PI));
+        // A series that does not wrap is unchanged.
+        let calm = [0.1, -0.2, 0.3];
+        assert_eq!(unwrap_angles(&calm), calm.to_vec());
+    }
+
+    #[test]
+    fn unwrap_near_puts_the_second_series_on_the_first_ones_branch() {
+        // The reference starts just under −π while the performed angle starts just over +π
+        // (unwrapped): drawn on the same branch, 0.02 rad apart, not 2π.
+        let r = unwrap_angles_near(&[-PI + 0.01, -PI + 0.02], Some(PI - 0.01));
+        assert!((r[0] - (PI + 0.01)).abs() < 1e-12);
+        assert!((r[1] - (PI + 0.02)).abs() < 1e-12);
+    }
 }
