@@ -133,6 +133,11 @@ pub struct RunArgs {
     /// Write rendered PNG frames into DIR (frame_00000.png, …, and final.png of the whole run).
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    /// With --frames: also write DIR/run.gif, the step frames as an animated GIF (at most 640
+    /// px wide, one frame every --frame-every control steps, in real time), each captioned with
+    /// its time, segment and true clearance (at that step, and the minimum so far).
+    #[arg(long, requires = "frames")]
+    pub animate: bool,
     /// Control steps between two frames of --frames.
     #[arg(long, value_name = "N", allow_negative_numbers = true, default_value_t = twin::render::frames::DEFAULT_EVERY)]
     pub frame_every: usize,
@@ -269,6 +274,9 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             stats.render_s,
             stats.encode_s
         );
+        if let Some(g) = &stats.gif {
+            eprintln!("{}", g.line());
+        }
     }
     print_run(args, &out, &result, exporter.as_ref())?;
     Ok(if result.summary.success { 0 } else { 1 })
@@ -295,6 +303,7 @@ fn frame_options(args: &RunArgs, config: &RunConfig) -> Result<Option<FrameOptio
         height,
         camera: args.camera.clone(),
         map: args.frame_map,
+        animate: args.animate,
     }))
 }
 

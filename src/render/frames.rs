@@ -2,7 +2,8 @@
 //! frame shows into a [`Snapshot`] every N control steps and hands it to a worker thread that
 //! renders, reads back, PNG-encodes and writes `DIR/frame_00000.png`, …; after the run,
 //! `final.png` shows the whole run (every polytope as the free-space map, the whole path). With
-//! `--frame-map` the copy also takes the world model's cells ([`super::scene::MapView`]).
+//! `--frame-map` the copy also takes the world model's cells ([`super::scene::MapView`]); with
+//! `--animate`, the step frames become `run.gif` after the run ([`super::animate`]).
 //! The loop only pays for the copy, unless the worker falls behind by more than
 //! [`QUEUE_FRAMES`] frames.
 
@@ -13,6 +14,7 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
+use super::animate::{self, FrameInfo, GifStats};
 use super::camera::{Camera, CameraSpec};
 use super::scene::Snapshot;
 use super::Renderer;
@@ -42,6 +44,9 @@ pub struct FrameOptions {
     pub camera: CameraSpec,
     /// Whether step frames draw the world model's cells (`--frame-map`; needs `map.enabled`).
     pub map: bool,
+    /// Whether the step frames are also written as `DIR/run.gif`, captioned (`--animate`,
+    /// [`super::animate`]).
+    pub animate: bool,
 }
 
 /// What the worker did.
@@ -55,6 +60,8 @@ pub struct FrameStats {
     pub encode_s: f64,
     /// The adapter used (see [`super::Gpu::describe`]).
     pub adapter: String,
+    /// The animation, with `--animate`.
+    pub gif: Option<GifStats>,
 }
 
 struct Job {
@@ -148,6 +155,11 @@ pub struct FrameRecorder {
     path: Vec<Vector3<f64>>,
     last_q: JointVector,
     next_index: usize,
+    /// What each queued step frame shows (for the animation's captions).
+    infos: Vec<FrameInfo>,
+    /// Plans seen so far, and the last one's key (its start time and temporary target).
+    segments: usize,
+    plan_key: Option<[u64; 4]>,
 }
 
 impl FrameRecorder {
@@ -189,6 +201,9 @@ impl FrameRecorder {
             path: Vec::new(),
             last_q: JointVector::zeros(),
             next_index: 0,
+            infos: Vec::new(),
+            segments: 0,
+            plan_key: None,
         })
     }
 
@@ -203,13 +218,24 @@ impl FrameRecorder {
     pub fn observe(&mut self, v: &StepView) -> bool {
         self.path.push(self.chain.fk(v.q).ee_position());
         self.last_q = *v.q;
+        if let Some(p) = v.plan {
+            // One plan per step at most, each with its own start time: a new key is a new plan.
+            let tt = p.temp_target;
+            let key = [p.segment.t0, tt.x, tt.y, tt.z].map(f64::to_bits);
+            if self.plan_key != Some(key) {
+                self.plan_key = Some(key);
+                self.segments += 1;
+            }
+        }
         if !v.k.is_multiple_of(self.options.every) && !v.done {
             return true;
         }
-        let file = self
-            .options
-            .dir
-            .join(format!("frame_{:05}.png", self.next_index));
+        let file = animate::frame_path(&self.options.dir, self.next_index);
+        self.infos.push(FrameInfo {
+            index: self.next_index,
+            t: v.t,
+            segment: self.segments,
+        });
         self.next_index += 1;
         let job = Job {
             snapshot: step_snapshot(v, &self.path, self.options.map, &self.chain),
@@ -219,7 +245,8 @@ impl FrameRecorder {
     }
 
     /// Queues `final.png` of the finished run, waits for the worker and returns what it did
-    /// (or its first error).
+    /// (or its first error); with `animate`, then writes `run.gif` of the step frames,
+    /// captioned from the run's truth.
     pub fn finish(mut self, result: &RunResult) -> Result<FrameStats> {
         if let Some(tx) = self.tx.take() {
             let job = Job {
@@ -229,7 +256,20 @@ impl FrameRecorder {
             // A failed send means the worker has stopped; joining it returns why.
             let _ = tx.send(job);
         }
-        self.join()
+        let mut stats = self.join()?;
+        if self.options.animate {
+            let captions = animate::captions(&self.infos, &result.truth_steps);
+            let delay = animate::delay_cs(self.options.every, result.summary.config.mpc.ts);
+            stats.gif = Some(animate::write_gif(
+                &self.options.dir,
+                &self.infos,
+                &captions,
+                animate::gif_size(self.options.width, self.options.height),
+                delay,
+                animate::GIF_SPEED,
+            )?);
+        }
+        Ok(stats)
     }
 
     fn join(&mut self) -> Result<FrameStats> {

@@ -1,10 +1,12 @@
 //! The off-screen renderer (wgpu, no window): frames of a run as PNG images. [`gpu`] holds the
 //! device, targets and read-back; [`camera`] the views; [`mesh`] the primitive meshes; [`scene`]
 //! what a frame shows; [`frames`] the capture of a running loop (rendering and PNG encoding on
-//! a worker thread). Render and report read snapshots; they never drive the loop.
+//! a worker thread); [`animate`] the captioned GIF of a run's frames (`--animate`). Render and
+//! report read snapshots; they never drive the loop.
 //!
 //! Nothing here runs unless asked: a run without `--frames` never creates an adapter.
 
+pub mod animate;
 pub mod camera;
 pub mod frames;
 pub mod gpu;

@@ -14,7 +14,8 @@ use crate::{Error, Result};
 /// The font every text is drawn in (DejaVu Sans, Bitstream Vera licence:
 /// `assets/fonts/DejaVuSans-LICENSE.txt`).
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-const FAMILY: &str = "sans-serif";
+/// The family name the shipped font is registered under.
+pub(crate) const FAMILY: &str = "sans-serif";
 
 /// Text sizes [px].
 const TITLE_PX: u32 = 30;
@@ -24,7 +25,7 @@ const TICK_PX: u32 = 16;
 const LEGEND_PX: u32 = 16;
 
 /// Registers the shipped font once (plotters' `ab_glyph` backend has no system fonts).
-fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     static DONE: OnceLock<bool> = OnceLock::new();
     let ok = *DONE.get_or_init(|| {
         plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok()
