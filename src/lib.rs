@@ -20,8 +20,9 @@
 //! return memory, moving returns, closest points), [`planner`] (polytopes, temporary targets,
 //! segments, reconfiguration), [`control`] (the IK-MPC and its QP solvers), [`sim`] (the loop of
 //! Fig. 3.14 as stages, the run settings and presets, records, batches), [`render`] (off-screen
-//! frames), [`report`] (figures of a finished run), [`bench`] (`twin bench`) and [`input`] (the
-//! bounded reader of the user's files). The design and its invariants: docs/design.md; the
+//! frames), [`report`] (figures of a finished run), [`reproduce`] (the thesis' Chapter 4 and
+//! Appendix A as one report), [`bench`] (`twin bench`) and [`input`] (the bounded reader of the
+//! user's files). The design and its invariants: docs/design.md; the
 //! commands and file formats: docs/reference.md.
 
 #![warn(missing_docs)]
@@ -35,6 +36,7 @@ pub mod perception;
 pub mod planner;
 pub mod render;
 pub mod report;
+pub mod reproduce;
 pub mod robot;
 pub mod sim;
 pub mod world;

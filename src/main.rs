@@ -127,6 +127,30 @@ enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// Every experiment of the thesis' Chapter 4 and Appendix A, written as DIR/report.md: each
+    /// thesis table (4.1–4.7, A.1, A.2) beside our measured values, with the figures.
+    Reproduce {
+        /// The report's folder (report.md, reproduce.json, runs/NAME/ with figures).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Every run cut at 3 s, 2 seeds, ik-bench at M = 5: the whole report in seconds, with
+        /// numbers that are not the experiments' (for tests).
+        #[arg(long)]
+        quick: bool,
+        /// Seeds swept per scenario with random obstacles [default: 30, or 2 with --quick].
+        #[arg(long, value_name = "N", allow_negative_numbers = true)]
+        seeds: Option<u64>,
+        /// Parallel runs of the sweeps (default: the number of cores).
+        #[arg(long, allow_negative_numbers = true)]
+        jobs: Option<usize>,
+        /// Skip the renders of each run's initial and final state (they need a graphics
+        /// adapter; without one the report says so and goes on).
+        #[arg(long)]
+        no_render: bool,
+        /// Print JSON only: {"report", "wall_time_s", "tables", "figures", "runs"}.
+        #[arg(long)]
+        json: bool,
+    },
     /// PNG figures of a finished run in DIR (its summary.json, trajectory.csv and
     /// distances.csv): tracking, joints with limits, distances, self-collision, MPC timings.
     Report {
@@ -208,6 +232,23 @@ fn run(cli: Cli) -> twin::Result<u8> {
         Command::Config { preset } => config(preset)?,
         Command::Bench { json, quick } => bench(json, quick)?,
         Command::Report { out, json } => report(&out, json)?,
+        Command::Reproduce {
+            out,
+            quick,
+            seeds,
+            jobs,
+            no_render,
+            json,
+        } => reproduce(
+            twin::reproduce::Options {
+                out,
+                quick,
+                seeds,
+                jobs,
+                render: !no_render,
+            },
+            json,
+        )?,
         Command::Fk { urdf, json, q } => fk(&urdf, json, &q.values())?,
         Command::Scenarios {
             check: Some(name),
@@ -282,6 +323,31 @@ fn report(out: &Path, json: bool) -> twin::Result<()> {
         for w in &written {
             outln!("wrote {} ({}×{})", w.path.display(), w.size.0, w.size.1);
         }
+    }
+    Ok(())
+}
+
+/// `twin reproduce --out DIR` (the work: `twin::reproduce`).
+fn reproduce(options: twin::reproduce::Options, json: bool) -> twin::Result<()> {
+    let o = twin::reproduce::reproduce(&options, &|line| eprintln!("reproduce: {line}"))?;
+    if json {
+        let v = serde_json::json!({
+            "report": o.report.display().to_string(),
+            "wall_time_s": o.wall_time_s,
+            "tables": o.tables,
+            "figures": o.figures.len(),
+            "runs": o.sweeps.len() + o.representative.len(),
+        });
+        outln!("{v}");
+    } else {
+        outln!(
+            "wrote {} ({} thesis tables beside ours, {} figures, {} runs) in {:.1} s",
+            o.report.display(),
+            o.tables.len(),
+            o.figures.len(),
+            o.sweeps.len() + o.representative.len(),
+            o.wall_time_s
+        );
     }
     Ok(())
 }

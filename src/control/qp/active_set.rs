@@ -16,9 +16,9 @@
 use super::{MpcQp, QpSolver, QpStats, QpStatus, RowTag};
 
 /// A row is violated when bᵢ − aᵢᵀx < −`FEAS_TOL`·‖aᵢ‖ (scaled rows).
-const FEAS_TOL: f64 = 1e-12;
+pub const FEAS_TOL: f64 = 1e-12;
 /// Relative threshold below which a step direction or a new R diagonal counts as zero.
-const EPS: f64 = 1e-14;
+pub const EPS: f64 = 1e-14;
 
 /// Counters of one solve: active rows, the largest |R| diagonal so far, iterations and their
 /// limit.

@@ -15,7 +15,9 @@ use clarabel::solver::{
 use super::{MpcQp, QpSolver, QpStats, QpStatus, RowKind, RowTag};
 
 /// Clarabel's gap and feasibility tolerance; polishing (see [`polish`]) makes the solution exact.
-const TOL: f64 = 1e-9;
+pub const TOL: f64 = 1e-9;
+/// Clarabel's iteration limit.
+pub const MAX_ITER: u32 = 100;
 
 /// The clarabel backend and its buffers.
 pub struct Clarabel {
@@ -141,7 +143,7 @@ impl Clarabel {
             .tol_gap_rel(tol)
             .tol_feas(tol)
             .tol_ktratio(1e-9)
-            .max_iter(100)
+            .max_iter(MAX_ITER)
             // Polishing replaces what iterative refinement would buy, at a third of its cost.
             .iterative_refinement_enable(false)
             .max_threads(1)
