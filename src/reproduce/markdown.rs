@@ -593,6 +593,49 @@ fn initial_table(s: &mut String, t: &ThesisTable, sc: &Scenario) {
     );
 }
 
+/// A sweep's segments: median (min–max).
+fn segments_cell(x: &Sweep) -> String {
+    format!(
+        "{} ({}–{})",
+        f(x.segments, 0),
+        f(x.segments_range.0, 0),
+        f(x.segments_range.1, 0)
+    )
+}
+
+/// A sweep's true clearance [mm]: the smallest; the median over its runs.
+fn clearance_cell(x: &Sweep) -> String {
+    format!(
+        "{}; {}",
+        f(x.clearance_min * 1e3, 1),
+        f(x.clearance_median * 1e3, 1)
+    )
+}
+
+/// What the thesis prints of its run's outcome: segments, median and largest generation time
+/// [ms], the range of the IK-MPC times [ms] ("—" where it prints nothing).
+fn thesis_outcome(init: Option<&ThesisTable>, times: Option<&ThesisTable>) -> [String; 4] {
+    let na = || "—".to_string();
+    let segments = init
+        .and_then(|t| t.segments)
+        .or_else(|| times.map(|t| t.rows.len()))
+        .map_or_else(na, |n| n.to_string());
+    match times {
+        Some(t) => {
+            let g = t.column("gen_time_s");
+            let (_, gmax) = range(g.iter().copied());
+            let (lo, hi) = range(t.column("mpc_avg_s"));
+            [
+                segments,
+                f(median(g.iter().copied()) * 1e3, 0),
+                f(gmax * 1e3, 0),
+                format!("{}–{} (per segment)", f(lo * 1e3, 2), f(hi * 1e3, 2)),
+            ]
+        }
+        None => [segments, na(), na(), na()],
+    }
+}
+
 /// The outcome of our runs: the representative run and the sweeps under both presets, beside
 /// what the thesis reports of its one run.
 fn outcome_table(
@@ -608,24 +651,11 @@ fn outcome_table(
     let m = &r.summary;
     let in_thesis = e.section != "—";
     let na = || "—".to_string();
-    let thesis_segments = init
-        .and_then(|t| t.segments)
-        .or_else(|| times.map(|t| t.rows.len()))
-        .map_or_else(na, |n| n.to_string());
-    let (gen_med, gen_max, mpc_range) = match times {
-        Some(t) => {
-            let g = t.column("gen_time_s");
-            let (_, gmax) = range(g.iter().copied());
-            let (lo, hi) = range(t.column("mpc_avg_s"));
-            (
-                f(median(g.iter().copied()) * 1e3, 0),
-                f(gmax * 1e3, 0),
-                format!("{}–{} (per segment)", f(lo * 1e3, 2), f(hi * 1e3, 2)),
-            )
-        }
-        None => (na(), na(), na()),
+    let [thesis_segments, gen_med, gen_max, mpc_range] = thesis_outcome(init, times);
+    // A row whose two sweep cells are `text` of the default and the thesis-preset sweeps.
+    let row = |label: &str, thesis: String, ours: String, text: &dyn Fn(&Sweep) -> String| {
+        vec![label.to_string(), thesis, ours, text(&d), text(&t)]
     };
-    let sw = |x: &Sweep, text: &dyn Fn(&Sweep) -> String| text(x);
     let rows: Vec<Vec<String>> = vec![
         vec![
             "runs".into(),
@@ -638,103 +668,68 @@ fn outcome_table(
             format!("{} ({})", d.runs, d.seeds_text()),
             format!("{} ({})", t.runs, t.seeds_text()),
         ],
-        vec![
-            "success (goals, no contact, no limit violation)".into(),
+        row(
+            "success (goals, no contact, no limit violation)",
             e.result.clone(),
             if m.success {
                 "yes".into()
             } else {
                 format!("no: {}", m.failure.clone().unwrap_or_default())
             },
-            sw(&d, &|x| x.rate(x.success)),
-            sw(&t, &|x| x.rate(x.success)),
-        ],
-        vec![
-            "every goal reached (target, then home)".into(),
+            &|x| x.rate(x.success),
+        ),
+        row(
+            "every goal reached (target, then home)",
             na(),
             if m.reached_target && m.returned_home {
                 "yes".into()
             } else {
                 "no".into()
             },
-            sw(&d, &|x| x.rate(x.goals)),
-            sw(&t, &|x| x.rate(x.goals)),
-        ],
-        vec![
-            "segments (median, min–max)".into(),
+            &|x| x.rate(x.goals),
+        ),
+        row(
+            "segments (median, min–max)",
             thesis_segments,
             m.segments.to_string(),
-            sw(&d, &|x| {
-                format!(
-                    "{} ({}–{})",
-                    f(x.segments, 0),
-                    f(x.segments_range.0, 0),
-                    f(x.segments_range.1, 0)
-                )
-            }),
-            sw(&t, &|x| {
-                format!(
-                    "{} ({}–{})",
-                    f(x.segments, 0),
-                    f(x.segments_range.0, 0),
-                    f(x.segments_range.1, 0)
-                )
-            }),
-        ],
-        vec![
-            "generation time per segment, median [ms]".into(),
+            &segments_cell,
+        ),
+        row(
+            "generation time per segment, median [ms]",
             gen_med,
             f(m.planner_ms.median, 2),
-            sw(&d, &|x| f(x.gen_median_ms, 2)),
-            sw(&t, &|x| f(x.gen_median_ms, 2)),
-        ],
-        vec![
-            "generation time per segment, max [ms]".into(),
+            &|x| f(x.gen_median_ms, 2),
+        ),
+        row(
+            "generation time per segment, max [ms]",
             gen_max,
             f(m.planner_ms.max, 1),
-            sw(&d, &|x| f(x.gen_max_ms, 1)),
-            sw(&t, &|x| f(x.gen_max_ms, 1)),
-        ],
-        vec![
-            "IK-MPC time per iteration, median [ms]".into(),
+            &|x| f(x.gen_max_ms, 1),
+        ),
+        row(
+            "IK-MPC time per iteration, median [ms]",
             mpc_range,
             f(m.mpc_step_us.median * 1e-3, 3),
-            sw(&d, &|x| f(x.mpc_median_us * 1e-3, 3)),
-            sw(&t, &|x| f(x.mpc_median_us * 1e-3, 3)),
-        ],
-        vec![
-            "min true clearance [mm] (min; median over runs)".into(),
+            &|x| f(x.mpc_median_us * 1e-3, 3),
+        ),
+        row(
+            "min true clearance [mm] (min; median over runs)",
             e.clearance.clone().unwrap_or_else(na),
             f(m.min_clearance_m * 1e3, 1),
-            sw(&d, &|x| {
-                format!(
-                    "{}; {}",
-                    f(x.clearance_min * 1e3, 1),
-                    f(x.clearance_median * 1e3, 1)
-                )
-            }),
-            sw(&t, &|x| {
-                format!(
-                    "{}; {}",
-                    f(x.clearance_min * 1e3, 1),
-                    f(x.clearance_median * 1e3, 1)
-                )
-            }),
-        ],
-        vec![
-            "min true self clearance [mm]".into(),
+            &clearance_cell,
+        ),
+        row(
+            "min true self clearance [mm]",
             e.self_clearance.clone().unwrap_or_else(na),
             f(m.min_self_clearance_m * 1e3, 1),
-            sw(&d, &|x| f(x.self_min * 1e3, 1)),
-            sw(&t, &|x| f(x.self_min * 1e3, 1)),
-        ],
-        vec![
-            "collision / self-collision steps (all runs)".into(),
+            &|x| f(x.self_min * 1e3, 1),
+        ),
+        row(
+            "collision / self-collision steps (all runs)",
             na(),
             format!("{} / {}", m.collisions, m.self_collisions),
-            sw(&d, &|x| format!("{} / {}", x.collisions, x.self_collisions)),
-            sw(&t, &|x| format!("{} / {}", x.collisions, x.self_collisions)),
-        ],
+            &|x| format!("{} / {}", x.collisions, x.self_collisions),
+        ),
         vec![
             "simulated time [s]".into(),
             na(),
@@ -755,7 +750,12 @@ fn outcome_table(
         ],
         &rows,
     );
-    for (name, x) in [("default", &d), ("--preset thesis", &t)] {
+    failure_lines(s, &d, &t);
+}
+
+/// The first failures of each sweep, a line per preset (all of them are in reproduce.json).
+fn failure_lines(s: &mut String, d: &Sweep, t: &Sweep) {
+    for (name, x) in [("default", d), ("--preset thesis", t)] {
         if x.failures.is_empty() {
             continue;
         }

@@ -104,7 +104,14 @@ pub fn merge(inputs: &[Input]) -> Result<Report> {
     let first = inputs
         .first()
         .ok_or_else(|| refuse("give at least one report".into()))?;
-    for i in &inputs[1..] {
+    check_same_run(first, &inputs[1..])?;
+    let order = seed_order(inputs)?;
+    totals(first, &order)
+}
+
+/// Every input of one scenario, one scene and the same settings as `first`.
+fn check_same_run(first: &Input, rest: &[Input]) -> Result<()> {
+    for i in rest {
         let (a, b) = (&first.report, &i.report);
         if a.scenario != b.scenario {
             return Err(refuse(format!(
@@ -134,7 +141,11 @@ pub fn merge(inputs: &[Input]) -> Result<Report> {
             )));
         }
     }
-    // Seed order; then every seed once, with no gap.
+    Ok(())
+}
+
+/// The inputs in seed order, once every seed is held once, with no gap and no shard missing.
+fn seed_order(inputs: &[Input]) -> Result<Vec<&Input>> {
     let mut order: Vec<&Input> = inputs.iter().collect();
     order.sort_by_key(|i| (i.report.seeds[0], i.report.seeds[1]));
     for w in order.windows(2) {
@@ -181,6 +192,15 @@ pub fn merge(inputs: &[Input]) -> Result<Report> {
             }
         }
     }
+    Ok(order)
+}
+
+/// The totals of the inputs in seed `order` (checked by [`seed_order`]).
+fn totals(first: &Input, order: &[&Input]) -> Result<Report> {
+    let (lo, hi) = (
+        order[0].report.seeds[0],
+        order[order.len() - 1].report.seeds[1],
+    );
     let r0 = &first.report;
     let mut out = Report {
         scenario: r0.scenario.clone(),
@@ -202,7 +222,7 @@ pub fn merge(inputs: &[Input]) -> Result<Report> {
         wall_time_s: 0.0,
     };
     let (mut medians, mut p99s, mut max) = (Vec::new(), Vec::new(), 0.0f64);
-    for i in &order {
+    for i in order {
         let r = &i.report;
         out.runs += r.runs;
         out.reached += r.reached;
