@@ -12,7 +12,7 @@ use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
 use twin::sim::mcap_record::McapRecorder;
 use twin::sim::merge::{merge, read_report};
 use twin::sim::qp_export::QpExporter;
-use twin::sim::record::{prepare_output_dir, write_run};
+use twin::sim::record::{prepare_output_dir, write_result};
 use twin::sim::shard::resolve_shard;
 use twin::sim::validate::{parse_seeds, shard, validate, ShardInfo};
 use twin::sim::{run, PlantKind, Preset, RunConfig, RunResult};
@@ -271,7 +271,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         return Err(e);
     }
     let recording = mcap.map(|r| r.finish(&result)).transpose()?;
-    write_outputs(&out, &result)?;
+    write_result(&out, &result)?;
     let frames = match recorder {
         Some(r) => {
             let dir = r.dir().to_path_buf();
@@ -328,24 +328,6 @@ fn frame_options(args: &RunArgs, config: &RunConfig) -> Result<Option<FrameOptio
         map: args.frame_map,
         animate: args.animate,
     }))
-}
-
-/// `summary.json`, `trajectory.csv` and `distances.csv` of a finished run into `out`, all or
-/// none ([`write_run`]).
-fn write_outputs(out: &Path, result: &RunResult) -> Result<()> {
-    let names: Vec<String> = result
-        .world
-        .obstacles
-        .iter()
-        .map(|o| o.name.clone())
-        .collect();
-    write_run(
-        out,
-        &result.summary,
-        &result.rows,
-        &names,
-        &result.truth_steps,
-    )
 }
 
 /// The summary on stdout: JSON alone with --json, else the text and what was written.

@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use super::median;
 use crate::control::qp::{ActiveSet, MpcQp, QpSolver, QpStatus, RowTag};
 use crate::sim::qp_export::QpRecord;
 use crate::{Error, Result};
@@ -209,20 +210,6 @@ fn timed(
     }
     let (st, s) = last.expect("reps ≥ 1");
     (median(&mut times), st, s)
-}
-
-/// Median of `v` (sorted in place); 0 when empty.
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let k = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[k]
-    } else {
-        0.5 * (v[k - 1] + v[k])
-    }
 }
 
 /// Nearest-rank 95th percentile of `v` (sorted in place).

@@ -22,13 +22,7 @@ pub(super) fn median(v: impl IntoIterator<Item = f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    crate::bench::median(&mut v)
 }
 
 /// Smallest and largest finite value (NaN for none).

@@ -35,7 +35,7 @@ use crate::control::ikbench::IkBenchReport;
 use crate::control::SolverKind;
 use crate::render::{CameraSpec, Renderer, Snapshot};
 use crate::robot::{Chain, JointVector};
-use crate::sim::record::{prepare_output_dir, write_file_atomic, write_run};
+use crate::sim::record::{prepare_output_dir, write_file_atomic, write_result};
 use crate::sim::{run, Preset, RunConfig, RunResult, RunSummary};
 use crate::world::Scenario;
 use crate::{Error, Result};
@@ -476,19 +476,7 @@ fn representative_run(
     let dir = out.join(rel);
     prepare_output_dir(&dir)?;
     let result = run(scenario, None, config, &mut |_| true)?;
-    let names: Vec<String> = result
-        .world
-        .obstacles
-        .iter()
-        .map(|o| o.name.clone())
-        .collect();
-    write_run(
-        &dir,
-        &result.summary,
-        &result.rows,
-        &names,
-        &result.truth_steps,
-    )?;
+    write_result(&dir, &result)?;
     let written = crate::report::report(&dir)?;
     let mut figures = BTreeMap::new();
     for (key, file) in REPORT_FIGURES {

@@ -275,7 +275,7 @@ fn arm_path(
     let best = paths
         .iter()
         .max_by_key(|p| p.iter().filter(|&&ji| is_rev(ji)).count())
-        .expect("a tree with a root has at least one path");
+        .ok_or("the link tree has no chain from its root")?;
     let n_rev = best.iter().filter(|&&ji| is_rev(ji)).count();
     if n_rev < N_JOINTS {
         return Err(format!(

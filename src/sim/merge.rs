@@ -202,25 +202,12 @@ fn totals(first: &Input, order: &[&Input]) -> Result<Report> {
         order[order.len() - 1].report.seeds[1],
     );
     let r0 = &first.report;
-    let mut out = Report {
-        scenario: r0.scenario.clone(),
-        scenario_digest: r0.scenario_digest.clone(),
-        settings: r0.settings.clone(),
-        seeds: [lo, hi],
-        shard: None,
-        runs: 0,
-        reached: 0,
-        returned: 0,
-        succeeded: 0,
-        collisions: 0,
-        self_collisions: 0,
-        limit_violations: 0,
-        qp_failures: 0,
-        min_clearance_m: f64::INFINITY,
-        mpc_step_us: BatchTimes::default(),
-        failures: Vec::new(),
-        wall_time_s: 0.0,
-    };
+    let mut out = Report::empty(
+        r0.scenario.clone(),
+        r0.scenario_digest.clone(),
+        r0.settings.clone(),
+        [lo, hi],
+    );
     let (mut medians, mut p99s, mut max) = (Vec::new(), Vec::new(), 0.0f64);
     for i in order {
         let r = &i.report;

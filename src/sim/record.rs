@@ -535,6 +535,24 @@ pub fn write_trajectory(dir: &Path, rows: &[StepRow]) -> Result<()> {
     })?])
 }
 
+/// The records of a finished run into `dir`, its obstacles naming the columns of
+/// `distances.csv` ([`write_run`]: all three files or none).
+pub fn write_result(dir: &Path, result: &super::runner::RunResult) -> Result<()> {
+    let names: Vec<String> = result
+        .world
+        .obstacles
+        .iter()
+        .map(|o| o.name.clone())
+        .collect();
+    write_run(
+        dir,
+        &result.summary,
+        &result.rows,
+        &names,
+        &result.truth_steps,
+    )
+}
+
 /// Writes the records of a run into `dir` (created if needed): `trajectory.csv`,
 /// `distances.csv` and `summary.json`, each first to a temporary `.NAME.tmp` in `dir`; only when
 /// all three are written are they renamed into place, `summary.json` last, so that its presence

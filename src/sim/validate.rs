@@ -215,25 +215,12 @@ pub fn validate(
             })
             .collect()
     });
-    let mut rep = Report {
-        scenario: scenario.name.clone(),
-        scenario_digest: scenario_digest(scenario),
-        settings: serde_json::to_value(config).map_err(|e| Error::serialize("settings", e))?,
-        seeds: [seeds.start, seeds.end],
-        shard: None,
-        runs: 0,
-        reached: 0,
-        returned: 0,
-        succeeded: 0,
-        collisions: 0,
-        self_collisions: 0,
-        limit_violations: 0,
-        qp_failures: 0,
-        min_clearance_m: f64::INFINITY,
-        mpc_step_us: BatchTimes::default(),
-        failures: Vec::new(),
-        wall_time_s: 0.0,
-    };
+    let mut rep = Report::empty(
+        scenario.name.clone(),
+        scenario_digest(scenario),
+        serde_json::to_value(config).map_err(|e| Error::serialize("settings", e))?,
+        [seeds.start, seeds.end],
+    );
     let mut medians = Vec::new();
     let mut p99 = Vec::new();
     let mut max = 0.0f64;
@@ -268,6 +255,35 @@ pub fn validate(
 }
 
 impl Report {
+    /// A report of no runs yet (zero counts, an infinite clearance) over `seeds`, to add runs
+    /// or shards to.
+    pub fn empty(
+        scenario: String,
+        scenario_digest: String,
+        settings: serde_json::Value,
+        seeds: [u64; 2],
+    ) -> Report {
+        Report {
+            scenario,
+            scenario_digest,
+            settings,
+            seeds,
+            shard: None,
+            runs: 0,
+            reached: 0,
+            returned: 0,
+            succeeded: 0,
+            collisions: 0,
+            self_collisions: 0,
+            limit_violations: 0,
+            qp_failures: 0,
+            min_clearance_m: f64::INFINITY,
+            mpc_step_us: BatchTimes::default(),
+            failures: Vec::new(),
+            wall_time_s: 0.0,
+        }
+    }
+
     /// The human table.
     pub fn table(&self) -> String {
         let mut s = format!(

@@ -272,7 +272,12 @@ fn add_arm_bodies(
         }
         link_bodies.push(h);
     }
-    Ok(link_bodies.try_into().expect("seven bodies"))
+    link_bodies.try_into().map_err(|v: Vec<_>| {
+        Error::Internal(format!(
+            "the arm has {} bodies, the plant needs seven",
+            v.len()
+        ))
+    })
 }
 
 /// The arm's multibody: one revolute joint per URDF joint (frames `origin · R` and `R`, R taking
@@ -323,7 +328,12 @@ fn build_arm_multibody(
             .ok_or_else(|| Error::Internal(format!("joint '{}': invalid multibody", j.name)))?;
         joints.push(h);
     }
-    Ok(joints.try_into().expect("six joints"))
+    joints.try_into().map_err(|v: Vec<_>| {
+        Error::Internal(format!(
+            "the arm has {} joints, the plant needs six",
+            v.len()
+        ))
+    })
 }
 
 /// The ground: a fixed slab whose top face is the plane z = `ground_z`.
