@@ -22,6 +22,7 @@ use crate::{Error, Result};
 
 pub mod fixtures;
 pub mod qp_files;
+pub mod scaling;
 
 /// A baseline: the same job done another way (the thesis' method, another solver).
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -169,15 +170,21 @@ fn fk_figure(o: &BenchOptions) -> Figure {
     figure("fk", t * US, "us", Some(1.0))
 }
 
-/// `lidar scan`: Parry ray casts, beside Algorithm 3.1's march on the same scene.
-fn lidar_figure(o: &BenchOptions) -> Result<Figure> {
-    let s = fixtures::lidar_scene()?;
+/// Median seconds of one scan of the LiDAR scene `s` (Parry ray casts) and the number of rays.
+fn scan_time(o: &BenchOptions, s: &fixtures::LidarScene) -> Result<(f64, usize)> {
     let mut lidar = crate::world::Lidar::new(&s.params)?;
     let mut scan = Scan::default();
     let t = time_it(o.budget(true), || {
         lidar.scan_into(black_box(&s.world.geometry), &s.origin, 0.0, &mut scan)
     });
-    let dirs = lidar.directions().to_vec();
+    Ok((t, lidar.len()))
+}
+
+/// `lidar scan`: Parry ray casts, beside Algorithm 3.1's march on the same scene.
+fn lidar_figure(o: &BenchOptions) -> Result<Figure> {
+    let s = fixtures::lidar_scene()?;
+    let (t, _) = scan_time(o, &s)?;
+    let dirs = s.params.directions();
     let tb = time_it(o.budget(false), || {
         black_box(march(&s.params, &dirs, &s.world.geometry, &s.origin, 0.0));
     });
@@ -212,51 +219,91 @@ fn lidar_arm_figure(o: &BenchOptions) -> Result<Figure> {
     ))
 }
 
+/// The world model of `map update` on a LiDAR scene: 8 scans from sensor positions 1 mm apart,
+/// the arm at q = 0, the map enabled over W.
+struct MapBench {
+    scans: Vec<Scan>,
+    bodies: [crate::robot::Iso; crate::robot::N_JOINTS + 1],
+    fresh: crate::perception::WorldModel,
+    cloud: Vec<nalgebra::Vector3<f64>>,
+    frontier: Vec<nalgebra::Vector3<f64>>,
+}
+
+impl MapBench {
+    fn new(s: &fixtures::LidarScene) -> Result<MapBench> {
+        let chain = crate::robot::Chain::mycobot280();
+        let ws = crate::robot::Workspace::mycobot280();
+        let params = crate::params::MapParams {
+            enabled: true,
+            ..Default::default()
+        };
+        let bodies = chain.fk(&crate::robot::JointVector::zeros()).bodies;
+        let mut lidar = crate::world::Lidar::new(&s.params)?;
+        let scans: Vec<Scan> = (0..8)
+            .map(|i| {
+                let o = s.origin + nalgebra::Vector3::new(0.001 * i as f64, 0.0, 0.0);
+                lidar.scan(&s.world.geometry, &o, 0.01 * i as f64)
+            })
+            .collect();
+        let fresh =
+            crate::perception::WorldModel::new(params, &[&s.params], &chain, &ws, &bodies, 0.05)?;
+        Ok(MapBench {
+            scans,
+            bodies,
+            fresh,
+            cloud: Vec::new(),
+            frontier: Vec::new(),
+        })
+    }
+
+    /// Scan `k` (cyclically) into `wm`: self-filter, the arm's volume, the map's update, then
+    /// the cloud and frontier near the arm.
+    fn update(&mut self, wm: &mut crate::perception::WorldModel, k: usize) {
+        let scan = &self.scans[k % self.scans.len()];
+        wm.integrate(black_box(scan), 0, &self.bodies);
+        self.cloud.clear();
+        self.frontier.clear();
+        wm.cloud(
+            scan,
+            &self.bodies,
+            scan.time,
+            &mut self.cloud,
+            &mut self.frontier,
+        );
+        black_box((self.cloud.len(), self.frontier.len()));
+    }
+
+    /// Median seconds of one update into a map that has taken 50 scans.
+    fn warm_time(&mut self, o: &BenchOptions) -> f64 {
+        let mut wm = self.fresh.clone();
+        let mut k = 0usize;
+        for _ in 0..50 {
+            self.update(&mut wm, k);
+            k += 1;
+        }
+        time_it(o.budget(true), || {
+            self.update(&mut wm, k);
+            k += 1;
+        })
+    }
+
+    /// Median seconds of the first scan into an empty map.
+    fn empty_time(&mut self, o: &BenchOptions) -> f64 {
+        let mut empty = self.fresh.clone();
+        time_it(o.budget(false), || {
+            empty.clone_from(&self.fresh);
+            self.update(&mut empty, 0);
+        })
+    }
+}
+
 /// `map update`: one scan of the LiDAR scene into the world model (self-filter, the arm's own
 /// volume, the map's update, the barrier near the arm), the sensor moving 1 mm per scan over a
 /// map that has taken 50 scans; beside it the same scan into an empty map.
 fn map_figure(o: &BenchOptions) -> Result<Figure> {
-    let s = fixtures::lidar_scene()?;
-    let chain = crate::robot::Chain::mycobot280();
-    let ws = crate::robot::Workspace::mycobot280();
-    let params = crate::params::MapParams {
-        enabled: true,
-        ..Default::default()
-    };
-    let bodies = chain.fk(&crate::robot::JointVector::zeros()).bodies;
-    let mut lidar = crate::world::Lidar::new(&s.params)?;
-    let scans: Vec<Scan> = (0..8)
-        .map(|i| {
-            let o = s.origin + nalgebra::Vector3::new(0.001 * i as f64, 0.0, 0.0);
-            lidar.scan(&s.world.geometry, &o, 0.01 * i as f64)
-        })
-        .collect();
-    let fresh =
-        crate::perception::WorldModel::new(params, &[&s.params], &chain, &ws, &bodies, 0.05)?;
-    let mut wm = fresh.clone();
-    let (mut cloud, mut frontier) = (Vec::new(), Vec::new());
-    let mut k = 0usize;
-    let mut update = |wm: &mut crate::perception::WorldModel, k: usize| {
-        let scan = &scans[k % scans.len()];
-        wm.integrate(black_box(scan), 0, &bodies);
-        cloud.clear();
-        frontier.clear();
-        wm.cloud(scan, &bodies, scan.time, &mut cloud, &mut frontier);
-        black_box((cloud.len(), frontier.len()));
-    };
-    for _ in 0..50 {
-        update(&mut wm, k);
-        k += 1;
-    }
-    let t = time_it(o.budget(true), || {
-        update(&mut wm, k);
-        k += 1;
-    });
-    let mut empty = fresh.clone();
-    let t_empty = time_it(o.budget(false), || {
-        empty.clone_from(&fresh);
-        update(&mut empty, 0);
-    });
+    let mut m = MapBench::new(&fixtures::lidar_scene()?)?;
+    let t = m.warm_time(o);
+    let t_empty = m.empty_time(o);
     Ok(with_baseline(
         figure("map update", t * MS, "ms", Some(0.2)),
         "map update, first scan into an empty map",
@@ -299,18 +346,23 @@ fn planner_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
 
 /// Median of one warm MPC step (build + solve) with `solver` at horizon `m`.
 fn mpc_time(o: &BenchOptions, m: usize, solver: SolverKind) -> Result<f64> {
+    Ok(mpc_time_solved(o, m, solver)?.0)
+}
+
+/// [`mpc_time`] and whether every step timed solved its QP (none fell back to braking).
+fn mpc_time_solved(o: &BenchOptions, m: usize, solver: SolverKind) -> Result<(f64, bool)> {
     let s = fixtures::mpc_scene(m)?;
     let mut mpc = s.controller(solver)?;
     let inp = s.input();
     let mut err = None;
-    let t = time_it(o.budget(true), || {
-        if let Err(e) = mpc.step(black_box(&inp)) {
-            err = Some(e);
-        }
+    let mut solved = true;
+    let t = time_it(o.budget(true), || match mpc.step(black_box(&inp)) {
+        Ok(out) => solved &= !out.diag.fallback,
+        Err(e) => err = Some(e),
     });
     match err {
         Some(e) => Err(e),
-        None => Ok(t),
+        None => Ok((t, solved)),
     }
 }
 

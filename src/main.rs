@@ -132,6 +132,11 @@ enum Command {
         /// A few repetitions and a 1 s run only: every figure, rough numbers (for tests).
         #[arg(long)]
         quick: bool,
+        /// How the cost grows instead: MPC step, LiDAR scan, map update and polytope against
+        /// their input's size, each with the fitted b of cost ≈ a·n^b. JSON: {"scaling": [{"name",
+        /// "x_name", "points": [{"x", "median_us"}], "exponent"}]}.
+        #[arg(long)]
+        scaling: bool,
     },
     /// Re-solve the QPs a run exported (`--export-qp DIR`) with the project's solver, cold and
     /// warm: median and p95 per solve, and each QP's times (docs/reference.md).
@@ -249,7 +254,11 @@ fn run(cli: Cli) -> twin::Result<u8> {
     match command {
         Command::Validate(args) => return run_cli::run_validate_cmd(&args),
         Command::Config { preset } => config(preset)?,
-        Command::Bench { json, quick } => bench(json, quick)?,
+        Command::Bench {
+            json,
+            quick,
+            scaling,
+        } => bench(json, quick, scaling)?,
         Command::Report { out, json } => report(&out, json)?,
         Command::QpBench { dir, reps, json } => {
             let r = twin::bench::qp_files::qp_bench(&dir, reps)?;
@@ -303,9 +312,14 @@ fn config(preset: Option<twin::sim::Preset>) -> twin::Result<()> {
     Ok(())
 }
 
-/// `twin bench`.
-fn bench(json: bool, quick: bool) -> twin::Result<()> {
-    let report = twin::bench::run_all(&twin::bench::BenchOptions { quick })?;
+/// `twin bench` (`--scaling`: the scaling series instead of the figures).
+fn bench(json: bool, quick: bool, scaling: bool) -> twin::Result<()> {
+    let options = twin::bench::BenchOptions { quick };
+    if scaling {
+        let report = twin::bench::scaling::run_scaling(&options)?;
+        return print_report(json, "bench --scaling", &report, || report.table());
+    }
+    let report = twin::bench::run_all(&options)?;
     print_report(json, "bench", &report, || report.table())
 }
 

@@ -200,6 +200,41 @@ fn bench_quick_json_lists_every_figure() {
     );
 }
 
+#[test]
+fn bench_scaling_quick_json_gives_every_series_with_a_finite_exponent() {
+    // Timings are not asserted: names, sizes, shape and that the fit is a number.
+    let (code, out, err) = twin(&["bench", "--scaling", "--quick", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON alone on stdout");
+    let series = v["scaling"].as_array().expect("scaling");
+    let want = [
+        ("mpc step vs horizon", "horizon", vec![5, 10, 15, 20]),
+        ("lidar scan vs rays", "rays", vec![2232, 8784]),
+        ("lidar scan vs obstacles", "obstacles", vec![5, 14, 30, 60]),
+        ("map update vs rays", "rays", vec![2232, 8784]),
+        ("map update vs obstacles", "obstacles", vec![5, 14, 30, 60]),
+        (
+            "polytope vs points",
+            "points",
+            vec![250, 500, 1000, 2000, 4000],
+        ),
+    ];
+    assert_eq!(series.len(), want.len(), "{out}");
+    for (s, (name, x_name, xs)) in series.iter().zip(&want) {
+        assert_eq!(s["name"], *name);
+        assert_eq!(s["x_name"], *x_name);
+        let points = s["points"].as_array().expect("points");
+        let got: Vec<u64> = points.iter().map(|p| p["x"].as_u64().unwrap()).collect();
+        assert_eq!(got, xs.iter().map(|&x| x as u64).collect::<Vec<_>>(), "{s}");
+        for p in points {
+            let m = p["median_us"].as_f64().expect("median_us");
+            assert!(m.is_finite() && m > 0.0, "{p}");
+            assert_eq!(p.get("solved").is_some(), *x_name == "horizon", "{p}");
+        }
+        assert!(s["exponent"].as_f64().is_some_and(f64::is_finite), "{s}");
+    }
+}
+
 /// A scratch folder of this test process.
 fn scratch(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("twin-cli-{name}-{}", std::process::id()));

@@ -47,15 +47,23 @@ fn builtin(name: &str) -> Result<Scenario> {
 
 /// The LiDAR scene.
 pub fn lidar_scene() -> Result<LidarScene> {
+    lidar_scene_with(16, LidarParams::default())
+}
+
+/// The LiDAR scene with `count` random obstacles of the `cluttered` generator (seed 1; at most
+/// 64) and the LiDAR `params`: [`lidar_scene`] is 16 obstacles with Table 3.1's LiDAR. With 14
+/// the obstacles are those of `cluttered` seed 1 (the generator draws them one after another, so
+/// a larger count keeps the smaller count's obstacles and adds more).
+pub fn lidar_scene_with(count: usize, params: LidarParams) -> Result<LidarScene> {
     let mut s = builtin("cluttered")?;
     if let Some(r) = s.random.as_mut() {
-        r.count = 16;
+        r.count = count;
     }
     let world = s.instantiate(Some(1))?;
     Ok(LidarScene {
         world,
         origin: s.target,
-        params: LidarParams::default(),
+        params,
     })
 }
 
@@ -174,6 +182,61 @@ pub fn sphere_scene() -> Result<SphereScene> {
         range: lidar.range,
         planner,
     })
+}
+
+/// A cloud of `n` returns around the sphere scene's p_EE (`twin bench --scaling`'s polytope):
+/// rays in uniformly random directions within the field of view of `lidar` (seeded), each cast
+/// against the scene's 16 spheres and the ground 0.05 m below the base and kept when it returns
+/// within range, its distance quantised to d_res as the LiDAR reads. Every ray of the scan is a
+/// return (a free ray would only bound d_min by the range, which the builder does anyway); the
+/// rays are off the LiDAR's grid, so the planner inflates every return as an edge.
+pub fn sphere_cloud(s: &SphereScene, lidar: &LidarParams, n: usize, seed: u64) -> Result<Scan> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let zmax = lidar.elevation_half_fov_deg.to_radians().sin();
+    let o = s.p;
+    let mut scan = Scan {
+        origin: o,
+        range: lidar.range,
+        ..Scan::default()
+    };
+    for _ in 0..n.saturating_mul(100) {
+        if scan.len() == n {
+            break;
+        }
+        let z: f64 = rng.random_range(-zmax..=zmax);
+        let az: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let c = (1.0 - z * z).sqrt();
+        let d = Vector3::new(c * az.cos(), c * az.sin(), z);
+        let mut t = if d.z < 0.0 {
+            (-0.05 - o.z) / d.z
+        } else {
+            f64::INFINITY
+        };
+        for (centre, r) in &s.spheres {
+            let v = centre - o;
+            let b = v.dot(&d);
+            let perp2 = v.norm_squared() - b * b;
+            if perp2 <= r * r {
+                let near = b - (r * r - perp2).sqrt();
+                if near > 0.0 {
+                    t = t.min(near);
+                }
+            }
+        }
+        if let Some(dist) = crate::world::lidar::quantise(t, lidar) {
+            scan.directions.push(d);
+            scan.distances.push(dist);
+            scan.hit.push(true);
+            scan.points.push(o + d * dist);
+        }
+    }
+    if scan.len() < n {
+        return Err(Error::invalid(
+            "cloud",
+            format!("{} of {n} returns in {} rays", scan.len(), n * 100),
+        ));
+    }
+    Ok(scan)
 }
 
 /// `mpc step`: a moving state 1.5 s into the `arc` reference (reached with the thesis' weights
