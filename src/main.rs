@@ -59,7 +59,7 @@ mod run_cli;
 enum Command {
     /// Many seeded runs of one scenario in parallel (no rendering): a table, or JSON; `validate
     /// merge` joins the JSON reports of shards.
-    Validate(run_cli::ValidateCmd),
+    Validate(Box<run_cli::ValidateCmd>),
     /// End-effector position and ZYZ angles for a joint configuration [rad].
     Fk {
         /// URDF file to use instead of the built-in MyCobot280 (its last frame after its six

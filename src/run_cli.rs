@@ -11,10 +11,11 @@ use twin::render::frames::FrameOptions;
 use twin::render::{parse_camera, parse_size, CameraSpec, FrameRecorder};
 use twin::sim::mcap_record::McapRecorder;
 use twin::sim::merge::{merge, read_report};
+use twin::sim::oracle::{Oracle, OracleParams, Verdict};
 use twin::sim::qp_export::QpExporter;
 use twin::sim::record::{prepare_output_dir, write_result};
 use twin::sim::shard::resolve_shard;
-use twin::sim::validate::{parse_seeds, shard, validate, ShardInfo};
+use twin::sim::validate::{parse_seeds, shard, validate_with, ShardInfo};
 use twin::sim::{run, PlantKind, Preset, RunConfig, RunResult};
 use twin::world::Scenario;
 use twin::{Error, Result};
@@ -95,6 +96,63 @@ impl RunFlags {
         }
         c.validate()?;
         Ok(c)
+    }
+}
+
+/// `--oracle` and its settings, for a single run and `validate`.
+#[derive(Args, Clone, Debug)]
+pub struct OracleFlags {
+    /// Also ask the oracle whether the scene is solvable: an RRT-Connect in joint space over the
+    /// true static obstacles (moving ones left out), every body --oracle-margin from obstacles,
+    /// the ground and itself, from q_init to a posture at the target (and back). It labels the
+    /// run; the controller never sees it.
+    #[arg(long)]
+    pub oracle: bool,
+    /// With --oracle: what every body keeps from obstacles, the ground and the non-adjacent
+    /// bodies [m], 0–0.1 [default: 0.01].
+    #[arg(
+        long,
+        value_name = "M",
+        requires = "oracle",
+        allow_hyphen_values = true
+    )]
+    pub oracle_margin: Option<f64>,
+    /// With --oracle: the search's iterations, 1–1000000 [default: 20000].
+    #[arg(
+        long,
+        value_name = "N",
+        requires = "oracle",
+        allow_negative_numbers = true
+    )]
+    pub oracle_iterations: Option<usize>,
+}
+
+impl OracleFlags {
+    /// The oracle asked for (None without --oracle).
+    pub fn oracle(&self) -> Result<Option<Oracle>> {
+        if !self.oracle {
+            return Ok(None);
+        }
+        let mut p = OracleParams::default();
+        if let Some(m) = self.oracle_margin {
+            if !(m.is_finite() && (0.0..=0.1).contains(&m)) {
+                return Err(Error::invalid(
+                    "--oracle-margin",
+                    format!("{m} must be in [0, 0.1] m"),
+                ));
+            }
+            p.margin_m = m;
+        }
+        if let Some(n) = self.oracle_iterations {
+            if !(1..=1_000_000).contains(&n) {
+                return Err(Error::invalid(
+                    "--oracle-iterations",
+                    format!("{n} must be in 1..=1000000"),
+                ));
+            }
+            p.iterations = n;
+        }
+        Oracle::new(p).map(Some)
     }
 }
 
@@ -197,6 +255,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
     #[command(flatten)]
+    pub oracle: OracleFlags,
+    #[command(flatten)]
     pub flags: RunFlags,
 }
 
@@ -221,6 +281,11 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     })?;
     let scenario = Scenario::resolve(name)?;
     let config = args.flags.config()?;
+    let oracle = args.oracle.oracle()?;
+    let verdict = oracle
+        .as_ref()
+        .map(|o| o.solvable(&scenario, args.seed))
+        .transpose()?;
     let out = args
         .out
         .clone()
@@ -252,7 +317,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
         &scenario.name,
     );
     let mut export_err: Option<Error> = None;
-    let result = run(&scenario, args.seed, &config, &mut |v| {
+    let mut result = run(&scenario, args.seed, &config, &mut |v| {
         if v.k % 25 == 0 {
             pb.set_position(v.k as u64);
         }
@@ -270,6 +335,7 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
     if let Some(e) = export_err {
         return Err(e);
     }
+    result.summary.solvable = verdict.as_ref().map(|v| v.solvable);
     let recording = mcap.map(|r| r.finish(&result)).transpose()?;
     write_result(&out, &result)?;
     let frames = match recorder {
@@ -301,7 +367,8 @@ pub fn run_scenario(args: &RunArgs) -> Result<u8> {
             s.bytes as f64 / 1e6
         );
     }
-    print_run(args, &out, &result, exporter.as_ref())?;
+    let said = oracle.as_ref().zip(verdict.as_ref());
+    print_run(args, &out, &result, exporter.as_ref(), said)?;
     Ok(if result.summary.success { 0 } else { 1 })
 }
 
@@ -336,6 +403,7 @@ fn print_run(
     out: &Path,
     result: &RunResult,
     exporter: Option<&QpExporter>,
+    oracle: Option<(&Oracle, &Verdict)>,
 ) -> Result<()> {
     if args.json {
         outln!(
@@ -344,6 +412,9 @@ fn print_run(
         );
     } else {
         out!("{}", result.summary.text());
+        if let Some((o, v)) = oracle {
+            outln!("  oracle: {}", v.detail(o.params()));
+        }
         outln!(
             "  wrote {}, {} and {}",
             out.join("summary.json").display(),
@@ -423,6 +494,8 @@ pub struct ValidateArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
+    pub oracle: OracleFlags,
+    #[command(flatten)]
     pub flags: RunFlags,
 }
 
@@ -484,7 +557,8 @@ pub fn run_validate(args: &ValidateArgs) -> Result<u8> {
         seeds.end - seeds.start,
         &format!("validate {}", scenario.name),
     );
-    let mut rep = validate(&scenario, seeds, &config, jobs, &|d, _| {
+    let oracle = args.oracle.oracle()?;
+    let mut rep = validate_with(&scenario, seeds, &config, jobs, oracle.as_ref(), &|d, _| {
         pb.set_position(d as u64)
     })?;
     rep.shard = shard_info;

@@ -9,13 +9,15 @@
 //! figures each report carries (`run_medians`, `run_p99s`), concatenated in seed order: the
 //! merged report holds what the unsharded run computes from the same runs. Only `wall_time_s`
 //! is not the unsharded run's: it is the sum of the shards' wall times (the compute time they
-//! took, not how long the cluster took).
+//! took, not how long the cluster took). Reports of `--oracle` keep their oracle: `solvable`
+//! and `succeeded_solvable` are sums, each failure keeps its `solvable` flag.
 //!
 //! Refused, with exit status 2 and the files named: a file that is not such a report; reports
 //! of different scenarios (name or [`super::validate::scenario_digest`]) or of different
-//! settings (the first differing key is named); seeds held by two files; seeds between two
-//! files that no file holds; and seeds of a shard's whole range (`shard.of`) that no file holds
-//! (a shard that did not run).
+//! settings (the first differing key is named); reports with and without `--oracle`, or of
+//! different oracle settings; a report whose oracle counts do not add up; seeds held by two
+//! files; seeds between two files that no file holds; and seeds of a shard's whole range
+//! (`shard.of`) that no file holds (a shard that did not run).
 
 use std::path::{Path, PathBuf};
 
@@ -56,10 +58,42 @@ pub fn read_report(path: &Path) -> Result<Input> {
             report.runs
         )));
     }
+    check_oracle_counts(path, &report)?;
     Ok(Input {
         path: path.to_path_buf(),
         report,
     })
+}
+
+/// A report's oracle fields all there (with `oracle`) or all absent, and adding up: every
+/// solvable seed either succeeded or is a failure flagged solvable.
+fn check_oracle_counts(path: &Path, r: &Report) -> Result<()> {
+    let flagged = r.failures.iter().filter(|f| f.solvable.is_some()).count();
+    let bad = |what: String| {
+        Err(refuse(format!(
+            "{}: {what}: not a whole report of `twin validate`",
+            shown(path)
+        )))
+    };
+    match (&r.oracle, r.solvable, r.succeeded_solvable) {
+        (None, None, None) if flagged == 0 => Ok(()),
+        (None, ..) => bad("oracle labels without the oracle's settings".into()),
+        (Some(_), Some(n), Some(k)) if flagged == r.failures.len() => {
+            let failed = r
+                .failures
+                .iter()
+                .filter(|f| f.solvable == Some(true))
+                .count();
+            if n > r.runs || k > r.succeeded || k + failed != n {
+                return bad(format!(
+                    "solvable {n}, succeeded_solvable {k} and {failed} solvable failures of {} runs do not add up",
+                    r.runs
+                ));
+            }
+            Ok(())
+        }
+        (Some(_), ..) => bad("the oracle's settings without every label".into()),
+    }
 }
 
 /// The first dotted key where two settings trees differ, with the two values.
@@ -140,8 +174,37 @@ fn check_same_run(first: &Input, rest: &[Input]) -> Result<()> {
                 crate::error::plain(&d)
             )));
         }
+        check_same_oracle(first, i)?;
     }
     Ok(())
+}
+
+/// `a` and `b` both without the oracle, or both with the same oracle settings.
+fn check_same_oracle(a: &Input, b: &Input) -> Result<()> {
+    let (pa, pb) = (&a.path, &b.path);
+    match (&a.report.oracle, &b.report.oracle) {
+        (None, None) => Ok(()),
+        (Some(x), Some(y)) => {
+            let value = |p| serde_json::to_value(p).unwrap_or_default();
+            match first_difference(&value(x), &value(y), "oracle") {
+                None => Ok(()),
+                Some(d) => Err(refuse(format!(
+                    "{} and {} differ in oracle settings: {}",
+                    shown(pa),
+                    shown(pb),
+                    crate::error::plain(&d)
+                ))),
+            }
+        }
+        (x, _) => {
+            let (with, without) = if x.is_some() { (pa, pb) } else { (pb, pa) };
+            Err(refuse(format!(
+                "{} was run with --oracle and {} without: run every shard with the same oracle flags",
+                shown(with),
+                shown(without)
+            )))
+        }
+    }
 }
 
 /// The inputs in seed order, once every seed is held once, with no gap and no shard missing.
@@ -208,6 +271,7 @@ fn totals(first: &Input, order: &[&Input]) -> Result<Report> {
         r0.settings.clone(),
         [lo, hi],
     );
+    out.oracle = r0.oracle.clone();
     let (mut medians, mut p99s, mut max) = (Vec::new(), Vec::new(), 0.0f64);
     for i in order {
         let r = &i.report;
@@ -215,6 +279,10 @@ fn totals(first: &Input, order: &[&Input]) -> Result<Report> {
         out.reached += r.reached;
         out.returned += r.returned;
         out.succeeded += r.succeeded;
+        if let (Some(n), Some(k)) = (r.solvable, r.succeeded_solvable) {
+            *out.solvable.get_or_insert(0) += n;
+            *out.succeeded_solvable.get_or_insert(0) += k;
+        }
         out.collisions += r.collisions;
         out.self_collisions += r.self_collisions;
         out.limit_violations += r.limit_violations;

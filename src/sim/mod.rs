@@ -2,12 +2,14 @@
 //! tracks, the plant moves, and the evaluator compares everything with the truth. Only this
 //! module holds both sides; [`record`] writes what a run did ([`mcap_record`]: as an MCAP file
 //! for Foxglove), [`validate`] runs seeded batches, [`shard`] and [`merge`] split them over a
-//! cluster and join the parts.
+//! cluster and join the parts, and [`oracle`], beside the evaluator, says from the true
+//! geometry whether a scene is solvable at all.
 
 pub mod config;
 pub mod ikbench_physics;
 pub mod mcap_record;
 pub mod merge;
+pub mod oracle;
 pub mod plant;
 pub mod qp_export;
 pub mod record;

@@ -184,6 +184,10 @@ pub struct RunSummary {
     pub success: bool,
     /// Why not, when it did not (the first reason).
     pub failure: Option<String>,
+    /// With `--oracle`: whether the oracle ([`super::oracle`]) found the scene solvable; absent
+    /// without.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solvable: Option<bool>,
     /// The evaluator's counts and extremes (see [`TruthSummary`]).
     pub truth: TruthSummary,
     /// The limits and distances the run was held to (what `twin report` draws as limit lines).
@@ -323,6 +327,7 @@ impl RunSummary {
             lidar_scan_us: MedMax::of(&stats.lidar_us),
             success: reason.is_none(),
             failure: reason,
+            solvable: None,
             truth: truth.clone(),
             constraints: ConstraintSummary::of(config),
             config: config.clone(),
@@ -344,6 +349,10 @@ impl RunSummary {
             match &self.failure {
                 None => "SUCCESS".to_string(),
                 Some(r) => format!("FAILED: {r}"),
+            } + if self.solvable == Some(false) {
+                " (unsolvable)"
+            } else {
+                ""
             },
             self.reached_target,
             self.returned_home,

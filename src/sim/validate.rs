@@ -1,9 +1,12 @@
 //! `twin validate`: many seeded runs of one scenario in parallel, their table and JSON, and the
 //! seed range split into shards for a cluster's job array (merged back by [`super::merge`]).
+//! With an [`Oracle`] (`--oracle`) each seed is also labelled solvable or not from the true
+//! geometry, and the report counts the solvable seeds and the successes among them.
 
 use serde::{Deserialize, Serialize};
 
 use super::config::RunConfig;
+use super::oracle::{Oracle, OracleParams};
 use super::record::{RunSummary, Spread};
 use super::runner::run;
 use crate::world::Scenario;
@@ -71,6 +74,9 @@ pub struct Failure {
     pub seed: u64,
     /// Its `failure` text from `summary.json`, or `error: …` for a run that could not be set up.
     pub reason: String,
+    /// With `--oracle`: whether the oracle found the scene solvable (absent without).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solvable: Option<bool>,
 }
 
 /// Which shard of which range a report holds (`--shard I/N` of `--seeds A..B`).
@@ -149,6 +155,10 @@ pub struct Report {
     pub seeds: [u64; 2],
     /// The shard this report holds (null: a whole range).
     pub shard: Option<ShardInfo>,
+    /// With `--oracle`: the oracle's settings (absent without, as are `solvable`,
+    /// `succeeded_solvable` and each failure's `solvable`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<OracleParams>,
     /// Runs made.
     pub runs: usize,
     /// Runs that reached the target.
@@ -157,6 +167,12 @@ pub struct Report {
     pub returned: usize,
     /// Runs whose summary has `success`.
     pub succeeded: usize,
+    /// With `--oracle`: seeds the oracle found solvable.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solvable: Option<usize>,
+    /// With `--oracle`: runs that succeeded on a seed the oracle found solvable.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub succeeded_solvable: Option<usize>,
     /// Collision steps summed over the runs.
     pub collisions: usize,
     /// Self-collision steps summed over the runs.
@@ -185,6 +201,19 @@ pub fn validate(
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Report> {
+    validate_with(scenario, seeds, config, jobs, None, progress)
+}
+
+/// [`validate`], and with `oracle` each seed labelled solvable or not (a seed whose scene cannot
+/// be set up is not solvable). The labels depend on the seed alone, not on `jobs`.
+pub fn validate_with(
+    scenario: &Scenario,
+    seeds: std::ops::Range<u64>,
+    config: &RunConfig,
+    jobs: usize,
+    oracle: Option<&Oracle>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Report> {
     use rayon::prelude::*;
     let t0 = std::time::Instant::now();
     let mut cfg = config.clone();
@@ -203,15 +232,17 @@ pub fn validate(
         .num_threads(jobs.clamp(1, total.max(1)))
         .build()
         .map_err(|e| Error::invalid("--jobs", e.to_string()))?;
-    let results: Vec<(u64, Result<RunSummary>)> = pool.install(|| {
+    let results: Vec<SeedResult> = pool.install(|| {
         seeds
             .clone()
             .into_par_iter()
             .map(|seed| {
                 let r = run(scenario, Some(seed), &cfg, &mut |_| true).map(|r| r.summary);
+                let solvable =
+                    oracle.map(|o| o.solvable(scenario, Some(seed)).is_ok_and(|v| v.solvable));
                 let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress(d, total);
-                (seed, r)
+                (seed, r, solvable)
             })
             .collect()
     });
@@ -221,38 +252,22 @@ pub fn validate(
         serde_json::to_value(config).map_err(|e| Error::serialize("settings", e))?,
         [seeds.start, seeds.end],
     );
-    let mut medians = Vec::new();
-    let mut p99 = Vec::new();
-    let mut max = 0.0f64;
-    for (seed, r) in results {
-        rep.runs += 1;
-        match r {
-            Ok(s) => {
-                rep.reached += s.reached_target as usize;
-                rep.returned += s.returned_home as usize;
-                rep.succeeded += s.success as usize;
-                rep.collisions += s.collisions;
-                rep.self_collisions += s.self_collisions;
-                rep.limit_violations += s.limit_violations;
-                rep.qp_failures += s.qp_failures;
-                rep.min_clearance_m = rep.min_clearance_m.min(s.min_clearance_m);
-                medians.push(s.mpc_step_us.median);
-                p99.push(s.mpc_step_us.p99);
-                max = max.max(s.mpc_step_us.max);
-                if let Some(reason) = s.failure {
-                    rep.failures.push(Failure { seed, reason });
-                }
-            }
-            Err(e) => rep.failures.push(Failure {
-                seed,
-                reason: format!("error: {e}"),
-            }),
-        }
+    if let Some(o) = oracle {
+        rep.oracle = Some(o.params().clone());
+        rep.solvable = Some(0);
+        rep.succeeded_solvable = Some(0);
     }
-    rep.mpc_step_us = BatchTimes::of(medians, p99, max);
+    let mut times = (Vec::new(), Vec::new(), 0.0f64);
+    for (seed, r, solvable) in results {
+        rep.add_run(seed, r, solvable, &mut times);
+    }
+    rep.mpc_step_us = BatchTimes::of(times.0, times.1, times.2);
     rep.wall_time_s = t0.elapsed().as_secs_f64();
     Ok(rep)
 }
+
+/// One seed of a batch: its seed, its run's summary, the oracle's label.
+type SeedResult = (u64, Result<RunSummary>, Option<bool>);
 
 impl Report {
     /// A report of no runs yet (zero counts, an infinite clearance) over `seeds`, to add runs
@@ -269,10 +284,13 @@ impl Report {
             settings,
             seeds,
             shard: None,
+            oracle: None,
             runs: 0,
             reached: 0,
             returned: 0,
             succeeded: 0,
+            solvable: None,
+            succeeded_solvable: None,
             collisions: 0,
             self_collisions: 0,
             limit_violations: 0,
@@ -281,6 +299,51 @@ impl Report {
             mpc_step_us: BatchTimes::default(),
             failures: Vec::new(),
             wall_time_s: 0.0,
+        }
+    }
+
+    /// Adds the run of `seed` (its summary or the error that stopped it, and the oracle's label
+    /// when there is an oracle) to the counts; its MPC step times to `times` (the runs' medians,
+    /// their 99th percentiles, the largest maximum).
+    fn add_run(
+        &mut self,
+        seed: u64,
+        r: Result<RunSummary>,
+        solvable: Option<bool>,
+        times: &mut (Vec<f64>, Vec<f64>, f64),
+    ) {
+        self.runs += 1;
+        let success = r.as_ref().is_ok_and(|s| s.success);
+        if solvable == Some(true) {
+            *self.solvable.get_or_insert(0) += 1;
+            *self.succeeded_solvable.get_or_insert(0) += success as usize;
+        }
+        match r {
+            Ok(s) => {
+                self.reached += s.reached_target as usize;
+                self.returned += s.returned_home as usize;
+                self.succeeded += s.success as usize;
+                self.collisions += s.collisions;
+                self.self_collisions += s.self_collisions;
+                self.limit_violations += s.limit_violations;
+                self.qp_failures += s.qp_failures;
+                self.min_clearance_m = self.min_clearance_m.min(s.min_clearance_m);
+                times.0.push(s.mpc_step_us.median);
+                times.1.push(s.mpc_step_us.p99);
+                times.2 = times.2.max(s.mpc_step_us.max);
+                if let Some(reason) = s.failure {
+                    self.failures.push(Failure {
+                        seed,
+                        reason,
+                        solvable,
+                    });
+                }
+            }
+            Err(e) => self.failures.push(Failure {
+                seed,
+                reason: format!("error: {e}"),
+                solvable,
+            }),
         }
     }
 
@@ -305,8 +368,21 @@ impl Report {
             self.mpc_step_us.max,
             self.wall_time_s
         );
+        if let (Some(o), Some(n), Some(k)) = (&self.oracle, self.solvable, self.succeeded_solvable)
+        {
+            s += &format!(
+                "  oracle ({:.0} mm margin, {} iterations): solvable {n:>4}   succeeded among them {k:>4}\n",
+                o.margin_m * 1e3,
+                o.iterations
+            );
+        }
         for f in &self.failures {
-            s += &format!("  seed {:>5}: {}\n", f.seed, f.reason);
+            let mark = if f.solvable == Some(false) {
+                " (unsolvable)"
+            } else {
+                ""
+            };
+            s += &format!("  seed {:>5}: {}{mark}\n", f.seed, f.reason);
         }
         s
     }

@@ -339,6 +339,48 @@ impl Truth {
         }
     }
 
+    /// Whether the arm at `bodies` keeps `margin` [m] from every obstacle part of `scene`, from
+    /// the ground and between every two non-adjacent bodies: for `margin` ≤ `exact_within`,
+    /// exactly what [`Truth::distances`] says with `clearance >= margin && self_clearance >=
+    /// margin` (the same signed distances of the same pairs), but it computes only the pairs
+    /// whose bounding spheres come within `margin` and stops at the first one closer.
+    pub fn keeps(&mut self, bodies: &[Iso; N_BODIES], scene: &SceneGeometry, margin: f64) -> bool {
+        let mut poses = std::mem::take(&mut self.poses);
+        self.arm.world_poses(bodies, &mut poses);
+        let ok = self.keeps_at(&poses, scene, margin);
+        self.poses = poses;
+        ok
+    }
+
+    /// [`Truth::keeps`] with the arm's shapes posed at `poses`.
+    fn keeps_at(&self, poses: &[Pose], scene: &SceneGeometry, margin: f64) -> bool {
+        let shapes = || self.arm.shapes.iter().zip(poses);
+        // The base stands on the ground.
+        if shapes().any(|(s, p)| {
+            s.body != 0 && ground_distance(p, s.shape.as_ref(), scene.ground_z) < margin
+        }) {
+            return false;
+        }
+        for (s, p) in shapes() {
+            for part in &scene.parts {
+                let lb = (p.translation - part.center).length() - s.radius - part.radius;
+                if lb < margin
+                    && signed_distance(p, s.shape.as_ref(), &part.world, part.shape.as_ref())
+                        < margin
+                {
+                    return false;
+                }
+            }
+        }
+        self.self_pairs.iter().all(|&(i, j)| {
+            let (a, b) = (&self.arm.shapes[i], &self.arm.shapes[j]);
+            let lb = (poses[i].translation - poses[j].translation).length() - a.radius - b.radius;
+            lb >= margin
+                || signed_distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref())
+                    >= margin
+        })
+    }
+
     /// Records the state after a step at `time`: joint state, body poses (from the physics or,
     /// for an ideal plant, from FK), the scene at that time, and the narrow-phase contacts
     /// (empty without physics).
