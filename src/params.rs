@@ -380,6 +380,13 @@ pub struct PlannerParams {
     pub retrace: bool,
     /// A goal within this distance of a trail point counts as visited [m].
     pub retrace_within: f64,
+    /// The way home in joint space (`planner::retrace`): towards the position the run began at,
+    /// when the reconfiguration's search finds no route, drive the configurations the arm drove
+    /// through, backwards with their loops cut out, shortcut where the route checks allow, while
+    /// the perceived returns leave that path free; off = the local planning and the search only.
+    pub retrace_joints: bool,
+    /// Peak speed of any joint origin along the way home in joint space [m/s].
+    pub retrace_speed: f64,
     /// Where the end effector points at the end of a segment.
     pub orient_toward: OrientToward,
     /// Inflate every return by the LiDAR's ray spacing at its distance plus d_res when testing
@@ -415,6 +422,8 @@ impl Default for PlannerParams {
             stall_progress: 0.005,
             retrace: false,
             retrace_within: 0.02,
+            retrace_joints: false,
+            retrace_speed: 0.3,
             orient_toward: OrientToward::TemporaryTarget,
             inflate_returns: true,
         }
@@ -463,6 +472,7 @@ impl PlannerParams {
             }
         }
         pos("reconfigure_speed", self.reconfigure_speed)?;
+        pos("retrace_speed", self.retrace_speed)?;
         for (what, v) in [("max_cos", self.max_cos), ("tol_sc", self.tol_sc)] {
             if !(-1.0..=1.0).contains(&v) {
                 return Err(crate::Error::invalid(

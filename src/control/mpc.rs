@@ -127,6 +127,25 @@ impl ObstaclePoints {
     pub fn bounds(&self, link: usize) -> &[Option<(f64, f64)>] {
         &self.bounds[link - 1][..self.counts[link - 1]]
     }
+    /// Gives every point of link `link` (1…6) that has no own distances these (d_i, d_s)
+    /// (see [`Self::push_bounded`]).
+    pub fn bound_link(&mut self, link: usize, d_i: f64, d_s: f64) -> Result<()> {
+        let valid = (1..=N_JOINTS).contains(&link)
+            && d_s.is_finite()
+            && d_s >= 0.0
+            && d_i.is_finite()
+            && d_i > d_s;
+        if !valid {
+            return Err(Error::invalid(
+                "obstacle point distances",
+                format!("link {link}: need 0 ≤ d_s < d_i, got d_s = {d_s}, d_i = {d_i}"),
+            ));
+        }
+        for b in &mut self.bounds[link - 1][..self.counts[link - 1]] {
+            b.get_or_insert((d_i, d_s));
+        }
+        Ok(())
+    }
     /// Whether link `link` (1…6) has room for another point.
     pub fn has_room(&self, link: usize) -> bool {
         (1..=N_JOINTS).contains(&link) && self.counts[link - 1] < MAX_OBSTACLE_POINTS

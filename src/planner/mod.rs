@@ -8,6 +8,7 @@ pub mod map;
 pub mod polytope;
 pub mod printed;
 pub mod reconfigure;
+pub mod retrace;
 pub mod sphere;
 pub mod target;
 pub mod trajectory;
@@ -151,15 +152,9 @@ pub struct Plan {
     pub total_time_s: f64,
     /// A joint-space reconfiguration ([`Planner::reconfigure`]) instead of Alg. 3.5's segment.
     pub reconfiguration: bool,
-}
-
-/// The rest of a reconfiguration route (see [`Planner::reconfigure`]).
-#[derive(Clone, Debug)]
-struct Route {
-    /// The goal position it was found for.
-    goal: Vector3<f64>,
-    /// Waypoints still to go, the goal posture last.
-    legs: Vec<JointVector>,
+    /// The next stretch of a joint path already being followed (a route or the way home is
+    /// planned half a second at a time): not a new segment.
+    pub continuation: bool,
 }
 
 /// The planner: parameters, the workspace, reused buffers, and the state Algorithm 3.5 carries
@@ -197,12 +192,14 @@ pub struct Planner {
     /// Seed postures of the reconfiguration search and the time of its last try.
     reconfigure_seeds: Vec<JointVector>,
     last_reconfigure: f64,
-    /// The goal and the remaining waypoints of the route being driven, and the number of
-    /// searches so far (each RRT's seed).
-    route: Option<Route>,
+    /// The number of route searches so far (each RRT's seed).
     searches: u64,
     /// The configuration at the first plan.
     first_q: Option<JointVector>,
+    /// The configurations driven ([`Planner::record_joints`]) and the joint path being
+    /// followed: a route or the way home (see [`retrace`]).
+    joint_trail: retrace::JointTrail,
+    following: Option<retrace::Following>,
 }
 
 impl Planner {
@@ -233,9 +230,10 @@ impl Planner {
             orientation_candidates: crate::robot::workspace::fibonacci_sphere(32),
             reconfigure_seeds: reconfigure::seed_postures(&chain, params.reconfigure_seeds),
             last_reconfigure: f64::NEG_INFINITY,
-            route: None,
             searches: 0,
             first_q: None,
+            joint_trail: retrace::JointTrail::default(),
+            following: None,
             chain,
             params,
         })
@@ -341,9 +339,13 @@ impl Planner {
 
     /// Joint-space reconfiguration (beyond the thesis, see [`reconfigure`]): when the end
     /// effector has made no progress towards `goal` for `reconfigure_after`, the fastest
-    /// straight joint motion to a posture with the end effector at the goal, or ¾, ½ or ¼ of
-    /// the way there, along which every link keeps clear of the perceived returns (`check`).
-    /// `None` when it is not time to look or nothing was found: then plan with [`Planner::plan`].
+    /// straight joint motion to a posture with the end effector at the goal, else an
+    /// RRT-Connect route, along which every link keeps clear of the perceived returns
+    /// (`check`); towards home, when the search finds nothing, the way the arm came
+    /// ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a second per plan,
+    /// each leg of a route checked again as the arm comes to it and the way home checked 2 s
+    /// ahead. `None` when it is not time to look or nothing was found: then plan with
+    /// [`Planner::plan`].
     pub fn reconfigure(
         &mut self,
         q: &JointVector,
@@ -351,78 +353,38 @@ impl Planner {
         t: f64,
         check: &mut BodyCheck,
     ) -> Option<Plan> {
-        let t_start = Instant::now();
+        // The route or way home being followed, chunk by chunk while it is free ahead.
+        if let Some(plan) = self.follow(q, goal, t, check) {
+            return Some(plan);
+        }
         let pp = self.params.clone();
         if !pp.reconfigure_after.is_finite() {
             return None;
         }
-        // The rest of a route found earlier, leg by leg, while its next leg is still free;
-        // otherwise a new route, when it is time to look for one.
-        let (next, p_next) = match self.next_route_leg(q, goal, check) {
-            Some(leg) => leg,
-            None => self.search_route(q, goal, t, check, &pp)?,
-        };
-        // The trail's consecutive poses are joined by pose segments inside polytopes; a joint
-        // motion breaks that chain, so retracing must not jump across it (`cluttered` seed 80
-        // retraced straight from the target to p_init after a route and drove link 3 into
-        // link 1). The way back is found like the way out.
-        self.trail.clear();
-        self.retrace_cursor = None;
-        let duration = reconfigure::leg_duration(
-            &self.chain,
-            q,
-            &(next - q),
-            (&self.limits.qd_max, &self.limits.qdd_max),
-            pp.limit_fraction,
-            pp.reconfigure_speed,
-        )
-        .max(pp.t_min);
-        let segment = Segment::joint_space(&self.chain, t, duration, q, &next, TABLE_DT);
-        let d_s = (pp.d_security - pp.relax_inside).min(pp.reconfigure_clearance - 0.002);
-        Some(Plan {
-            segment,
-            temp_target: p_next,
-            target_inside: false,
-            visible: false,
-            polytope: None,
-            no_free_space: None,
-            // The dampers must let the arm keep the clearance the route was checked with.
-            d_influence: d_s + (pp.d_influence - pp.d_security),
-            d_security: d_s,
-            max_cos: pp.max_cos,
-            time_law_s: duration,
-            ik_residual: 0.0,
-            polytope_time_s: 0.0,
-            total_time_s: t_start.elapsed().as_secs_f64(),
-            reconfiguration: true,
-        })
-    }
-
-    /// The next leg of the route found earlier for `goal`, taken off the route while it is
-    /// still free, with the end-effector position at its end.
-    fn next_route_leg(
-        &mut self,
-        q: &JointVector,
-        goal: &Vector3<f64>,
-        check: &mut BodyCheck,
-    ) -> Option<(JointVector, Vector3<f64>)> {
-        let mut leg = None;
-        if let Some(route) = &mut self.route {
-            if (route.goal - goal).norm() < 1e-9 && !route.legs.is_empty() {
-                let next = route.legs[0];
-                let mut motions = reconfigure::Motions::new(&self.chain, check, q, 0.03);
-                if motions.edge_free(q, &next) {
-                    route.legs.remove(0);
-                    leg = Some((next, self.chain.fk(&next).ee_position()));
-                }
+        let t_search = self.last_reconfigure;
+        match self.search_route(q, goal, t, check, &pp) {
+            Some(route) => {
+                // The trail's consecutive poses are joined by pose segments inside polytopes; a
+                // joint motion breaks that chain, so retracing must not jump across it
+                // (`cluttered` seed 80 retraced straight from the target to p_init after a
+                // route and drove link 3 into link 1). The way back is found like the way out.
+                self.trail.clear();
+                self.retrace_cursor = None;
+                let points: Vec<JointVector> = std::iter::once(*q).chain(route.route).collect();
+                self.start_following(goal, t, retrace::PathKind::Route, &points);
             }
+            // No route found by a search made now: towards home, the way the arm came.
+            None if self.last_reconfigure != t_search => {
+                self.start_homeward(q, goal, t, check);
+            }
+            None => return None,
         }
-        leg
+        self.follow(q, goal, t, check)
     }
 
     /// A new route when the end effector has stalled for `reconfigure_after` and the last try
     /// is `reconfigure_retry` ago: the RRT search of [`reconfigure::search`], retried with
-    /// doubled iterations. Keeps the route and returns its first leg.
+    /// doubled iterations.
     fn search_route(
         &mut self,
         q: &JointVector,
@@ -430,8 +392,7 @@ impl Planner {
         t: f64,
         check: &mut BodyCheck,
         pp: &PlannerParams,
-    ) -> Option<(JointVector, Vector3<f64>)> {
-        self.route = None;
+    ) -> Option<reconfigure::Reconfiguration> {
         let due = match &self.stall {
             Some((g, _, since)) => (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after,
             None => pp.reconfigure_after <= 0.0,
@@ -456,7 +417,7 @@ impl Planner {
             .collect();
         // A failed RRT is tried again with twice the iterations (and another seed), up to
         // `reconfigure_rrt_doublings` times: a stuck arm has nothing better to do.
-        let found = (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| {
+        (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| {
             self.searches += 1;
             reconfigure::search(
                 &self.chain,
@@ -471,12 +432,7 @@ impl Planner {
                 pp.reconfigure_rrt << k,
                 self.searches,
             )
-        });
-        let found = found?;
-        let mut legs = found.route;
-        let first = legs.remove(0);
-        self.route = Some(Route { goal: *goal, legs });
-        Some((first, found.p_goal))
+        })
     }
 
     /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards
@@ -551,6 +507,7 @@ impl Planner {
             polytope_time_s,
             total_time_s: t_start.elapsed().as_secs_f64(),
             reconfiguration: false,
+            continuation: false,
         }
     }
 
@@ -748,5 +705,6 @@ fn hold_plan(
         polytope_time_s,
         total_time_s: t_start.elapsed().as_secs_f64(),
         reconfiguration: false,
+        continuation: false,
     }
 }

@@ -47,8 +47,18 @@ pub struct Segment {
     pub table: Option<std::sync::Arc<[PoseSample]>>,
     /// Spacing of `table`'s samples [s] (0 without a table).
     pub table_dt: f64,
-    /// The joint motion (q₀, q₁) of a [`Segment::joint_space`] segment.
-    pub joints: Option<(JointVector, JointVector)>,
+    /// The joint motion of a joint-space segment ([`Segment::joint_space`],
+    /// [`Segment::joint_table`]).
+    pub joints: Option<JointMotion>,
+}
+
+/// The joint motion a joint-space segment tracks.
+#[derive(Clone, Debug, PartialEq)]
+pub enum JointMotion {
+    /// The minimum-jerk motion from q₀ to q₁ over the segment.
+    Straight(JointVector, JointVector),
+    /// Joint positions and velocities tabulated every `table_dt` from `t0`.
+    Table(std::sync::Arc<[(JointVector, JointVector)]>),
 }
 
 /// One sample of a segment: pose, velocity and acceleration.
@@ -97,14 +107,37 @@ impl Segment {
         let n = (duration / dt).ceil() as usize;
         let dt = duration / n as f64;
         let dq = q1 - q0;
+        let joints: Vec<(JointVector, JointVector)> = (0..=n)
+            .map(|k| {
+                let (s, ds, _) = min_jerk(k as f64 / n as f64);
+                (q0 + dq * s, dq * (ds / duration))
+            })
+            .collect();
+        let mut seg = Segment::joint_table(chain, t0, &joints, dt);
+        seg.duration = duration;
+        seg.joints = Some(JointMotion::Straight(*q0, *q1));
+        seg
+    }
+
+    /// A joint-space segment through the joint positions and velocities `joints`, tabulated
+    /// every `dt` from `t0` (at least two samples), as the pose reference it gives (see
+    /// [`Segment::joint_space`]) and the table itself, which the IK-MPC tracks.
+    pub fn joint_table(
+        chain: &Chain,
+        t0: f64,
+        joints: &[(JointVector, JointVector)],
+        dt: f64,
+    ) -> Segment {
+        assert!(
+            joints.len() >= 2 && dt > 0.0,
+            "a joint table has two samples or more"
+        );
+        let n = joints.len() - 1;
         let mut fk = Fk::default();
         let mut table: Vec<PoseSample> = Vec::with_capacity(n + 1);
         let mut prev: Option<Vector6<f64>> = None;
-        for k in 0..=n {
-            let (s, ds, _) = min_jerk(k as f64 / n as f64);
-            let q = q0 + dq * s;
-            let qd = dq * (ds / duration);
-            chain.fk_into(&q, &mut fk);
+        for (q, qd) in joints {
+            chain.fk_into(q, &mut fk);
             let mut x = fk.ee_pose();
             if let Some(p) = prev {
                 for i in 3..6 {
@@ -132,12 +165,12 @@ impl Segment {
         }
         Segment {
             t0,
-            duration,
+            duration: n as f64 * dt,
             start: table[0].x,
             end: table[n].x,
             table: Some(table.into()),
             table_dt: dt,
-            joints: Some((*q0, *q1)),
+            joints: Some(JointMotion::Table(joints.into())),
         }
     }
 
@@ -193,17 +226,35 @@ impl Segment {
         }
     }
 
-    /// Joint position and velocity of a joint-space segment at absolute time `t` (clamped).
+    /// Joint position and velocity of a joint-space segment at absolute time `t` (clamped;
+    /// at rest outside the segment).
     pub fn sample_joints(&self, t: f64) -> Option<(JointVector, JointVector)> {
-        let (q0, q1) = self.joints?;
         let tau = (t - self.t0) / self.duration;
-        let (s, ds, _) = min_jerk(tau);
-        let qd = if (0.0..=1.0).contains(&tau) {
-            (q1 - q0) * (ds / self.duration)
-        } else {
-            JointVector::zeros()
-        };
-        Some((q0 + (q1 - q0) * s, qd))
+        let inside = (0.0..=1.0).contains(&tau);
+        match self.joints.as_ref()? {
+            JointMotion::Straight(q0, q1) => {
+                let (s, ds, _) = min_jerk(tau);
+                let qd = if inside {
+                    (q1 - q0) * (ds / self.duration)
+                } else {
+                    JointVector::zeros()
+                };
+                Some((q0 + (q1 - q0) * s, qd))
+            }
+            JointMotion::Table(tab) => {
+                let n = tab.len() - 1;
+                let u = ((t - self.t0) / self.table_dt).clamp(0.0, n as f64);
+                let k = (u.floor() as usize).min(n.saturating_sub(1));
+                let w = u - k as f64;
+                let (a, b) = (&tab[k], &tab[(k + 1).min(n)]);
+                let qd = if inside {
+                    a.1 * (1.0 - w) + b.1 * w
+                } else {
+                    JointVector::zeros()
+                };
+                Some((a.0 * (1.0 - w) + b.0 * w, qd))
+            }
+        }
     }
 
     /// Samples at t0, t0 + T_s, …, covering the whole segment (the last sample at its end).

@@ -135,8 +135,10 @@ impl Default for RunConfig {
                 ..thesis.lidar
             },
             planner: PlannerParams {
-                // Retrace the trail towards home.
+                // Retrace the trail towards home: in joint space while that way is free, else
+                // the trail of poses.
                 retrace: true,
+                retrace_joints: true,
                 // The final approach relaxes d_i/d_s by 2 cm (the body margin sits on top).
                 relax_inside: 0.02,
                 // Joint-space reconfiguration after 3 s without progress: a straight joint

@@ -21,7 +21,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::validate::{BatchTimes, Report};
+use super::validate::{BatchTimes, MissionTimes, Report};
 use crate::{Error, Result};
 
 /// One report to merge and the file it came from.
@@ -298,11 +298,27 @@ fn totals(first: &Input, order: &[&Input]) -> Result<Report> {
                 r.mpc_step_us.run_p99s.len()
             )));
         }
+        for (m, own) in [
+            (&mut out.time_to_target, &r.time_to_target),
+            (&mut out.time_to_home, &r.time_to_home),
+        ] {
+            if own.times_s.len() != own.runs {
+                return Err(refuse(format!(
+                    "{}: a mission time lists {} runs' times for {} runs",
+                    shown(&i.path),
+                    own.times_s.len(),
+                    own.runs
+                )));
+            }
+            m.times_s.extend_from_slice(&own.times_s);
+        }
         medians.extend_from_slice(&r.mpc_step_us.run_medians);
         p99s.extend_from_slice(&r.mpc_step_us.run_p99s);
         max = max.max(r.mpc_step_us.max);
     }
     out.failures.sort_by_key(|f| f.seed);
     out.mpc_step_us = BatchTimes::of(medians, p99s, max);
+    out.time_to_target = MissionTimes::of(std::mem::take(&mut out.time_to_target.times_s));
+    out.time_to_home = MissionTimes::of(std::mem::take(&mut out.time_to_home.times_s));
     Ok(out)
 }

@@ -33,6 +33,8 @@ pub struct Stats {
     pub final_error: f64,
     /// What touched first (body index 0–6 and the obstacle, ground or other body).
     pub first_contact: Option<String>,
+    /// When each goal was reached (the target, then home) [s].
+    pub goal_times: Vec<f64>,
 }
 
 /// One control step of `trajectory.csv`.
@@ -84,6 +86,11 @@ pub struct MedMax {
     pub median: f64,
     /// Maximum (0 for no samples).
     pub max: f64,
+}
+
+/// `t` rounded to the microsecond [s].
+fn micro(t: f64) -> f64 {
+    (t * 1e6).round() / 1e6
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {
@@ -141,6 +148,11 @@ pub struct RunSummary {
     pub reached_target: bool,
     /// Whether it then came back within `goal_tolerance_m` of p_init; false for `reach`.
     pub returned_home: bool,
+    /// When the target was reached [s]; `None` (JSON null) when it was not.
+    pub time_to_target_s: Option<f64>,
+    /// How long the return took, from the target to home [s]; `None` (JSON null) when the arm
+    /// did not return (or the task is `reach`).
+    pub time_to_home_s: Option<f64>,
     /// The goal tolerance the goals were judged with [m].
     pub goal_tolerance_m: f64,
     /// Distance from the end effector to the current goal at the end of the run [m].
@@ -151,7 +163,8 @@ pub struct RunSummary {
     pub wall_time_s: f64,
     /// `sim_time_s / wall_time_s` (0 when no wall time passed).
     pub real_time_factor: f64,
-    /// Plans made: local segments and joint-space reconfiguration legs.
+    /// Plans made: local segments and joint paths (a route or the way home counts once,
+    /// however many half-second stretches it is driven in).
     pub segments: usize,
     /// Steps in which an arm body truly touched or penetrated an obstacle or the ground.
     pub collisions: usize,
@@ -303,6 +316,12 @@ impl RunSummary {
             task: scenario.task.as_str().into(),
             reached_target,
             returned_home,
+            // Rounded to the microsecond: k·T_s, not its last bits.
+            time_to_target_s: stats.goal_times.first().map(|t| micro(*t)),
+            time_to_home_s: match stats.goal_times.as_slice() {
+                [a, b, ..] if returned_home => Some(micro(b - a)),
+                _ => None,
+            },
             goal_tolerance_m: config.goal_tolerance,
             final_error_m: stats.final_error,
             sim_time_s: stats.sim_time,

@@ -246,6 +246,7 @@ impl<'a> Loop<'a> {
             &self.fk,
             cur,
             &self.perception,
+            self.planning.approach,
             &mut self.judge.stats,
         )?;
         self.perception.fresh = false;
@@ -338,11 +339,13 @@ impl<'a> Loop<'a> {
         match self.mission.update(t, p_ee, on_route, self.config) {
             Progress::Going => None,
             Progress::NextGoal => {
+                self.judge.stats.goal_times.push(t);
                 self.planning.plan = None; // plan towards the next goal now
                 None
             }
             Progress::Stuck => Some(Flow::End),
             Progress::Done(dist) => {
+                self.judge.stats.goal_times.push(t);
                 self.judge.stats.final_error = dist;
                 self.judge.stats.sim_time = t;
                 on_step(&StepView {
@@ -397,7 +400,11 @@ impl<'a> Loop<'a> {
             self.config,
             &self.mission.reached,
             stats,
-            self.planning.plans.len(),
+            self.planning
+                .plans
+                .iter()
+                .filter(|p| !p.continuation)
+                .count(),
             self.judge.truth.summary(),
             counters.fallbacks,
             counters.relaxed,
@@ -683,6 +690,9 @@ struct Planning {
     body_view: BodyView,
     plan: Option<Plan>,
     plans: Vec<Plan>,
+    /// The (d_i, d_s) of the end effector's links on a final approach near a surface
+    /// ([`near_surface`]).
+    approach: Option<(f64, f64)>,
 }
 
 impl Planning {
@@ -703,6 +713,7 @@ impl Planning {
             },
             plan: None,
             plans: Vec::new(),
+            approach: None,
         })
     }
 
@@ -732,6 +743,7 @@ impl Planning {
         config: &RunConfig,
         stats: &mut Stats,
     ) {
+        self.planner.record_joints(q, t);
         let replan = match &self.plan {
             None => true,
             Some(p) => {
@@ -756,10 +768,54 @@ impl Planning {
                 planner.reconfigure(q, goal, t, check)
             })
             .unwrap_or_else(|| planner.plan(scan, q, goal, t));
+        self.approach = if p_new.target_inside {
+            near_surface(
+                (p_new.d_influence, p_new.d_security),
+                goal,
+                &perception.percept.cloud,
+                config.body_margin,
+            )
+        } else {
+            None
+        };
         stats.planner_ms.push(p_new.total_time_s * 1e3);
         self.plans.push(p_new.clone());
         self.plan = Some(p_new);
     }
+}
+
+/// Room the final approach leaves between the goal and the nearest return [m]: half the goal
+/// tolerance of 1 cm.
+const GOAL_GAP: f64 = 0.005;
+
+/// Least security distance of the [`APPROACH_LINKS`] on a final approach, beyond the body
+/// margin [m]. At 0 the wrist touched the ground under a target 2.5–3 cm above it (the wrist
+/// LiDAR's blind cone leaves the ground under the wrist without returns).
+const APPROACH_FLOOR: f64 = 0.01;
+
+/// The links that carry the end effector to the goal: the wrist (5) and the end effector (6).
+const APPROACH_LINKS: [usize; 2] = [5, 6];
+
+/// A goal near a surface (a table top, the ground, a shelf board): on the final approach
+/// (`plan.target_inside`) the security distance of the [`APPROACH_LINKS`], with the body margin
+/// on top, must not exceed the goal's own distance to the nearest perceived return less
+/// [`GOAL_GAP`], or the arm hovers short of the goal, held off the surface beside it. The
+/// (d_i, d_s) those links get, the body margin included: lowered so, never below the body
+/// margin plus [`APPROACH_FLOOR`], `None` when the plan's own are not above it. The other
+/// links keep the plan's: with it for every link, the upper arm grazed an obstacle its sparse
+/// returns under-represent (`heldout/low_target` seed 5, 0.9 mm).
+fn near_surface(
+    (d_i, d_s): (f64, f64),
+    goal: &Vector3<f64>,
+    cloud: &[Vector3<f64>],
+    margin: f64,
+) -> Option<(f64, f64)> {
+    let c = cloud
+        .iter()
+        .map(|p| (p - goal).norm())
+        .fold(f64::INFINITY, f64::min);
+    let cap = (c - GOAL_GAP - margin).max(APPROACH_FLOOR);
+    (cap < d_s).then_some((cap + (d_i - d_s) + margin, cap + margin))
 }
 
 /// What the planner's reconfiguration may know of the arm's body: its own self-collision model
@@ -839,6 +895,7 @@ impl Control {
         fk: &Fk,
         plan: &Plan,
         perception: &Perception,
+        approach: Option<(f64, f64)>,
         stats: &mut Stats,
     ) -> Result<MpcOutput> {
         let params = self.mpc.params();
@@ -860,13 +917,25 @@ impl Control {
             self.mpc.set_self_witnesses(&self.witnesses);
         }
         let margin = self.body_margin;
+        let bounded;
+        let obstacles = match approach {
+            Some((d_i, d_s)) => {
+                let mut points = perception.points;
+                for link in APPROACH_LINKS {
+                    points.bound_link(link, d_i, d_s)?;
+                }
+                bounded = points;
+                &bounded
+            }
+            None => &perception.points,
+        };
         let input = MpcInput {
             q,
             qd,
             qdd_prev: self.qdd_prev,
             x_d: &self.x_d,
             xd_d: &self.xd_d,
-            obstacles: &perception.points,
+            obstacles,
             d_i: plan.d_influence + margin,
             d_s: plan.d_security + margin,
         };
@@ -1158,6 +1227,33 @@ mod sensing_tests {
     /// The primary LiDAR and a forearm one whose rays turn with link 3: two scans per step, the
     /// primary's from p_EE with the world grid, the forearm's from its offset on link 3 with the
     /// grid turned by the link, and turning with it when joint 3 moves.
+    #[test]
+    fn a_goal_near_a_surface_lowers_the_approach_links_distances_to_a_floor() {
+        let goal = Vector3::new(0.0, -0.22, -0.02);
+        // The ground 3 cm below the goal: d_s 2 cm + 3 cm margin would hold the end effector
+        // 2 cm short; lowered to 3 cm − 5 mm gap, floored at margin + 1 cm = 4 cm.
+        let ground = [
+            Vector3::new(0.01, -0.22, -0.05),
+            Vector3::new(0.2, 0.0, -0.05),
+        ];
+        let (d_i, d_s) = near_surface((0.03, 0.02), &goal, &ground, 0.03).unwrap();
+        assert!(
+            (d_s - 0.04).abs() < 1e-12 && (d_i - 0.05).abs() < 1e-12,
+            "{d_i} {d_s}"
+        );
+        // 6 cm below: 6 − 0.5 − 3 = 2.5 cm, above the plan's 2 cm: nothing to lower.
+        let far = [Vector3::new(0.0, -0.22, -0.08)];
+        assert_eq!(near_surface((0.03, 0.02), &goal, &far, 0.03), None);
+        // 5 cm below: 1.5 cm beyond the margin, below the plan's 2 cm.
+        let mid = [Vector3::new(0.0, -0.22, -0.07)];
+        let (d_i, d_s) = near_surface((0.03, 0.02), &goal, &mid, 0.03).unwrap();
+        assert!(
+            (d_s - 0.045).abs() < 1e-12 && (d_i - 0.055).abs() < 1e-12,
+            "{d_i} {d_s}"
+        );
+        assert_eq!(near_surface((0.03, 0.02), &goal, &[], 0.03), None);
+    }
+
     #[test]
     fn a_rig_gives_one_scan_per_lidar_from_its_mount() {
         let mut config = RunConfig::default();

@@ -121,6 +121,43 @@ impl BatchTimes {
     }
 }
 
+/// Mean and 90th percentile of one mission time over the runs that have it, and the runs'
+/// own times in seed order, from which a merge of shards recomputes both exactly.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MissionTimes {
+    /// Runs that have the time.
+    pub runs: usize,
+    /// Their mean [s] (0 for none).
+    pub mean_s: f64,
+    /// Their 90th percentile, nearest rank [s] (0 for none).
+    pub p90_s: f64,
+    /// Each run's time, in seed order [s].
+    pub times_s: Vec<f64>,
+}
+
+impl MissionTimes {
+    /// The figures of `times_s`.
+    pub fn of(times_s: Vec<f64>) -> MissionTimes {
+        let n = times_s.len();
+        let mut sorted = times_s.clone();
+        sorted.sort_by(f64::total_cmp);
+        MissionTimes {
+            runs: n,
+            mean_s: if n == 0 {
+                0.0
+            } else {
+                times_s.iter().sum::<f64>() / n as f64
+            },
+            p90_s: if n == 0 {
+                0.0
+            } else {
+                sorted[((n - 1) as f64 * 0.9).round() as usize]
+            },
+            times_s,
+        }
+    }
+}
+
 /// A digest of the resolved scenario (its name, task, fixed obstacles and random draw, not the
 /// path it was read from): 16 hex digits of FNV-1a 64 over the twin's own description of it.
 /// Two reports of the same digest ran the same scene for each seed.
@@ -187,6 +224,12 @@ pub struct Report {
     /// Median of the runs' median MPC step times, median of their 99th percentiles, maximum of
     /// their maxima, and the runs' own figures [µs].
     pub mpc_step_us: BatchTimes,
+    /// Time to the target (`time_to_target_s`) over the runs that reached it.
+    #[serde(default)]
+    pub time_to_target: MissionTimes,
+    /// Time from the target back home (`time_to_home_s`) over the runs that returned.
+    #[serde(default)]
+    pub time_to_home: MissionTimes,
     /// Every run that did not succeed, in seed order.
     pub failures: Vec<Failure>,
     /// Wall time of the whole batch [s].
@@ -262,6 +305,8 @@ pub fn validate_with(
         rep.add_run(seed, r, solvable, &mut times);
     }
     rep.mpc_step_us = BatchTimes::of(times.0, times.1, times.2);
+    rep.time_to_target = MissionTimes::of(std::mem::take(&mut rep.time_to_target.times_s));
+    rep.time_to_home = MissionTimes::of(std::mem::take(&mut rep.time_to_home.times_s));
     rep.wall_time_s = t0.elapsed().as_secs_f64();
     Ok(rep)
 }
@@ -297,6 +342,8 @@ impl Report {
             qp_failures: 0,
             min_clearance_m: f64::INFINITY,
             mpc_step_us: BatchTimes::default(),
+            time_to_target: MissionTimes::default(),
+            time_to_home: MissionTimes::default(),
             failures: Vec::new(),
             wall_time_s: 0.0,
         }
@@ -331,6 +378,12 @@ impl Report {
                 times.0.push(s.mpc_step_us.median);
                 times.1.push(s.mpc_step_us.p99);
                 times.2 = times.2.max(s.mpc_step_us.max);
+                if let Some(t) = s.time_to_target_s {
+                    self.time_to_target.times_s.push(t);
+                }
+                if let Some(t) = s.time_to_home_s {
+                    self.time_to_home.times_s.push(t);
+                }
                 if let Some(reason) = s.failure {
                     self.failures.push(Failure {
                         seed,
@@ -367,6 +420,11 @@ impl Report {
             self.mpc_step_us.p99,
             self.mpc_step_us.max,
             self.wall_time_s
+        );
+        let (a, b) = (&self.time_to_target, &self.time_to_home);
+        s += &format!(
+            "  time to the target: mean {:.1} s, p90 {:.1} s ({} runs)   back home: mean {:.1} s, p90 {:.1} s ({} runs)\n",
+            a.mean_s, a.p90_s, a.runs, b.mean_s, b.p90_s, b.runs
         );
         if let (Some(o), Some(n), Some(k)) = (&self.oracle, self.solvable, self.succeeded_solvable)
         {

@@ -1,0 +1,79 @@
+//! Missions to the end (issue "Every solvable scene"): a target near a surface is reached
+//! without contact, and the summaries and the validate report carry the mission times.
+
+use twin::sim::validate::validate;
+use twin::sim::{run, RunConfig};
+use twin::world::Scenario;
+
+fn fixture(name: &str) -> Scenario {
+    let path = format!("{}/tests/fixtures/{name}", env!("CARGO_MANIFEST_DIR"));
+    Scenario::resolve(&path).expect("fixture")
+}
+
+/// Regression (hovering near a surface): a target 3 cm above the ground. The final approach
+/// held the wrist and end effector 5 cm (d_s + body margin) from the ground's returns, 1.7 cm
+/// short of the target, until the stuck clock ended the run; the approach links now keep the
+/// target's own distance to the ground less 5 mm, never less than 4 cm, and the other links
+/// theirs.
+#[test]
+fn a_target_3_cm_above_the_ground_is_reached_without_contact() {
+    let sc = fixture("near_surface.toml");
+    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
+    let s = &r.summary;
+    assert!(s.success, "{:?}", s.failure);
+    assert_eq!((s.collisions, s.self_collisions), (0, 0));
+    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+    // The mission times: the target first, then the way home, within the run.
+    let (a, b) = (s.time_to_target_s.unwrap(), s.time_to_home_s.unwrap());
+    assert!(
+        a > 0.0 && b > 0.0 && a + b <= s.sim_time_s + 1e-9,
+        "{a} {b} {}",
+        s.sim_time_s
+    );
+}
+
+/// The floor of the approach: 2 cm above the ground the wrist would come within the body
+/// margin of it (it touched the ground, −0.3 mm, with no floor); the run may hover short, but
+/// never touches.
+#[test]
+fn a_target_2_cm_above_the_ground_is_never_touched_for() {
+    let text = std::fs::read_to_string(format!(
+        "{}/tests/fixtures/near_surface.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+    .replace(
+        "target = [0.0, -0.22, -0.02]",
+        "target = [0.0, -0.22, -0.03]",
+    );
+    let sc = Scenario::from_toml(&text, "near_surface_2cm").unwrap();
+    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
+    let s = &r.summary;
+    assert_eq!((s.collisions, s.self_collisions), (0, 0), "{:?}", s.failure);
+    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+}
+
+/// The validate report's mission times: mean and p90 over the runs that have them, and the
+/// runs' own times, which agree with the summaries.
+#[test]
+fn validate_reports_the_mission_times() {
+    let sc = Scenario::resolve("circle").unwrap();
+    let cfg = RunConfig::default();
+    let rep = validate(&sc, 0..3, &cfg, 1, &|_, _| {}).unwrap();
+    assert_eq!(rep.time_to_target.runs, rep.reached);
+    assert_eq!(rep.time_to_home.runs, rep.returned);
+    let own: Vec<f64> = (0..3)
+        .map(|seed| {
+            run(&sc, Some(seed), &cfg, &mut |_| true)
+                .unwrap()
+                .summary
+                .time_to_target_s
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(rep.time_to_target.times_s, own);
+    let mean = own.iter().sum::<f64>() / 3.0;
+    assert!((rep.time_to_target.mean_s - mean).abs() < 1e-12);
+    let max = own.iter().copied().fold(f64::MIN, f64::max);
+    assert_eq!(rep.time_to_target.p90_s, max);
+}
