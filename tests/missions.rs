@@ -77,3 +77,21 @@ fn validate_reports_the_mission_times() {
     let max = own.iter().copied().fold(f64::MIN, f64::max);
     assert_eq!(rep.time_to_target.p90_s, max);
 }
+
+/// Regression (out of time on the way home): `cluttered` seed 1023 drove its reconfiguration
+/// routes leg by leg, each a rest-to-rest minimum-jerk motion, reached the target late and ran
+/// out of time 0.28 m from home. Followed as one timed path per route (the same peak speed at
+/// every joint origin), it reaches the target at 39.1 s and is home 11.9 s later.
+#[test]
+fn routes_followed_without_stops_bring_a_late_target_home_in_time() {
+    let sc = Scenario::resolve("cluttered").unwrap();
+    let r = run(&sc, Some(1023), &RunConfig::default(), &mut |_| true).unwrap();
+    let s = &r.summary;
+    assert!(s.success, "{:?}", s.failure);
+    assert_eq!((s.collisions, s.self_collisions, s.limit_violations), (0, 0, 0));
+    // Routes were followed over several half-second plans, and each counts once.
+    assert!(r.plans.iter().any(|p| p.reconfiguration && p.continuation));
+    assert_eq!(s.segments, r.plans.iter().filter(|p| !p.continuation).count());
+    let home = s.time_to_target_s.unwrap() + s.time_to_home_s.unwrap();
+    assert!(home < 60.0, "{home}");
+}
