@@ -88,10 +88,16 @@ fn routes_followed_without_stops_bring_a_late_target_home_in_time() {
     let r = run(&sc, Some(1023), &RunConfig::default(), &mut |_| true).unwrap();
     let s = &r.summary;
     assert!(s.success, "{:?}", s.failure);
-    assert_eq!((s.collisions, s.self_collisions, s.limit_violations), (0, 0, 0));
+    assert_eq!(
+        (s.collisions, s.self_collisions, s.limit_violations),
+        (0, 0, 0)
+    );
     // Routes were followed over several half-second plans, and each counts once.
     assert!(r.plans.iter().any(|p| p.reconfiguration && p.continuation));
-    assert_eq!(s.segments, r.plans.iter().filter(|p| !p.continuation).count());
+    assert_eq!(
+        s.segments,
+        r.plans.iter().filter(|p| !p.continuation).count()
+    );
     let home = s.time_to_target_s.unwrap() + s.time_to_home_s.unwrap();
     assert!(home < 60.0, "{home}");
 }
