@@ -6,6 +6,11 @@
 //!
 //! The planner checks the path against the perceived returns before and while it drives it
 //! (something may have moved into it) and falls back to its local planning when it is blocked.
+//!
+//! The same follower ([`Following`], [`PathKind`]) drives the reconfiguration's routes: a
+//! route is timed as one [`TimedPath`] through its waypoints instead of a rest-to-rest motion
+//! per leg, and each leg is checked again as the arm comes to it. Either is planned half a
+//! second at a time ([`Plan::continuation`] marks the stretches after the first).
 
 use std::time::Instant;
 
