@@ -361,8 +361,11 @@ impl Planner {
         if !pp.reconfigure_after.is_finite() {
             return None;
         }
-        let t_search = self.last_reconfigure;
-        match self.search_route(q, goal, t, check, &pp) {
+        if !self.search_due(goal, t, &pp) {
+            return None;
+        }
+        self.last_reconfigure = t;
+        match self.search_route(q, goal, check, &pp) {
             Some(route) => {
                 // The trail's consecutive poses are joined by pose segments inside polytopes; a
                 // joint motion breaks that chain, so retracing must not jump across it
@@ -373,34 +376,33 @@ impl Planner {
                 let points: Vec<JointVector> = std::iter::once(*q).chain(route.route).collect();
                 self.start_following(goal, t, retrace::PathKind::Route, &points);
             }
-            // No route found by a search made now: towards home, the way the arm came.
-            None if self.last_reconfigure != t_search => {
+            // No route: towards home, the way the arm came.
+            None => {
                 self.start_homeward(q, goal, t, check);
             }
-            None => return None,
         }
         self.follow(q, goal, t, check)
     }
 
-    /// A new route when the end effector has stalled for `reconfigure_after` and the last try
-    /// is `reconfigure_retry` ago: the RRT search of [`reconfigure::search`], retried with
-    /// doubled iterations.
-    fn search_route(
-        &mut self,
-        q: &JointVector,
-        goal: &Vector3<f64>,
-        t: f64,
-        check: &mut BodyCheck,
-        pp: &PlannerParams,
-    ) -> Option<reconfigure::Reconfiguration> {
+    /// Whether a route search towards `goal` is due at `t`: the end effector has stalled for
+    /// `reconfigure_after` and the last search is `reconfigure_retry` ago.
+    fn search_due(&self, goal: &Vector3<f64>, t: f64, pp: &PlannerParams) -> bool {
         let due = match &self.stall {
             Some((g, _, since)) => (g - goal).norm() < 1e-9 && t - since >= pp.reconfigure_after,
             None => pp.reconfigure_after <= 0.0,
         };
-        if !due || t - self.last_reconfigure < pp.reconfigure_retry {
-            return None;
-        }
-        self.last_reconfigure = t;
+        due && t - self.last_reconfigure >= pp.reconfigure_retry
+    }
+
+    /// A new route: the RRT search of [`reconfigure::search`], retried with doubled
+    /// iterations.
+    fn search_route(
+        &mut self,
+        q: &JointVector,
+        goal: &Vector3<f64>,
+        check: &mut BodyCheck,
+        pp: &PlannerParams,
+    ) -> Option<reconfigure::Reconfiguration> {
         let p_ee = self.chain.fk(q).ee_position();
         // The goal as p_EE plus the displacement (rounding as the search always has).
         let points: Vec<Vector3<f64>> = [p_ee + (goal - p_ee)]

@@ -49,24 +49,18 @@ const TRAIL_CAPACITY: usize = 10_000;
 pub struct JointTrail {
     points: Vec<JointVector>,
     full: bool,
-    /// The last two configurations given and their times (for [`JointTrail::speed`]).
-    last: Option<(f64, JointVector)>,
+    /// The fastest joint speed measured with the last configuration given [rad/s].
     speed: f64,
 }
 
 impl JointTrail {
-    /// Records the measured configuration `q` at time `t` when it lies [`TRAIL_SPACING`] or
-    /// more from the last one recorded.
-    pub fn record(&mut self, q: &JointVector, t: f64) {
-        if !q.iter().all(|v| v.is_finite()) {
+    /// Records the measured configuration `q` (with its joint velocity `qd`) when it lies
+    /// [`TRAIL_SPACING`] or more from the last one recorded.
+    pub fn record(&mut self, q: &JointVector, qd: &JointVector) {
+        if !q.iter().chain(qd.iter()).all(|v| v.is_finite()) {
             return;
         }
-        if let Some((t0, q0)) = self.last {
-            if t > t0 {
-                self.speed = (q - q0).amax() / (t - t0);
-            }
-        }
-        self.last = Some((t, *q));
+        self.speed = qd.amax();
         if self.full {
             return;
         }
@@ -84,7 +78,7 @@ impl JointTrail {
         self.points.push(*q);
     }
 
-    /// The fastest joint speed between the last two configurations given [rad/s].
+    /// The fastest joint speed measured with the last configuration given [rad/s].
     pub fn speed(&self) -> f64 {
         self.speed
     }
@@ -230,11 +224,11 @@ pub fn shortcut(motions: &mut Motions, path: &[JointVector]) -> Vec<JointVector>
 
 /// The limits a [`TimedPath`] keeps.
 #[derive(Clone, Copy, Debug)]
-pub struct PathLimits<'a> {
+pub struct PathLimits {
     /// Joint speed limits, already scaled [rad/s].
-    pub qd_max: &'a [f64; N_JOINTS],
+    pub qd_max: [f64; N_JOINTS],
     /// Joint acceleration limits, already scaled [rad/s²].
-    pub qdd_max: &'a [f64; N_JOINTS],
+    pub qdd_max: [f64; N_JOINTS],
     /// Peak speed of any joint origin [m/s].
     pub origin_speed: f64,
 }
@@ -269,7 +263,8 @@ impl TimedPath {
     /// than two distinct points or limits that are not positive.
     pub fn new(chain: &Chain, points: &[JointVector], limits: &PathLimits) -> Option<TimedPath> {
         let ok = |x: f64| x.is_finite() && x > 0.0;
-        if !limits.qd_max.iter().chain(limits.qdd_max).all(|&x| ok(x)) || !ok(limits.origin_speed) {
+        if !limits.qd_max.iter().chain(&limits.qdd_max).all(|&x| ok(x)) || !ok(limits.origin_speed)
+        {
             return None;
         }
         // Long pieces are cut into collinear ones of at most `MAX_PIECE`, so that the speed
@@ -308,11 +303,11 @@ impl TimedPath {
                 } else {
                     f64::INFINITY
                 };
-                per_joint(&dirs[k], limits.qd_max).min(cap)
+                per_joint(&dirs[k], &limits.qd_max).min(cap)
             })
             .collect();
         let a_piece: Vec<f64> = (0..n)
-            .map(|k| per_joint(&dirs[k], limits.qdd_max))
+            .map(|k| per_joint(&dirs[k], &limits.qdd_max))
             .collect();
         let mut speeds = vec![0.0; n + 1];
         for k in 1..n {
@@ -363,6 +358,13 @@ impl TimedPath {
         &self.points
     }
 
+    /// The point it ends at.
+    pub fn last(&self) -> &JointVector {
+        self.points
+            .last()
+            .expect("a timed path has two points or more")
+    }
+
     /// The time it passes point `k` [s].
     pub fn time_at(&self, k: usize) -> f64 {
         self.times[k.min(self.times.len() - 1)]
@@ -380,10 +382,7 @@ impl TimedPath {
             return (self.points[0], JointVector::zeros());
         }
         if tau >= self.duration() {
-            return (
-                *self.points.last().expect("two points"),
-                JointVector::zeros(),
-            );
+            return (*self.last(), JointVector::zeros());
         }
         let k = self.piece_at(tau);
         let dt = self.times[k + 1] - self.times[k];
@@ -442,22 +441,22 @@ pub struct Following {
 }
 
 impl Planner {
-    /// Records the measured configuration at time `t` on the joint trail (every control step).
-    pub fn record_joints(&mut self, q: &JointVector, t: f64) {
-        self.joint_trail.record(q, t);
+    /// Records the measured joint state on the joint trail (every control step).
+    pub fn record_joints(&mut self, q: &JointVector, qd: &JointVector) {
+        self.joint_trail.record(q, qd);
     }
 
     /// The limits a followed path of `kind` is timed within.
-    fn path_limits(&self, kind: PathKind) -> ([f64; N_JOINTS], [f64; N_JOINTS], f64) {
+    fn path_limits(&self, kind: PathKind) -> PathLimits {
         let f = self.params.limit_fraction;
-        (
-            self.limits.qd_max.map(|v| v * f),
-            self.limits.qdd_max.map(|v| v * f),
-            match kind {
+        PathLimits {
+            qd_max: self.limits.qd_max.map(|v| v * f),
+            qdd_max: self.limits.qdd_max.map(|v| v * f),
+            origin_speed: match kind {
                 PathKind::Route => self.params.reconfigure_speed,
                 PathKind::Home => self.params.retrace_speed,
             },
-        )
+        }
     }
 
     /// Starts following `points` (from the current configuration, the first) towards `goal`
@@ -469,23 +468,19 @@ impl Planner {
         kind: PathKind,
         points: &[JointVector],
     ) -> bool {
-        let (qd, qdd, speed) = self.path_limits(kind);
-        let limits = PathLimits {
-            qd_max: &qd,
-            qdd_max: &qdd,
-            origin_speed: speed,
-        };
+        let limits = self.path_limits(kind);
         self.following = TimedPath::new(&self.chain, points, &limits).map(|path| Following {
             goal: *goal,
             kind,
             path,
             t_start: t,
-            vertices: points.to_vec(),
-            // The search checked the first leg just now; the way home is checked ahead.
-            checked: match kind {
-                PathKind::Route => 1,
-                PathKind::Home => points.len(),
+            // The search checked the first leg just now; the way home is checked ahead
+            // instead and keeps no waypoints.
+            vertices: match kind {
+                PathKind::Route => points.to_vec(),
+                PathKind::Home => Vec::new(),
             },
+            checked: 1,
         });
         self.following.is_some()
     }
@@ -604,13 +599,8 @@ impl Planner {
         if d > OFF_PATH {
             return None;
         }
-        let (qd, qdd, speed) = self.path_limits(f.kind);
-        let limits = PathLimits {
-            qd_max: &qd,
-            qdd_max: &qdd,
-            origin_speed: speed,
-        };
-        let last = *pts.last().expect("two points");
+        let limits = self.path_limits(f.kind);
+        let last = *f.path.last();
         let rest: Vec<JointVector> = std::iter::once(*q)
             .chain(pts[k..].iter().copied())
             .collect();
@@ -636,10 +626,7 @@ impl Planner {
         let samples: Vec<(JointVector, JointVector)> =
             (0..=n).map(|i| f.path.sample(t0 + i as f64 * dt)).collect();
         let segment = Segment::joint_table(&self.chain, t, &samples, dt);
-        let p_end = self
-            .chain
-            .fk(f.path.points().last().expect("two points"))
-            .ee_position();
+        let p_end = self.chain.fk(f.path.last()).ee_position();
         let d_s = (pp.d_security - pp.relax_inside).min(pp.reconfigure_clearance - 0.002);
         Plan {
             segment,
@@ -696,14 +683,13 @@ mod tests {
         let qa = q0 + JointVector::from_column_slice(&[-1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let q1 = qa + JointVector::from_column_slice(&[0.0, 0.5, 0.0, 0.0, 0.0, 0.0]);
         let detour = q1 + JointVector::from_column_slice(&[0.0, 0.0, 0.3, 0.0, 0.0, 0.0]);
-        let mut t = 0.0;
         for (a, b) in [(q0, qa), (qa, q1), (q1, detour), (detour, q1)] {
             for i in 0..=100 {
-                planner.record_joints(&(a + (b - a) * (i as f64 / 100.0)), t);
-                t += 0.01;
+                // Each leg in 1 s.
+                planner.record_joints(&(a + (b - a) * (i as f64 / 100.0)), &(b - a));
             }
         }
-        planner.record_joints(&q1, t);
+        planner.record_joints(&q1, &JointVector::zeros());
         (planner, [q0, qa, q1])
     }
 
@@ -767,8 +753,7 @@ mod tests {
         let elsewhere = goal + Vector3::new(0.1, 0.0, 0.0);
         assert!(!planner.start_homeward(&q1, &elsewhere, 5.0, &mut check));
         let moved = q1 + JointVector::repeat(0.01);
-        planner.record_joints(&moved, 100.0 + 0.01);
-        planner.record_joints(&(moved + JointVector::repeat(0.01)), 100.02);
+        planner.record_joints(&moved, &JointVector::repeat(1.0));
         assert!(!planner.start_homeward(&moved, &goal, 5.0, &mut check));
     }
 
@@ -780,7 +765,10 @@ mod tests {
     fn a_trail_keeps_configurations_a_spacing_apart() {
         let mut t = JointTrail::default();
         for i in 0..=100 {
-            t.record(&JointVector::repeat(i as f64 * 0.001), i as f64);
+            t.record(
+                &JointVector::repeat(i as f64 * 0.001),
+                &JointVector::zeros(),
+            );
         }
         // About 0.01 apart (ten or eleven points, as the sums round), none closer.
         let n = t.points().len();
@@ -789,7 +777,7 @@ mod tests {
             .points()
             .windows(2)
             .all(|w| (w[1] - w[0]).amax() >= TRAIL_SPACING));
-        t.record(&JointVector::repeat(f64::NAN), 200.0);
+        t.record(&JointVector::repeat(f64::NAN), &JointVector::zeros());
         assert_eq!(t.points().len(), n);
     }
 
@@ -799,16 +787,16 @@ mod tests {
         let mut t = JointTrail::default();
         let q = |a: f64, b: f64| JointVector::from_column_slice(&[a, b, 0.0, 0.0, 0.0, 0.0]);
         for i in 0..=50 {
-            t.record(&q(i as f64 * 0.01, 0.0), 0.0);
+            t.record(&q(i as f64 * 0.01, 0.0), &JointVector::zeros());
         }
         for i in 1..=30 {
-            t.record(&q(0.5, i as f64 * 0.01), 0.0);
+            t.record(&q(0.5, i as f64 * 0.01), &JointVector::zeros());
         }
         for i in (0..30).rev() {
-            t.record(&q(0.5, i as f64 * 0.01), 0.0);
+            t.record(&q(0.5, i as f64 * 0.01), &JointVector::zeros());
         }
         for i in 51..=80 {
-            t.record(&q(i as f64 * 0.01, 0.0), 0.0);
+            t.record(&q(i as f64 * 0.01, 0.0), &JointVector::zeros());
         }
         let back = t.way_back(&q(0.8, 0.0)).unwrap();
         // No configuration of the detour (joint 1 beyond the tolerance) is on the way back.
@@ -828,8 +816,8 @@ mod tests {
         let chain = Chain::mycobot280();
         let (qd, qdd) = limits();
         let lim = PathLimits {
-            qd_max: &qd,
-            qdd_max: &qdd,
+            qd_max: qd,
+            qdd_max: qdd,
             origin_speed: 10.0,
         };
         // An L-shaped polyline of 1 cm pieces: joint 0 to 0.6, then joint 1 to 0.4.
@@ -896,17 +884,14 @@ mod tests {
         let chain = Chain::mycobot280();
         let (qd, qdd) = limits();
         let lim = PathLimits {
-            qd_max: &qd,
-            qdd_max: &qdd,
+            qd_max: qd,
+            qdd_max: qdd,
             origin_speed: 0.3,
         };
         let q = JointVector::repeat(0.1);
         assert!(TimedPath::new(&chain, &[q, q], &lim).is_none());
         let bad = [f64::NAN; 6];
-        let lim_bad = PathLimits {
-            qd_max: &bad,
-            ..lim
-        };
+        let lim_bad = PathLimits { qd_max: bad, ..lim };
         assert!(TimedPath::new(&chain, &[q, q * 2.0], &lim_bad).is_none());
     }
 }

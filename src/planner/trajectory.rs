@@ -113,10 +113,16 @@ impl Segment {
                 (q0 + dq * s, dq * (ds / duration))
             })
             .collect();
-        let mut seg = Segment::joint_table(chain, t0, &joints, dt);
-        seg.duration = duration;
-        seg.joints = Some(JointMotion::Straight(*q0, *q1));
-        seg
+        let table = pose_table(chain, &joints, dt);
+        Segment {
+            t0,
+            duration,
+            start: table[0].x,
+            end: table[n].x,
+            table: Some(table.into()),
+            table_dt: dt,
+            joints: Some(JointMotion::Straight(*q0, *q1)),
+        }
     }
 
     /// A joint-space segment through the joint positions and velocities `joints`, tabulated
@@ -133,36 +139,7 @@ impl Segment {
             "a joint table has two samples or more"
         );
         let n = joints.len() - 1;
-        let mut fk = Fk::default();
-        let mut table: Vec<PoseSample> = Vec::with_capacity(n + 1);
-        let mut prev: Option<Vector6<f64>> = None;
-        for (q, qd) in joints {
-            chain.fk_into(q, &mut fk);
-            let mut x = fk.ee_pose();
-            if let Some(p) = prev {
-                for i in 3..6 {
-                    x[i] = p[i] + wrap_angle(x[i] - p[i]);
-                }
-            }
-            // At the ZYZ singularity only the linear velocity has a representation.
-            let xd = match fk.analytical_jacobian() {
-                Some(ja) => ja * qd,
-                None => {
-                    let v = fk.jacobian() * qd;
-                    Vector6::new(v[0], v[1], v[2], 0.0, 0.0, 0.0)
-                }
-            };
-            table.push(PoseSample {
-                x,
-                xd,
-                xdd: Vector6::zeros(),
-            });
-            prev = Some(x);
-        }
-        for k in 0..=n {
-            let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
-            table[k].xdd = (table[b].xd - table[a].xd) / ((b - a) as f64 * dt);
-        }
+        let table = pose_table(chain, joints, dt);
         Segment {
             t0,
             duration: n as f64 * dt,
@@ -264,6 +241,44 @@ impl Segment {
             .map(|k| self.sample((self.t0 + k as f64 * ts).min(self.t_end())))
             .collect()
     }
+}
+
+/// The pose reference of the joint states `joints`, `dt` apart: x = f₀(q) with the ZYZ angles
+/// unwrapped along the way, ẋ = J_A q̇ (only the linear part at the ZYZ singularity), ẍ by
+/// central differences.
+fn pose_table(chain: &Chain, joints: &[(JointVector, JointVector)], dt: f64) -> Vec<PoseSample> {
+    let n = joints.len() - 1;
+    let mut fk = Fk::default();
+    let mut table: Vec<PoseSample> = Vec::with_capacity(n + 1);
+    let mut prev: Option<Vector6<f64>> = None;
+    for (q, qd) in joints {
+        chain.fk_into(q, &mut fk);
+        let mut x = fk.ee_pose();
+        if let Some(p) = prev {
+            for i in 3..6 {
+                x[i] = p[i] + wrap_angle(x[i] - p[i]);
+            }
+        }
+        // At the ZYZ singularity only the linear velocity has a representation.
+        let xd = match fk.analytical_jacobian() {
+            Some(ja) => ja * qd,
+            None => {
+                let v = fk.jacobian() * qd;
+                Vector6::new(v[0], v[1], v[2], 0.0, 0.0, 0.0)
+            }
+        };
+        table.push(PoseSample {
+            x,
+            xd,
+            xdd: Vector6::zeros(),
+        });
+        prev = Some(x);
+    }
+    for k in 0..=n {
+        let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
+        table[k].xdd = (table[b].xd - table[a].xd) / ((b - a) as f64 * dt);
+    }
+    table
 }
 
 /// The time law of Alg. 3.5 line 16, squared as printed (docs/design.md, How we read the

@@ -93,7 +93,8 @@ fn micro(t: f64) -> f64 {
     (t * 1e6).round() / 1e6
 }
 
-fn quantile(sorted: &[f64], q: f64) -> f64 {
+/// The `q` quantile of `sorted` by nearest rank (0 for no samples).
+pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
     }

@@ -230,7 +230,7 @@ impl<'a> Loop<'a> {
         self.perception.perceive(&self.fk, self.config)?;
         self.planning.plan(
             t,
-            &q,
+            (&q, &qd),
             &goal,
             &self.sensing.front,
             &self.perception,
@@ -735,7 +735,7 @@ impl Planning {
     fn plan(
         &mut self,
         t: f64,
-        q: &JointVector,
+        (q, qd): (&JointVector, &JointVector),
         goal: &Vector3<f64>,
         scan: &Scan,
         perception: &Perception,
@@ -743,7 +743,7 @@ impl Planning {
         config: &RunConfig,
         stats: &mut Stats,
     ) {
-        self.planner.record_joints(q, t);
+        self.planner.record_joints(q, qd);
         let replan = match &self.plan {
             None => true,
             Some(p) => {

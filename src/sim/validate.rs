@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::RunConfig;
 use super::oracle::{Oracle, OracleParams};
-use super::record::{RunSummary, Spread};
+use super::record::{quantile, RunSummary, Spread};
 use super::runner::run;
 use crate::world::Scenario;
 use crate::{Error, Result};
@@ -148,11 +148,7 @@ impl MissionTimes {
             } else {
                 times_s.iter().sum::<f64>() / n as f64
             },
-            p90_s: if n == 0 {
-                0.0
-            } else {
-                sorted[((n - 1) as f64 * 0.9).round() as usize]
-            },
+            p90_s: quantile(&sorted, 0.9),
             times_s,
         }
     }
