@@ -24,7 +24,7 @@ failure is a collision: a contact takes precedence over every other failure reas
 counts every run with at least one contact step); min clearance (the smallest true clearance of
 any run, negative = penetration depth); failures by reason (the first reason of each failed
 run, as twin reports it, grouped: collision, self-collision, limit violation, stuck (target or
-home), time limit (target or home), non-finite state, goal not reached, error).
+home), unreachable (target or home), time limit (target or home), non-finite state, goal not reached, error).
 
 `--json OUT` writes the raw numbers: for each scene the validate report as twin printed it,
 the grouped failure counts and the failed seeds by group.
@@ -61,6 +61,8 @@ GROUPS = [
     ("limit violation", "limit violation"),
     ("stuck (target)", "stuck: no progress towards the target"),
     ("stuck (home)", "stuck: no progress towards the home"),
+    ("unreachable (target)", "unreachable: the target"),
+    ("unreachable (home)", "unreachable: the home"),
     ("time limit (target)", None),
     ("time limit (home)", None),
     ("non-finite state", "the plant's joint state became non-finite"),

@@ -101,3 +101,42 @@ fn routes_followed_without_stops_bring_a_late_target_home_in_time() {
     let home = s.time_to_target_s.unwrap() + s.time_to_home_s.unwrap();
     assert!(home < 60.0, "{home}");
 }
+
+/// Regression (an unsolvable scene ended as a time-out or stuck like any other failure): the
+/// target 2 cm above a box top is walled in for the final approach (no return may lie within
+/// 3 cm of it). The run ends early as unreachable, well before the stuck clock (20 s), without
+/// contact, and says why.
+#[test]
+fn a_walled_in_target_ends_early_as_unreachable() {
+    let sc = fixture("walled_in.toml");
+    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
+    let s = &r.summary;
+    assert!(!s.success && !s.reached_target);
+    let why = s.failure.as_deref().unwrap_or("");
+    assert!(
+        why.starts_with("unreachable: the target lies 0.02"),
+        "{why}"
+    );
+    assert!(s.sim_time_s < 15.0, "{}", s.sim_time_s);
+    assert_eq!((s.collisions, s.self_collisions), (0, 0));
+    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+    // The thesis preset (no body margin) has no such verdict.
+    let thesis = RunConfig::preset(twin::sim::config::Preset::Thesis);
+    let r = run(&sc, None, &thesis, &mut |_| true).unwrap();
+    let why = r.summary.failure.unwrap_or_default();
+    assert!(!why.starts_with("unreachable"), "{why}");
+}
+
+/// Regression (stuck before the target): a target 4 cm above the ground among obstacles, where
+/// no posture at the target keeps a route's clearance. The local planner stalled and the route
+/// search found nothing (stuck 0.30 m short); a route to a staging point above the target, then
+/// the final approach near the surface, reaches it and comes home without contact.
+#[test]
+fn a_target_near_the_ground_among_obstacles_is_reached_through_a_staging_point() {
+    let sc = fixture("stuck_near_ground.toml");
+    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
+    let s = &r.summary;
+    assert!(s.success, "{:?}", s.failure);
+    assert_eq!((s.collisions, s.self_collisions), (0, 0));
+    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+}

@@ -13,7 +13,7 @@ use twin::control::{IkMpc, MpcInput, ObstaclePoints};
 use twin::params::{LidarParams, MotionLimits, MpcParams, PlannerParams};
 use twin::planner::reconfigure::{
     joint_motion_duration, leg_duration, link_clearances, position_ik, search, seed_postures,
-    sweep_length, BodyCheck,
+    staging_points, sweep_length, BodyCheck,
 };
 use twin::planner::trajectory::{MIN_JERK_MAX_ACC, MIN_JERK_MAX_VEL};
 use twin::planner::{Planner, Segment};
@@ -333,4 +333,94 @@ fn reconfiguration_parameters_are_checked_by_name() {
     .err()
     .expect("refused");
     assert!(e.to_string().contains("mpc.joint_k"), "{e}");
+}
+
+/// Staging points (where a route ends when the goal is too near a surface): on the ray from
+/// the nearest return through the goal, each `clearance + step` from that return; none for a
+/// goal the clearance or more from every return, an empty cloud or a return at the goal.
+#[test]
+fn staging_points_lie_beyond_the_goal_away_from_its_nearest_return() {
+    let goal = Vector3::new(0.05, -0.2, -0.01);
+    // A patch of ground returns 4 cm below the goal, and one far return.
+    let mut cloud: Vec<Vector3<f64>> = (0..25)
+        .map(|i| {
+            Vector3::new(
+                0.01 * (i % 5) as f64 + 0.03,
+                -0.22 + 0.01 * (i / 5) as f64,
+                -0.05,
+            )
+        })
+        .collect();
+    cloud.push(Vector3::new(0.4, 0.4, 0.3));
+    let nearest = Vector3::new(0.05, -0.2, -0.05);
+    let pts = staging_points(&goal, &cloud, 0.045);
+    assert_eq!(pts.len(), 3);
+    for (p, step) in pts.iter().zip([0.01, 0.03, 0.05]) {
+        assert!(((p - nearest).norm() - (0.045 + step)).abs() < 1e-12);
+        // Straight above the goal (the nearest return is straight below it).
+        assert!((p.x - goal.x).abs() < 1e-12 && (p.y - goal.y).abs() < 1e-12 && p.z > goal.z);
+    }
+    assert!(pts
+        .windows(2)
+        .all(|w| (w[0] - goal).norm() < (w[1] - goal).norm()));
+    // A goal the route clearance or more from every return needs none (0.05 m, 0.25 m).
+    assert!(staging_points(&Vector3::new(0.05, -0.2, 0.0), &cloud, 0.045).is_empty());
+    assert!(staging_points(&Vector3::new(0.05, -0.2, 0.2), &cloud, 0.045).is_empty());
+    assert!(staging_points(&goal, &[], 0.045).is_empty());
+    assert!(staging_points(&goal, &[goal], 0.045).is_empty());
+}
+
+/// A goal 4 cm above seen ground has no posture a route may end in (its end effector would be
+/// within the route clearance of the returns); the search then ends its route at a staging
+/// point above the goal.
+#[test]
+fn a_goal_near_the_ground_is_routed_to_a_staging_point_above_it() {
+    let chain = Chain::mycobot280();
+    let seeds = seed_postures(&chain, 32);
+    let goal = Vector3::new(0.0, -0.22, -0.01);
+    let cloud: Vec<Vector3<f64>> = (0..400)
+        .map(|i| {
+            Vector3::new(
+                -0.1 + 0.01 * (i % 20) as f64,
+                -0.32 + 0.01 * (i / 20) as f64,
+                -0.05,
+            )
+        })
+        .collect();
+    let q = JointVector::new(1.396, 0.0, 0.39, 0.0, -1.57, 0.0);
+    assert!(search_free_arm(&chain, &q, &goal, &cloud, &seeds).is_none());
+    let limits = MotionLimits::default();
+    let mut self_distance = |_: &Fk| f64::INFINITY;
+    let mut check = BodyCheck {
+        cloud: &cloud,
+        clearance: 0.045,
+        ground_clearance: 0.03,
+        self_clearance: 0.02,
+        self_distance: &mut self_distance,
+    };
+    let points: Vec<Vector3<f64>> = std::iter::once(goal)
+        .chain(staging_points(&goal, &cloud, 0.045))
+        .collect();
+    let r = search(
+        &chain,
+        &q,
+        &points,
+        &seeds,
+        &mut check,
+        (&limits.qd_max, &limits.qdd_max),
+        0.8,
+        0.03,
+        0.15,
+        1500,
+        1,
+    )
+    .expect("a route to a staging point");
+    let end = chain.fk(r.route.last().unwrap()).ee_position();
+    assert!((end - r.p_goal).norm() < 1e-4);
+    assert!((r.p_goal.x - goal.x).abs() < 1e-9 && (r.p_goal.y - goal.y).abs() < 1e-9);
+    assert!(
+        r.p_goal.z > goal.z + 0.03 && r.p_goal.z < goal.z + 0.07,
+        "{:?}",
+        r.p_goal
+    );
 }

@@ -341,8 +341,9 @@ impl Planner {
     /// effector has made no progress towards `goal` for `reconfigure_after`, the fastest
     /// straight joint motion to a posture with the end effector at the goal, else an
     /// RRT-Connect route, along which every link keeps clear of the perceived returns
-    /// (`check`); towards home, when the search finds nothing, the way the arm came
-    /// ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a second per plan,
+    /// (`check`), or one to a staging point beside a goal too near a surface
+    /// ([`reconfigure::staging_points`]); towards home, when the search finds nothing, the way
+    /// the arm came ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a second per plan,
     /// each leg of a route checked again as the arm comes to it and the way home checked 2 s
     /// ahead. `None` when it is not time to look or nothing was found: then plan with
     /// [`Planner::plan`].
@@ -404,9 +405,14 @@ impl Planner {
         pp: &PlannerParams,
     ) -> Option<reconfigure::Reconfiguration> {
         let p_ee = self.chain.fk(q).ee_position();
-        // The goal as p_EE plus the displacement (rounding as the search always has).
-        let points: Vec<Vector3<f64>> = [p_ee + (goal - p_ee)]
-            .into_iter()
+        // The goal as p_EE plus the displacement (rounding as the search always has), then
+        // the staging points beside it.
+        let points: Vec<Vector3<f64>> = std::iter::once(p_ee + (goal - p_ee))
+            .chain(reconfigure::staging_points(
+                goal,
+                check.cloud,
+                check.clearance,
+            ))
             .filter(|p| (p - p_ee).norm() > 2.0 * pp.stall_progress)
             .collect();
         // The first configuration the planner saw seeds the IK too: it is a posture the

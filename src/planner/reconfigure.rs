@@ -117,6 +117,40 @@ pub fn seed_postures(chain: &Chain, n: usize) -> Vec<JointVector> {
         .collect()
 }
 
+/// Distances beyond the route clearance at which [`staging_points`] are placed [m].
+const STAGING_STEPS: [f64; 3] = [0.01, 0.03, 0.05];
+
+/// Where a route may end when the goal itself is too near a surface for one (beyond the
+/// thesis): points on the ray from the goal's nearest perceived return through the goal, at
+/// `clearance` plus each of [`STAGING_STEPS`] from that return, nearest first, when the goal
+/// lies within `clearance` of it. A goal 4 cm above the ground is 4 cm from its returns, within
+/// the 4.5 cm a route keeps; a route to a point above it, then the final approach near the
+/// surface (the runner's `near_surface`), reaches it. Empty when the goal is `clearance` or
+/// more from every return (a route may end at the goal, or the goal is not the trouble) or a
+/// return is at it.
+pub fn staging_points(
+    goal: &Vector3<f64>,
+    cloud: &[Vector3<f64>],
+    clearance: f64,
+) -> Vec<Vector3<f64>> {
+    let Some(nearest) = cloud.iter().min_by(|a, b| {
+        (*a - goal)
+            .norm_squared()
+            .total_cmp(&(*b - goal).norm_squared())
+    }) else {
+        return Vec::new();
+    };
+    let away = goal - nearest;
+    let d = away.norm();
+    if d < 1e-6 || d >= clearance {
+        return Vec::new();
+    }
+    STAGING_STEPS
+        .iter()
+        .map(|s| nearest + away * ((clearance + s) / d))
+        .collect()
+}
+
 /// Longest path of the frame origins 2..=6 along the straight joint motion q → q + dq,
 /// sampled `n` times [m].
 pub fn sweep_length(chain: &Chain, q: &JointVector, dq: &JointVector, n: usize) -> f64 {
@@ -150,7 +184,10 @@ pub struct Reconfiguration {
 /// Joint motions the arm may make: every link segment `check.clearance` from the cloud, the
 /// arm `check.self_clearance` from itself and the frame origins `check.ground_clearance` above
 /// the ground. Within `NEAR_START` of the start configuration the requirements are lowered to
-/// what the start has (less 2 mm): the arm starts where the dampers hold it.
+/// what the start has (less 2 mm): the arm starts where the dampers hold it. Beyond, the
+/// distances from itself and the ground rise by [`ESCAPE_RAMP`] to the full ones, so a route
+/// may unfold an arm folded against itself through configurations that gain distance as they
+/// go.
 pub struct Motions<'a, 'b> {
     chain: &'a Chain,
     check: &'a mut BodyCheck<'b>,
@@ -165,6 +202,16 @@ pub struct Motions<'a, 'b> {
 
 /// See [`Motions`] [rad].
 const NEAR_START: f64 = 0.15;
+
+/// Beyond [`NEAR_START`], how fast the distance the arm keeps from itself and from the ground
+/// rises from what the start has to the full requirement, per radian of the largest joint's
+/// distance from the start [m/rad]. With a step to the full requirements at `NEAR_START`, an
+/// arm folded at its joint limits with its bodies nearer each other than `self_clearance` (the
+/// greedy MPC's dead end) could not leave: the RRT's start tree kept 2 nodes in 10 500
+/// iterations (`heldout/random20` seed 11, stuck 0.15 m short). The clearance from the cloud
+/// keeps its step: ramped too, routes passed nearer a moving sphere (`heldout/crossing` 0..100:
+/// 3 runs with contact against 1). Measured in docs/experiments.md.
+const ESCAPE_RAMP: f64 = 0.1;
 
 impl<'a, 'b> Motions<'a, 'b> {
     /// The motion check for `chain` from `start`, consulting `check`, with configurations checked
@@ -207,15 +254,18 @@ impl<'a, 'b> Motions<'a, 'b> {
         if (0..N_JOINTS).any(|i| q[i] < lo[i] || q[i] > hi[i]) {
             return false;
         }
-        let (links, own, ground) = if (q - self.start).amax() < NEAR_START {
-            self.near
+        // What the start has, up to NEAR_START; beyond, the full clearance from the cloud, and
+        // the arm's distance from itself and the ground rising by ESCAPE_RAMP to the full ones.
+        let dist = (q - self.start).amax();
+        let up = ESCAPE_RAMP * (dist - NEAR_START).max(0.0);
+        let (near_links, near_own, near_ground) = self.near;
+        let links = if dist < NEAR_START {
+            near_links
         } else {
-            (
-                [self.check.clearance; N_JOINTS],
-                self.check.self_clearance,
-                self.check.ground_clearance,
-            )
+            [self.check.clearance; N_JOINTS]
         };
+        let own = self.check.self_clearance.min(near_own + up);
+        let ground = self.check.ground_clearance.min(near_ground + up);
         self.chain.fk_into(q, &mut self.fk);
         (2..=N_JOINTS).all(|k| self.fk.frame_origin(k).z >= ground)
             && (self.check.self_distance)(&self.fk) >= own

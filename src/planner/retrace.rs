@@ -536,6 +536,15 @@ impl Planner {
         }
         let mut f = self.catch_up(f, q, t)?;
         let tau = t - f.t_start;
+        // A route that ended at a staging point beside the goal (`reconfigure::staging_points`)
+        // hands over to the local planner's final approach; one that ended at the goal holds it.
+        if f.kind == PathKind::Route
+            && tau >= f.path.duration()
+            && (self.chain.fk(f.path.last()).ee_position() - goal).norm()
+                > 2.0 * self.params.stall_progress
+        {
+            return None;
+        }
         let free = match f.kind {
             PathKind::Home => {
                 let pts = f.path.points();

@@ -228,6 +228,14 @@ impl<'a> Loop<'a> {
         }
         let goal = self.mission.goal();
         self.perception.perceive(&self.fk, self.config)?;
+        if self.perception.fresh
+            && self.perception.percept.moved.is_empty()
+            && self
+                .mission
+                .walled_in(t, &self.perception.percept.cloud, self.config)
+        {
+            return Ok(Flow::End);
+        }
         self.planning.plan(
             t,
             (&q, &qd),
@@ -793,6 +801,25 @@ const GOAL_GAP: f64 = 0.005;
 /// LiDAR's blind cone leaves the ground under the wrist without returns).
 const APPROACH_FLOOR: f64 = 0.01;
 
+/// How long the end effector must have made no progress towards a walled-in goal before the
+/// run ends as unreachable ([`Mission::walled_in`]) [s]: as long as the planner waits before its
+/// first route search (`planner.reconfigure_after`'s default).
+const UNREACHABLE_AFTER: f64 = 3.0;
+
+/// Returns of the perceived cloud within [`walled_in_radius`] of the goal that wall it in: one
+/// or two may be noise (`lidar.noise`).
+const WALL_RETURNS: usize = 3;
+
+/// The radius about the goal that must hold no return for the final approach to reach it: the
+/// end effector keeps the body margin plus the smaller of [`APPROACH_FLOOR`] ([`near_surface`])
+/// and the final approach's own security distance (`d_security - relax_inside`) from every
+/// return, and must come within `goal_tolerance` of the goal [m]. Zero or less (the thesis
+/// preset has no body margin): no goal is ever walled in.
+fn walled_in_radius(config: &RunConfig) -> f64 {
+    let pp = &config.planner;
+    config.body_margin + APPROACH_FLOOR.min(pp.d_security - pp.relax_inside) - config.goal_tolerance
+}
+
 /// The links that carry the end effector to the goal: the wrist (5) and the end effector (6).
 const APPROACH_LINKS: [usize; 2] = [5, 6];
 
@@ -1119,6 +1146,38 @@ impl Mission {
             return Progress::Stuck;
         }
         progress
+    }
+
+    /// Whether the current goal is out of the controller's reach, by what it perceives (issue
+    /// "Every solvable scene", item 5): no progress for [`UNREACHABLE_AFTER`] and
+    /// [`WALL_RETURNS`] or more returns of `cloud` within [`walled_in_radius`] of the goal. The
+    /// final approach keeps the end effector `body_margin + APPROACH_FLOOR` from every return,
+    /// so with a return nearer the goal than that less the goal tolerance no end-effector
+    /// position within the tolerance is allowed: the run ends as unreachable, with the reason.
+    fn walled_in(&mut self, t: f64, cloud: &[Vector3<f64>], config: &RunConfig) -> bool {
+        if t - self.best_t < UNREACHABLE_AFTER {
+            return false;
+        }
+        let radius = walled_in_radius(config);
+        if radius <= 0.0 {
+            return false;
+        }
+        let goal = self.goal();
+        let (within, nearest) = cloud.iter().fold((0usize, f64::INFINITY), |(n, m), p| {
+            let d = (p - goal).norm();
+            (n + (d < radius) as usize, m.min(d))
+        });
+        if within < WALL_RETURNS {
+            return false;
+        }
+        self.failure = Some(format!(
+            "unreachable: the {} lies {nearest:.3} m from a perceived surface ({within} returns within {radius:.3} m: the final approach keeps the end effector {:.3} m from every return and must come within {:.3} m of the goal); no progress for {:.1} s (t = {t:.2} s)",
+            self.goal_name(),
+            radius + config.goal_tolerance,
+            config.goal_tolerance,
+            t - self.best_t,
+        ));
+        true
     }
 
     /// The time limit was reached with the end effector at `p_ee`. The limit is printed as
