@@ -810,14 +810,22 @@ const UNREACHABLE_AFTER: f64 = 3.0;
 /// or two may be noise (`lidar.noise`).
 const WALL_RETURNS: usize = 3;
 
-/// The radius about the goal that must hold no return for the final approach to reach it: the
-/// end effector keeps the body margin plus the smaller of [`APPROACH_FLOOR`] ([`near_surface`])
-/// and the final approach's own security distance (`d_security - relax_inside`) from every
-/// return, and must come within `goal_tolerance` of the goal [m]. Zero or less (the thesis
+/// What the final approach keeps between the end effector and every return: the body margin plus
+/// the smaller of [`APPROACH_FLOOR`] ([`near_surface`]) and its own security distance
+/// (`d_security - relax_inside`) [m].
+fn approach_keep(config: &RunConfig) -> f64 {
+    let pp = &config.planner;
+    config.body_margin + APPROACH_FLOOR.min(pp.d_security - pp.relax_inside)
+}
+
+/// The radius about the goal that must hold no return for the final approach to reach it:
+/// [`approach_keep`] less `goal_tolerance`, less three σ of the LiDAR's range noise, so that
+/// noisy returns of a surface just outside it do not wall a goal in (with `lidar.noise = 0.005`
+/// and no such allowance, `heldout/low_target` seed 9, a success before, ended as unreachable
+/// on 3 returns 2.8–3.0 cm from a target 4 cm above the ground) [m]. Zero or less (the thesis
 /// preset has no body margin): no goal is ever walled in.
 fn walled_in_radius(config: &RunConfig) -> f64 {
-    let pp = &config.planner;
-    config.body_margin + APPROACH_FLOOR.min(pp.d_security - pp.relax_inside) - config.goal_tolerance
+    approach_keep(config) - config.goal_tolerance - 3.0 * config.lidar.noise
 }
 
 /// The links that carry the end effector to the goal: the wrist (5) and the end effector (6).
@@ -1173,7 +1181,7 @@ impl Mission {
         self.failure = Some(format!(
             "unreachable: the {} lies {nearest:.3} m from a perceived surface ({within} returns within {radius:.3} m: the final approach keeps the end effector {:.3} m from every return and must come within {:.3} m of the goal); no progress for {:.1} s (t = {t:.2} s)",
             self.goal_name(),
-            radius + config.goal_tolerance,
+            approach_keep(config),
             config.goal_tolerance,
             t - self.best_t,
         ));
