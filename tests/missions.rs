@@ -10,6 +10,11 @@ fn fixture(name: &str) -> Scenario {
     Scenario::resolve(&path).expect("fixture")
 }
 
+/// The summary of `sc` run once with its own seed and `config`.
+fn summary(sc: &Scenario, config: &RunConfig) -> twin::sim::RunSummary {
+    run(sc, None, config, &mut |_| true).unwrap().summary
+}
+
 /// Regression (hovering near a surface): a target 3 cm above the ground. The final approach
 /// held the wrist and end effector 5 cm (d_s + body margin) from the ground's returns, 1.7 cm
 /// short of the target, until the stuck clock ended the run; the approach links now keep the
@@ -18,8 +23,7 @@ fn fixture(name: &str) -> Scenario {
 #[test]
 fn a_target_3_cm_above_the_ground_is_reached_without_contact() {
     let sc = fixture("near_surface.toml");
-    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
-    let s = &r.summary;
+    let s = &summary(&sc, &RunConfig::default());
     assert!(s.success, "{:?}", s.failure);
     assert_eq!((s.collisions, s.self_collisions), (0, 0));
     assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
@@ -47,8 +51,7 @@ fn a_target_2_cm_above_the_ground_is_never_touched_for() {
         "target = [0.0, -0.22, -0.03]",
     );
     let sc = Scenario::from_toml(&text, "near_surface_2cm").unwrap();
-    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
-    let s = &r.summary;
+    let s = &summary(&sc, &RunConfig::default());
     assert_eq!((s.collisions, s.self_collisions), (0, 0), "{:?}", s.failure);
     assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
 }
@@ -109,8 +112,7 @@ fn routes_followed_without_stops_bring_a_late_target_home_in_time() {
 #[test]
 fn a_walled_in_target_ends_early_as_unreachable() {
     let sc = fixture("walled_in.toml");
-    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
-    let s = &r.summary;
+    let s = &summary(&sc, &RunConfig::default());
     assert!(!s.success && !s.reached_target);
     let why = s.failure.as_deref().unwrap_or("");
     assert!(
@@ -122,8 +124,7 @@ fn a_walled_in_target_ends_early_as_unreachable() {
     assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
     // The thesis preset (no body margin) has no such verdict.
     let thesis = RunConfig::preset(twin::sim::config::Preset::Thesis);
-    let r = run(&sc, None, &thesis, &mut |_| true).unwrap();
-    let why = r.summary.failure.unwrap_or_default();
+    let why = summary(&sc, &thesis).failure.unwrap_or_default();
     assert!(!why.starts_with("unreachable"), "{why}");
 }
 
@@ -134,8 +135,7 @@ fn a_walled_in_target_ends_early_as_unreachable() {
 #[test]
 fn a_target_near_the_ground_among_obstacles_is_reached_through_a_staging_point() {
     let sc = fixture("stuck_near_ground.toml");
-    let r = run(&sc, None, &RunConfig::default(), &mut |_| true).unwrap();
-    let s = &r.summary;
+    let s = &summary(&sc, &RunConfig::default());
     assert!(s.success, "{:?}", s.failure);
     assert_eq!((s.collisions, s.self_collisions), (0, 0));
     assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);

@@ -130,11 +130,24 @@ fn search_free_arm(
     cloud: &[Vector3<f64>],
     seeds: &[JointVector],
 ) -> Option<twin::planner::reconfigure::Reconfiguration> {
+    search_points(chain, q, &[*goal], cloud, seeds, 0.05)
+}
+
+/// As [`search_free_arm`], towards the first of `points` that works, with `clearance` from the
+/// cloud.
+fn search_points(
+    chain: &Chain,
+    q: &JointVector,
+    points: &[Vector3<f64>],
+    cloud: &[Vector3<f64>],
+    seeds: &[JointVector],
+    clearance: f64,
+) -> Option<twin::planner::reconfigure::Reconfiguration> {
     let limits = MotionLimits::default();
     let mut self_distance = |_: &Fk| f64::INFINITY;
     let mut check = BodyCheck {
         cloud,
-        clearance: 0.05,
+        clearance,
         ground_clearance: 0.03,
         self_clearance: 0.02,
         self_distance: &mut self_distance,
@@ -142,7 +155,7 @@ fn search_free_arm(
     search(
         chain,
         q,
-        &[*goal],
+        points,
         seeds,
         &mut check,
         (&limits.qd_max, &limits.qdd_max),
@@ -389,32 +402,11 @@ fn a_goal_near_the_ground_is_routed_to_a_staging_point_above_it() {
         .collect();
     let q = JointVector::new(1.396, 0.0, 0.39, 0.0, -1.57, 0.0);
     assert!(search_free_arm(&chain, &q, &goal, &cloud, &seeds).is_none());
-    let limits = MotionLimits::default();
-    let mut self_distance = |_: &Fk| f64::INFINITY;
-    let mut check = BodyCheck {
-        cloud: &cloud,
-        clearance: 0.045,
-        ground_clearance: 0.03,
-        self_clearance: 0.02,
-        self_distance: &mut self_distance,
-    };
     let points: Vec<Vector3<f64>> = std::iter::once(goal)
         .chain(staging_points(&goal, &cloud, 0.045))
         .collect();
-    let r = search(
-        &chain,
-        &q,
-        &points,
-        &seeds,
-        &mut check,
-        (&limits.qd_max, &limits.qdd_max),
-        0.8,
-        0.03,
-        0.15,
-        1500,
-        1,
-    )
-    .expect("a route to a staging point");
+    let r = search_points(&chain, &q, &points, &cloud, &seeds, 0.045)
+        .expect("a route to a staging point");
     let end = chain.fk(r.route.last().unwrap()).ee_position();
     assert!((end - r.p_goal).norm() < 1e-4);
     assert!((r.p_goal.x - goal.x).abs() < 1e-9 && (r.p_goal.y - goal.y).abs() < 1e-9);

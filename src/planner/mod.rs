@@ -343,9 +343,9 @@ impl Planner {
     /// RRT-Connect route, along which every link keeps clear of the perceived returns
     /// (`check`), or one to a staging point beside a goal too near a surface
     /// ([`reconfigure::staging_points`]); towards home, when the search finds nothing, the way
-    /// the arm came ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a second per plan,
-    /// each leg of a route checked again as the arm comes to it and the way home checked 2 s
-    /// ahead. `None` when it is not time to look or nothing was found: then plan with
+    /// the arm came ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a
+    /// second per plan, each leg of a route checked again as the arm comes to it and the way
+    /// home checked 2 s ahead. `None` when it is not time to look or nothing was found: then plan with
     /// [`Planner::plan`].
     pub fn reconfigure(
         &mut self,

@@ -1159,9 +1159,9 @@ impl Mission {
     /// Whether the current goal is out of the controller's reach, by what it perceives (issue
     /// "Every solvable scene", item 5): no progress for [`UNREACHABLE_AFTER`] and
     /// [`WALL_RETURNS`] or more returns of `cloud` within [`walled_in_radius`] of the goal. The
-    /// final approach keeps the end effector `body_margin + APPROACH_FLOOR` from every return,
-    /// so with a return nearer the goal than that less the goal tolerance no end-effector
-    /// position within the tolerance is allowed: the run ends as unreachable, with the reason.
+    /// final approach keeps the end effector [`approach_keep`] from every return, so with
+    /// returns nearer the goal than that less the goal tolerance no end-effector position
+    /// within the tolerance is allowed: the run ends as unreachable, with the reason.
     fn walled_in(&mut self, t: f64, cloud: &[Vector3<f64>], config: &RunConfig) -> bool {
         if t - self.best_t < UNREACHABLE_AFTER {
             return false;
