@@ -336,11 +336,11 @@ fn planner_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
     });
     Ok(vec![
         with_baseline(
-            figure("polytope", t_poly * MS, "ms", Some(1.0)),
+            figure("polytope", t_poly * MS, "ms", Some(0.2)),
             "polytope as printed (hull after every vertex step)",
             t_printed * MS,
         ),
-        figure("planner call", t_plan * MS, "ms", Some(3.0)),
+        figure("planner call", t_plan * MS, "ms", Some(1.0)),
     ])
 }
 
@@ -374,7 +374,7 @@ fn mpc_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
     let as10 = mpc_time(o, 10, SolverKind::ActiveSet)? * US;
     Ok(vec![
         with_baseline(
-            figure("mpc step M=5 active-set", as5, "us", Some(50.0)),
+            figure("mpc step M=5 active-set", as5, "us", Some(25.0)),
             "mpc step M=5 clarabel",
             cl5,
         ),
@@ -387,12 +387,13 @@ fn mpc_figures(o: &BenchOptions) -> Result<Vec<Figure>> {
 fn physics_figure(o: &BenchOptions) -> Result<Figure> {
     let mut s = fixtures::physics_scene()?;
     let t = time_it(o.budget(true), || s.step());
-    Ok(figure("physics step", t * US, "us", None))
+    Ok(figure("physics step", t * US, "us", Some(50.0)))
 }
 
 /// `real-time factor cluttered`: the whole loop on `cluttered` (physics plant, defaults, no
-/// rendering), simulated time over wall time.
-fn rtf_figure(o: &BenchOptions) -> Result<Figure> {
+/// rendering), simulated time over wall time; and `mpc step p99 cluttered`, the 99th percentile
+/// of the MPC step's time over that run (relaxed steps included: the closed loop's tail).
+fn loop_figures(o: &BenchOptions) -> Result<[Figure; 2]> {
     let scenario = Scenario::builtin("cluttered")
         .ok_or_else(|| Error::invalid("scenario", "the built-in 'cluttered' is missing"))?;
     let config = RunConfig {
@@ -408,7 +409,15 @@ fn rtf_figure(o: &BenchOptions) -> Result<Figure> {
     } else {
         0.0
     };
-    Ok(figure("real-time factor cluttered", rtf, "x", Some(50.0)))
+    Ok([
+        figure("real-time factor cluttered", rtf, "x", Some(50.0)),
+        figure(
+            "mpc step p99 cluttered",
+            r.summary.mpc_step_us.p99,
+            "us",
+            Some(100.0),
+        ),
+    ])
 }
 
 /// `frame 1280x720`: one off-screen frame of a `cluttered`-like scene rendered, read back and
@@ -435,7 +444,7 @@ pub fn run_all(o: &BenchOptions) -> Result<BenchReport> {
     figures.extend(planner_figures(o)?);
     figures.extend(mpc_figures(o)?);
     figures.push(physics_figure(o)?);
-    figures.push(rtf_figure(o)?);
+    figures.extend(loop_figures(o)?);
     figures.extend(frame_figure(o));
     Ok(BenchReport { figures })
 }

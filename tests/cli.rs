@@ -174,6 +174,7 @@ fn bench_quick_json_lists_every_figure() {
         "mpc step M=10 active-set",
         "physics step",
         "real-time factor cluttered",
+        "mpc step p99 cluttered",
     ] {
         assert!(names.contains(&want), "figure {want} in {names:?}");
     }

@@ -48,6 +48,8 @@ pub struct ActiveSet {
     z: Vec<f64>,
     rv: Vec<f64>,
     np: Vec<f64>,
+    /// When n⁺ is a bound's ±e_i: (i, ±1), so that Jᵀn⁺ and zᵀn⁺ read one entry.
+    np_bound: Option<(usize, f64)>,
     /// Multipliers of the active rows, u[iq] holds the one of the row being added.
     u: Vec<f64>,
     /// Active row indices.
@@ -98,7 +100,7 @@ impl ActiveSet {
         self.rhs.extend(lb.iter().map(|v| -v));
         for i in 0..m {
             let r = &a[i * n..(i + 1) * n];
-            self.norms.push(r.iter().map(|v| v * v).sum::<f64>().sqrt());
+            self.norms.push(dot(r, r).sqrt());
         }
         self.norms.resize(m + 2 * n, 1.0);
     }
@@ -109,7 +111,7 @@ impl ActiveSet {
         let m = self.m_gen;
         if i < m {
             let r = &a[i * n..(i + 1) * n];
-            self.rhs[i] - r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+            self.rhs[i] - dot(r, x)
         } else if i < m + n {
             self.rhs[i] - x[i - m]
         } else {
@@ -125,13 +127,16 @@ impl ActiveSet {
             for k in 0..n {
                 self.np[k] = -a[i * n + k];
             }
+            self.np_bound = None;
         } else {
             self.np.iter_mut().for_each(|v| *v = 0.0);
-            if i < m + n {
-                self.np[i - m] = -1.0;
+            let (k, sign) = if i < m + n {
+                (i - m, -1.0)
             } else {
-                self.np[i - m - n] = 1.0;
-            }
+                (i - m - n, 1.0)
+            };
+            self.np[k] = sign;
+            self.np_bound = Some((k, sign));
         }
     }
 
@@ -184,13 +189,7 @@ impl ActiveSet {
     /// Whether the problem's sizes match and every number in it is finite.
     fn inputs_valid(&self, h: &[f64], c: &[f64], a: &[f64], x: &[f64]) -> bool {
         let n = self.n;
-        h.len() == n * n
-            && x.len() == n
-            && h.iter()
-                .chain(c)
-                .chain(&self.rhs)
-                .chain(a)
-                .all(|v| v.is_finite())
+        h.len() == n * n && x.len() == n && [h, c, &self.rhs, a].iter().all(|v| all_finite(v))
     }
 
     /// Initialisation, part 1: H = L Lᵀ (into `self.l`) and J = L⁻ᵀ (into `self.j`); false when
@@ -228,16 +227,17 @@ impl ActiveSet {
         let n = self.n;
         self.d.clear();
         self.d.resize(n, 0.0);
+        // Column k of J = L⁻ᵀ is zero beyond entry k until the first rotation.
         for k in 0..n {
-            let col = &self.j[k * n..(k + 1) * n];
-            self.d[k] = col.iter().zip(c).map(|(a, b)| a * b).sum();
+            let col = &self.j[k * n..k * n + k + 1];
+            self.d[k] = dot(col, c);
         }
         for xi in x.iter_mut() {
             *xi = 0.0;
         }
         for k in 0..n {
             let dk = self.d[k];
-            let col = &self.j[k * n..(k + 1) * n];
+            let col = &self.j[k * n..k * n + k + 1];
             for (xi, jv) in x.iter_mut().zip(col) {
                 *xi -= jv * dk;
             }
@@ -279,15 +279,35 @@ impl ActiveSet {
             }
         }
         if p == usize::MAX {
-            let mut worst = 0.0;
-            for i in 0..mrow {
+            // General rows scaled by their norms, then the bounds (norm 1) without the
+            // dispatch of `slack`; the most violated row wins, the first of equals, in the order of
+            // one scan over all rows.
+            let (n, m) = (self.n, self.m_gen);
+            let mut worst = -FEAS_TOL;
+            for i in 0..m {
                 if self.is_active[i] || self.norms[i] == 0.0 {
                     continue;
                 }
-                let s = self.slack(a, i, x) / self.norms[i];
-                if s < -FEAS_TOL && s < worst {
+                let r = &a[i * n..(i + 1) * n];
+                let s = (self.rhs[i] - dot(r, x)) / self.norms[i];
+                if s < worst {
                     worst = s;
                     p = i;
+                }
+            }
+            let (ub, nlb) = self.rhs[m..mrow].split_at(n);
+            for (k, xk) in x.iter().enumerate() {
+                let su = ub[k] - xk;
+                if su < worst && !self.is_active[m + k] {
+                    worst = su;
+                    p = m + k;
+                }
+            }
+            for (k, xk) in x.iter().enumerate() {
+                let sl = nlb[k] + xk;
+                if sl < worst && !self.is_active[m + n + k] {
+                    worst = sl;
+                    p = m + n + k;
                 }
             }
         }
@@ -348,9 +368,16 @@ impl ActiveSet {
     /// Step 2a: d = Jᵀ n⁺, the primal direction z = J₂ d₂ and the dual one r = R⁻¹ d₁.
     fn step_directions(&mut self, iq: usize) {
         let n = self.n;
-        for k in 0..n {
-            let col = &self.j[k * n..(k + 1) * n];
-            self.d[k] = col.iter().zip(&self.np).map(|(a, b)| a * b).sum();
+        if let Some((i, sign)) = self.np_bound {
+            // Row i of J (column-major): one strided read per column.
+            for k in 0..n {
+                self.d[k] = sign * self.j[k * n + i];
+            }
+        } else {
+            for k in 0..n {
+                let col = &self.j[k * n..(k + 1) * n];
+                self.d[k] = dot(col, &self.np);
+            }
         }
         self.z.iter_mut().for_each(|v| *v = 0.0);
         for k in iq..n {
@@ -389,8 +416,11 @@ impl ActiveSet {
     /// Step 2b, full step: t2 = −s_p / zᵀn⁺, which makes row p (slack `sp`) active; ∞ when z
     /// is zero or does not reduce the violation.
     fn full_step_length(&self, sp: f64) -> f64 {
-        let zz: f64 = self.z.iter().map(|v| v * v).sum();
-        let zn: f64 = self.z.iter().zip(&self.np).map(|(a, b)| a * b).sum();
+        let zz = dot(&self.z, &self.z);
+        let zn = match self.np_bound {
+            Some((i, sign)) => sign * self.z[i],
+            None => dot(&self.z, &self.np),
+        };
         if zz > EPS * EPS && zn > 0.0 {
             -sp / zn
         } else {
@@ -586,4 +616,27 @@ pub fn cholesky_lower(a: &mut [f64], n: usize) -> bool {
         }
     }
     true
+}
+
+/// aᵀb over the shorter of the two, summed in order (the rounding of the solver's original
+/// iterator sums, so that solutions stay bit-for-bit those of before).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>()
+}
+
+/// Whether every entry is finite: v·0 is 0 for finite v and NaN for ±∞ and NaN, so one sum
+/// without early exit (which the compiler vectorises) answers it.
+#[inline]
+fn all_finite(v: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let chunks = v.chunks_exact(4);
+    let rest = chunks.remainder();
+    for x in chunks {
+        for k in 0..4 {
+            acc[k] += x[k] * 0.0;
+        }
+    }
+    let tail: f64 = rest.iter().map(|x| x * 0.0).sum();
+    (acc[0] + acc[1] + acc[2] + acc[3] + tail) == 0.0
 }
