@@ -425,7 +425,7 @@ fn loop_figures(o: &BenchOptions) -> Result<[Figure; 2]> {
 /// is left out (a note on stderr says so), since runs without `--frames` never need one.
 fn frame_figure(o: &BenchOptions) -> Option<Figure> {
     match crate::render::bench_frame(if o.quick { 2 } else { 15 }) {
-        Ok(ms) => Some(figure("frame 1280x720", ms, "ms", Some(100.0))),
+        Ok(ms) => Some(figure("frame 1280x720", ms, "ms", Some(40.0))),
         Err(e) => {
             eprintln!("bench: frame 1280x720 left out: {e}");
             None
