@@ -15,6 +15,12 @@ fn summary(sc: &Scenario, config: &RunConfig) -> twin::sim::RunSummary {
     run(sc, None, config, &mut |_| true).unwrap().summary
 }
 
+/// No arm body touched an obstacle, the ground or another body, and none came within 5 mm.
+fn assert_no_contact(s: &twin::sim::RunSummary) {
+    assert_eq!((s.collisions, s.self_collisions), (0, 0));
+    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+}
+
 /// Regression (hovering near a surface): a target 3 cm above the ground. The final approach
 /// held the wrist and end effector 5 cm (d_s + body margin) from the ground's returns, 1.7 cm
 /// short of the target, until the stuck clock ended the run; the approach links now keep the
@@ -25,8 +31,7 @@ fn a_target_3_cm_above_the_ground_is_reached_without_contact() {
     let sc = fixture("near_surface.toml");
     let s = &summary(&sc, &RunConfig::default());
     assert!(s.success, "{:?}", s.failure);
-    assert_eq!((s.collisions, s.self_collisions), (0, 0));
-    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+    assert_no_contact(s);
     // The mission times: the target first, then the way home, within the run.
     let (a, b) = (s.time_to_target_s.unwrap(), s.time_to_home_s.unwrap());
     assert!(
@@ -120,8 +125,7 @@ fn a_walled_in_target_ends_early_as_unreachable() {
         "{why}"
     );
     assert!(s.sim_time_s < 15.0, "{}", s.sim_time_s);
-    assert_eq!((s.collisions, s.self_collisions), (0, 0));
-    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+    assert_no_contact(s);
     // The thesis preset (no body margin) has no such verdict.
     let thesis = RunConfig::preset(twin::sim::config::Preset::Thesis);
     let why = summary(&sc, &thesis).failure.unwrap_or_default();
@@ -137,6 +141,5 @@ fn a_target_near_the_ground_among_obstacles_is_reached_through_a_staging_point()
     let sc = fixture("stuck_near_ground.toml");
     let s = &summary(&sc, &RunConfig::default());
     assert!(s.success, "{:?}", s.failure);
-    assert_eq!((s.collisions, s.self_collisions), (0, 0));
-    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+    assert_no_contact(s);
 }

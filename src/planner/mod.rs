@@ -345,8 +345,8 @@ impl Planner {
     /// ([`reconfigure::staging_points`]); towards home, when the search finds nothing, the way
     /// the arm came ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a
     /// second per plan, each leg of a route checked again as the arm comes to it and the way
-    /// home checked 2 s ahead. `None` when it is not time to look or nothing was found: then plan with
-    /// [`Planner::plan`].
+    /// home checked 2 s ahead. `None` when it is not time to look or nothing was found: then
+    /// plan with [`Planner::plan`].
     pub fn reconfigure(
         &mut self,
         q: &JointVector,
