@@ -412,3 +412,64 @@ fn motion_detector_flags_what_moved_in_and_not_what_stayed() {
         assert!(e.contains(k), "{e}");
     }
 }
+
+/// The default detection sees a mover as slow as `heldout/crossing`'s 5 cm/s sphere: a return
+/// is flagged once it lies `motion_slack` (2.5 cm) inside space that the scan `motion_lag`
+/// before saw free, so the slowest mover flagged is slack / lag (4.2 cm/s at 0.6 s). At the
+/// former 0.3 s (8.3 cm/s) the sphere passed for static and cornered the wrist against a box.
+/// The same sphere at rest is never flagged, with the sensor moving 1 cm/s beside it.
+#[test]
+fn default_motion_detection_sees_a_five_cm_per_second_mover() {
+    use twin::sim::RunConfig;
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
+    let cfg = RunConfig::default();
+    let params = cfg.perception.clone();
+    assert!(
+        params.motion_slack / params.motion_lag < 0.05,
+        "slowest mover flagged: {} m/s",
+        params.motion_slack / params.motion_lag
+    );
+    let sphere = |t: f64, speed: f64| {
+        SceneGeometry::new(
+            &[Obstacle::sphere(
+                "crosser",
+                Vector3::new(0.25 - speed * t, 0.0, 0.2),
+                0.025,
+            )],
+            0.0,
+        )
+    };
+    let origin = |t: f64| Vector3::new(0.0, 0.01 * t, 0.2);
+    let flagged = |speed: f64, lag: f64| {
+        let p = PerceptionParams {
+            motion_lag: lag,
+            ..params.clone()
+        };
+        let mut finder = ObstacleFinder::with_memory(p, &cfg.lidar).unwrap();
+        let mut lidar = Lidar::new(&cfg.lidar).unwrap();
+        let mut steps = 0;
+        for k in 0..=150 {
+            let t = k as f64 * 0.01;
+            finder.cluster(&lidar.scan(&sphere(t, speed), &origin(t), t));
+            if !finder.motion.as_ref().unwrap().moved.is_empty() {
+                steps += 1;
+            }
+        }
+        steps
+    };
+    let seen = flagged(0.05, params.motion_lag);
+    assert!(
+        seen >= 50,
+        "the 5 cm/s sphere flagged in {seen} of 151 scans"
+    );
+    assert_eq!(
+        flagged(0.05, 0.3),
+        0,
+        "at a 0.3 s lag the sphere passes for static"
+    );
+    assert_eq!(
+        flagged(0.0, params.motion_lag),
+        0,
+        "the sphere at rest flagged"
+    );
+}

@@ -160,8 +160,12 @@ impl Default for RunConfig {
                 // Online k-means: one Lloyd iteration per scan from the last centroids.
                 kmeans_warm_start: true,
                 kmeans_warm_iter: 1,
-                // Moving-obstacle detection against the scan 0.3 s before.
-                motion_lag: 0.3,
+                // Moving-obstacle detection against the scan 0.6 s before: a return counts as
+                // moved in once it lies `motion_slack` (2.5 cm) inside space seen free, so the
+                // slowest mover seen as one is 2.5 cm / 0.6 s = 4.2 cm/s (at 0.3 s, 8.3 cm/s:
+                // `heldout/crossing`'s 5 cm/s sphere passed for static, and cornered the wrist
+                // against a box in 13 of 400 fresh seeds, against 4 at 0.6 s).
+                motion_lag: 0.6,
                 ..thesis.perception
             },
             // The world model (`map.enabled`) is opt-in: on the held-out scenes it lost both
