@@ -646,7 +646,8 @@ pub struct MapParams {
     /// lies within half a cell diagonal of them) [m].
     pub unknown_d_s: f64,
     /// The self-filter drops returns within d_res + the noise margin + this of the arm's
-    /// collision shapes (calibration and latency; MoveIt pads by a few mm to cm) [m].
+    /// collision shapes (calibration and latency; MoveIt pads by a few mm to cm); it is also
+    /// the padding of a self-occluding LiDAR's filter without the world model [m].
     pub self_padding: f64,
 }
 

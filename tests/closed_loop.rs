@@ -55,6 +55,25 @@ fn scenarios_reach_and_return_without_true_collisions() {
     }
 }
 
+/// A wrist LiDAR whose rays stop at the arm (`lidar.self_occlusion`), with the default return
+/// memory: perception's self-filter keeps the arm's own returns out of the clusters, so
+/// `cluttered` and `test2` complete without contact. Before the filter ran without the world
+/// model, the arm took its own body for an obstacle and stood still: stuck 0.457 m and 0.284 m
+/// from the targets after 20 s.
+#[test]
+fn a_self_occluded_wrist_lidar_does_not_hold_the_arm_off_itself() {
+    for name in ["cluttered", "test2"] {
+        let sc = Scenario::resolve(name).expect("built-in");
+        let mut cfg = RunConfig::default();
+        cfg.set_pair("lidar.self_occlusion=true").unwrap();
+        let r = run(&sc, None, &cfg, &mut |_| true).expect("runs");
+        let s = &r.summary;
+        assert!(s.success, "{name}: {:?}", s.failure);
+        assert_eq!((s.collisions, s.self_collisions), (0, 0), "{name}");
+        assert!(s.min_clearance_m > 0.005, "{name}: {}", s.min_clearance_m);
+    }
+}
+
 /// Same scenario, seed and flags give the same summary (timings aside) and trajectory.
 #[test]
 fn runs_repeat_exactly() {

@@ -473,3 +473,103 @@ fn default_motion_detection_sees_a_five_cm_per_second_mover() {
         "the sphere at rest flagged"
     );
 }
+
+/// A LiDAR whose rays stop at the arm (`self_occlusion`), without the world model: perception's
+/// self-filter flags its returns on the arm, and neither the clusters nor the return memory
+/// take them. A LiDAR on the base, 0.2 m out at the height of link 1's column, sees the column
+/// (its ray back along −x stops there) and a sphere beside it: the sphere's returns reach the
+/// cloud, the column's do not, also in the scans after (the memory).
+#[test]
+fn returns_on_the_arm_are_filtered_without_the_world_model() {
+    use twin::params::LinkRef;
+    use twin::perception::SelfFilter;
+    use twin::robot::{Chain, JointVector};
+    use twin::world::lidar::MountedLidar;
+    use twin::world::{Obstacle, SceneGeometry};
+    let chain = Chain::mycobot280();
+    let bodies = chain.fk(&JointVector::zeros()).bodies;
+    let scene = SceneGeometry::new(
+        &[Obstacle::sphere(
+            "beside",
+            Vector3::new(0.2, 0.2, 0.07),
+            0.03,
+        )],
+        -0.05,
+    );
+    let p = LidarParams {
+        link: LinkRef::Index(0),
+        xyz: [0.2, 0.0, 0.07],
+        self_occlusion: true,
+        ..LidarParams::default()
+    };
+    let mut lidar = MountedLidar::new(&p, &chain, "lidar").unwrap();
+    let params = PerceptionParams {
+        memory_time: 5.0,
+        ..PerceptionParams::default()
+    };
+    let pad = p.d_res + 0.005;
+    let mut finder = ObstacleFinder::with_memory(params, &p).unwrap();
+    finder.set_self_filter(SelfFilter::new(&chain).unwrap(), vec![Some(pad)]);
+    let mut arm = SelfFilter::new(&chain).unwrap();
+    arm.set_bodies(&bodies);
+    for k in 0..3 {
+        let mut scan = lidar.scan(&scene, &bodies, 0.1 * k as f64);
+        let raw_on_arm = (0..scan.len())
+            .filter(|&i| scan.hit[i] && arm.near_arm(&scan.points[i], pad))
+            .count();
+        finder.cluster_at(&mut scan, &bodies);
+        assert!(raw_on_arm > 20, "{raw_on_arm} rays stopped at the arm");
+        assert_eq!(
+            scan.on_arm.iter().filter(|f| **f).count(),
+            raw_on_arm,
+            "scan {k}: every return on the arm is flagged"
+        );
+        assert!((0..scan.len()).all(|i| !(scan.is_on_arm(i) && scan.is_return(i))));
+        let cloud = finder.cloud();
+        assert!(
+            cloud.iter().all(|q| !arm.near_arm(q, pad)),
+            "scan {k}: an arm point in the cloud"
+        );
+        let sphere = cloud
+            .iter()
+            .filter(|q| ((*q - Vector3::new(0.2, 0.2, 0.07)).norm() - 0.03).abs() < 0.011)
+            .count();
+        // A 3 cm sphere 0.2 m away spans about 17°: three by three rays of the 5° grid.
+        assert!(sphere >= 5, "scan {k}: {sphere} returns of the sphere");
+    }
+    // Without the filter (a LiDAR set to see through the arm), the same scan's arm returns
+    // would be taken for obstacles: the filter is what keeps them out.
+    let mut plain = ObstacleFinder::with_memory(PerceptionParams::default(), &p).unwrap();
+    plain.cluster(&lidar.scan(&scene, &bodies, 1.0));
+    assert!(plain.cloud().iter().any(|q| arm.near_arm(q, pad)));
+}
+
+/// Without the world model a rig LiDAR's returns join the primary scan's in the clusters: a
+/// sphere that only the second LiDAR sees (beyond the primary's 0.5 m range) reaches the cloud,
+/// and leaves it when the rig's next scan no longer shows it.
+#[test]
+fn a_rig_lidars_returns_reach_the_clusters_without_the_world_model() {
+    use twin::robot::Iso;
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
+    let p = LidarParams::default();
+    let far = Vector3::new(0.9, 0.0, 0.2);
+    let with = SceneGeometry::new(&[Obstacle::sphere("far", far, 0.03)], -0.05);
+    let without = SceneGeometry::new(&[], -0.05);
+    let mut finder = ObstacleFinder::with_memory(PerceptionParams::default(), &p).unwrap();
+    let mut primary = Lidar::new(&p).unwrap();
+    let mut rig = Lidar::new(&p).unwrap();
+    let bodies = [Iso::identity(); 7];
+    let near_far = |c: &[Vector3<f64>]| c.iter().filter(|q| (*q - far).norm() < 0.045).count();
+    let mut r = rig.scan(&with, &Vector3::new(0.7, 0.0, 0.2), 0.0);
+    finder.observe(&mut r, 1, &bodies);
+    let mut s = primary.scan(&with, &Vector3::new(0.0, 0.0, 0.2), 0.0);
+    assert_eq!(near_far(&s.returns().copied().collect::<Vec<_>>()), 0);
+    finder.cluster_at(&mut s, &bodies);
+    let seen = near_far(finder.cloud());
+    assert!(seen >= 5, "the rig's view of the sphere: {seen} returns");
+    let mut r = rig.scan(&without, &Vector3::new(0.7, 0.0, 0.2), 0.01);
+    finder.observe(&mut r, 1, &bodies);
+    let mut s = primary.scan(&without, &Vector3::new(0.0, 0.0, 0.2), 0.01);
+    finder.cluster_at(&mut s, &bodies);
+    assert_eq!(near_far(finder.cloud()), 0);
+}

@@ -80,6 +80,13 @@ pub struct ObstacleFinder {
     pub motion: Option<MotionDetector>,
     /// The world model (`map.enabled`): it replaces the return memory.
     pub world_model: Option<WorldModel>,
+    /// The self-filter of the LiDARs whose rays stop at the arm (`self_occlusion`), with its
+    /// padding per LiDAR (`None` for one that sees through the arm); see
+    /// [`ObstacleFinder::set_self_filter`].
+    self_filter: Option<(SelfFilter, Vec<Option<f64>>)>,
+    /// Without the world model: the returns of each rig LiDAR's latest scan (rig LiDAR i at
+    /// `i - 1`), clustered with the primary scan's.
+    rig_returns: Vec<Vec<Vector3<f64>>>,
 }
 
 impl ObstacleFinder {
@@ -104,24 +111,62 @@ impl ObstacleFinder {
         Ok(f)
     }
 
-    /// Takes a scan of rig LiDAR `sensor` (1, 2, …) into the world model, if there is one
-    /// (only the primary scan is clustered).
-    pub fn observe(&mut self, scan: &Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
-        if let Some(wm) = &mut self.world_model {
-            wm.integrate(scan, sensor, bodies);
+    /// The self-filter for scans of the LiDARs with `pads[i] = Some(pad)` (0 the primary, then
+    /// the rig): their returns within `pad` of the arm, at the body poses the scan was taken
+    /// at, are flagged on the arm ([`Scan::on_arm`]) before anything else reads them, so that
+    /// neither the clusters, the memory, the motion detection, the world model nor the
+    /// planner's polytope takes the arm for an obstacle. A LiDAR whose rays pass through the
+    /// arm needs none (and a padding would drop real returns beside the arm).
+    pub fn set_self_filter(&mut self, filter: SelfFilter, pads: Vec<Option<f64>>) {
+        self.self_filter = pads.iter().any(Option::is_some).then_some((filter, pads));
+    }
+
+    /// Flags the returns of `scan` (from LiDAR `sensor`) on the arm at `bodies`, if that
+    /// LiDAR has the self-filter.
+    fn filter_self(&mut self, scan: &mut Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
+        if let Some((filter, pads)) = &mut self.self_filter {
+            if let Some(Some(pad)) = pads.get(sensor) {
+                filter.set_bodies(bodies);
+                let mut flags = std::mem::take(&mut scan.on_arm);
+                filter.flag(scan, *pad, &mut flags);
+                scan.on_arm = flags;
+            }
         }
     }
 
-    /// [`ObstacleFinder::cluster_at`] for a finder without a world model (which alone needs the
-    /// arm's pose, for the self-filter).
+    /// Takes a scan of rig LiDAR `sensor` (1, 2, …) taken with the arm's bodies at `bodies`:
+    /// into the world model, if there is one, else its returns join the next clustering of
+    /// the primary scan (only the primary scan is clustered and remembered).
+    pub fn observe(&mut self, scan: &mut Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
+        self.filter_self(scan, sensor, bodies);
+        if let Some(wm) = &mut self.world_model {
+            wm.integrate(scan, sensor, bodies);
+        } else if sensor >= 1 {
+            if self.rig_returns.len() < sensor {
+                self.rig_returns.resize(sensor, Vec::new());
+            }
+            let slot = &mut self.rig_returns[sensor - 1];
+            slot.clear();
+            slot.extend(scan.returns().copied());
+        }
+    }
+
+    /// [`ObstacleFinder::cluster_at`] for a finder without a world model or a self-filter
+    /// (which alone need the arm's pose).
     pub fn cluster(&mut self, scan: &Scan) {
-        self.cluster_at(scan, &[Iso::identity(); N_JOINTS + 1]);
+        self.cluster_scan(scan, &[Iso::identity(); N_JOINTS + 1]);
     }
 
     /// Clusters the real returns of `scan` (taken with the arm's bodies at `bodies`), and the
     /// remembered returns it did not see, or with the world model the map's barrier near the
     /// arm (k-means, N_obs clusters).
-    pub fn cluster_at(&mut self, scan: &Scan, bodies: &[Iso; N_JOINTS + 1]) {
+    pub fn cluster_at(&mut self, scan: &mut Scan, bodies: &[Iso; N_JOINTS + 1]) {
+        self.filter_self(scan, 0, bodies);
+        self.cluster_scan(scan, bodies);
+    }
+
+    /// [`ObstacleFinder::cluster_at`] after the self-filter.
+    fn cluster_scan(&mut self, scan: &Scan, bodies: &[Iso; N_JOINTS + 1]) {
         self.cloud.clear();
         self.frontier.clear();
         if let Some(wm) = &mut self.world_model {
@@ -133,6 +178,9 @@ impl ObstacleFinder {
             wm.cloud(scan, bodies, scan.time, &mut self.cloud, &mut self.frontier);
         } else {
             self.cloud.extend(scan.returns().copied());
+            for r in &self.rig_returns {
+                self.cloud.extend_from_slice(r);
+            }
             if let Some(m) = &mut self.motion {
                 m.update(scan);
             }

@@ -37,6 +37,10 @@ pub struct Scan {
     /// Reading point per ray: `origin + distance · direction` (at max range for misses, at
     /// `origin` for lost readings).
     pub points: Vec<Vector3<f64>>,
+    /// Per ray, set on the robot's side by perception's self-filter (a LiDAR with
+    /// `self_occlusion`): the return landed on the arm itself. Such a ray says the space up to
+    /// the arm is free and nothing beyond; it is no return ([`Scan::is_return`]). Empty: none.
+    pub on_arm: Vec<bool>,
 }
 
 impl Scan {
@@ -55,9 +59,14 @@ impl Scan {
         self.valid.get(k).copied().unwrap_or(true)
     }
 
-    /// Whether ray `k` is a real return: `hit` and valid.
+    /// Whether the self-filter put ray `k`'s return on the arm (see [`Scan::on_arm`]).
+    pub fn is_on_arm(&self, k: usize) -> bool {
+        self.on_arm.get(k).copied().unwrap_or(false)
+    }
+
+    /// Whether ray `k` is a real return: `hit`, valid, and not on the arm.
     pub fn is_return(&self, k: usize) -> bool {
-        self.hit[k] && self.is_valid(k)
+        self.hit[k] && self.is_valid(k) && !self.is_on_arm(k)
     }
 
     /// The obstacle cloud S(k_Li): reading points of real returns only (lost readings skipped).

@@ -19,6 +19,14 @@ pub struct SelfFilter {
     poses: Vec<Pose>,
 }
 
+impl std::fmt::Debug for SelfFilter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SelfFilter")
+            .field("shapes", &self.arm.shapes.len())
+            .finish_non_exhaustive()
+    }
+}
+
 impl SelfFilter {
     /// From `chain`'s collision geometry (meshes refused).
     pub fn new(chain: &Chain) -> Result<SelfFilter> {

@@ -48,7 +48,7 @@ pub fn return_inflation(scan: &Scan, lidar: &LidarParams, out: &mut Vec<f64>) {
     let gap = 2.0 * (step / 2.0).sin();
     let full_turn = lidar.azimuth_fov_deg >= 360.0 - 1e-9;
     for k in 0..n {
-        if !scan.hit[k] {
+        if !scan.is_return(k) {
             continue;
         }
         let d = scan.distances[k];

@@ -209,8 +209,10 @@ impl PolytopeBuilder {
         }
         self.returns.clear();
         for (k, (pt, &hit)) in scan.points.iter().zip(&scan.hit).enumerate() {
-            if !scan.is_valid(k) {
-                continue; // a lost reading says nothing: neither a return nor free space
+            if !scan.is_valid(k) || scan.is_on_arm(k) {
+                // A lost reading says nothing: neither a return nor free space; a return on
+                // the arm itself is no obstacle of the end effector's free space.
+                continue;
             }
             let v = pt - p;
             let dist = v.norm();

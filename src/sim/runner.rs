@@ -152,6 +152,18 @@ impl<'a> Loop<'a> {
         )?;
         let sensing = Sensing::new(config, &chain, world.seed)?;
         let mut perception = Perception::new(config)?;
+        // The self-filter of the LiDARs whose rays stop at the arm: padded by the reading
+        // quantum, three σ of the range noise and `map.self_padding`, as the world model's.
+        let pads = std::iter::once(&config.lidar)
+            .chain(&config.rig)
+            .map(|l| {
+                l.self_occlusion
+                    .then_some(l.d_res + 3.0 * l.noise + config.map.self_padding)
+            })
+            .collect();
+        perception
+            .finder
+            .set_self_filter(crate::perception::SelfFilter::new(&chain)?, pads);
         if config.map.enabled {
             let bodies0 = chain.fk(&q0).bodies;
             let lidars: Vec<&crate::params::LidarParams> =
@@ -561,11 +573,11 @@ impl Sensing {
             while s.ready(t) {
                 if i == 0 {
                     let bodies = s.deliver(&mut self.back);
-                    finder.cluster_at(&self.back, &bodies);
+                    finder.cluster_at(&mut self.back, &bodies);
                     primary = true;
                 } else {
                     let bodies = s.deliver(&mut self.rig[i - 1]);
-                    finder.observe(&self.rig[i - 1], i, &bodies);
+                    finder.observe(&mut self.rig[i - 1], i, &bodies);
                 }
                 self.arrived[i] = true;
             }

@@ -640,6 +640,7 @@ fn fill_scan(
     out.distances.clear();
     out.hit.clear();
     out.points.clear();
+    out.on_arm.clear();
     // Valid unless lost: set in one pass, cleared for the (rare) lost readings.
     out.valid.clear();
     out.valid.resize(directions.len(), true);
