@@ -284,7 +284,7 @@ fn obstacle_distances(run: &RunData) -> Result<Figure> {
         RED,
     )];
     if let Some(p) = tr.get("perceived_min_m") {
-        first.push(Series::new("perceived (link point → cloud)", t, p, BLUE));
+        first.push(Series::new("perceived (link segment → cloud)", t, p, BLUE));
     }
     first.push(ds.clone());
     let r = dist_range(&first);

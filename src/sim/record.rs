@@ -52,8 +52,9 @@ pub struct StepRow {
     pub ee: Vector6<f64>,
     /// The planner's segment sampled at `t` as [p; ZYZ] (`ref_x` … `ref_psi`) [m, rad].
     pub reference: Vector6<f64>,
-    /// Smallest distance link point → obstacle point the controller was given [m] (∞: none;
-    /// `perceived_min_m`, empty when infinite).
+    /// Smallest distance from an obstacle point the controller was given to its link as the
+    /// dampers see it (the link segment, or the joint origin) [m] (∞: none; `perceived_min_m`,
+    /// empty when infinite).
     pub perceived_m: f64,
     /// True clearance robot → obstacles and ground [m]; negative: penetration (`true_clearance_m`).
     pub clearance_m: f64,

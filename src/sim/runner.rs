@@ -624,7 +624,8 @@ struct Perception {
     obs: ObstaclePoints,
     /// The MPC's obstacle points of this step.
     points: MpcObstacles,
-    /// Distance from the nearest obstacle point to its link's frame origin [m].
+    /// Distance from the nearest obstacle point to its link as the dampers see it (its
+    /// segment, or its joint origin with `mpc.link_model = joint-origins`) [m].
     perceived: f64,
 }
 
@@ -649,9 +650,11 @@ impl Perception {
         self.points.clear();
         self.perceived = f64::INFINITY;
         for (i, list) in self.obs.per_link.iter().enumerate() {
+            let (a, b) = segs[i];
             for p in list.iter().take(MAX_OBSTACLE_POINTS) {
                 self.points.push(i + 1, *p)?;
-                self.perceived = self.perceived.min((p - fk.frame_origin(i + 1)).norm());
+                let c = crate::perception::closest_on_segment(&a, &b, p);
+                self.perceived = self.perceived.min((p - c).norm());
             }
         }
         if !self.percept.frontier.is_empty() {

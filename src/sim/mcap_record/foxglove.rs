@@ -461,7 +461,7 @@ pub fn clearances_schema() -> Value {
             ("timestamp", time("Simulated time at the end of the step")),
             ("true_clearance_m", nullable_number("True clearance from the arm to the obstacles and the ground [m]; negative: penetration (the evaluator's)")),
             ("true_self_clearance_m", nullable_number("True smallest distance between non-adjacent bodies [m]")),
-            ("perceived_min_m", nullable_number("Smallest distance from a link point to an obstacle point the controller was given [m]; null: none")),
+            ("perceived_min_m", nullable_number("Smallest distance from an obstacle point the controller was given to its link segment [m]; null: none")),
             ("d_security_m", nullable_number("The planner's security distance d_s of the current segment [m]")),
         ],
     )
