@@ -364,12 +364,7 @@ fn a_ray_aimed_at_the_arm_stops_at_its_surface() {
     let chain = Chain::mycobot280();
     let bodies = chain.fk(&JointVector::zeros()).bodies;
     let scene = SceneGeometry::new(&[], GROUND);
-    let p = LidarParams {
-        link: LinkRef::Index(0),
-        xyz: [0.2, 0.0, 0.07],
-        self_occlusion: true,
-        ..LidarParams::default()
-    };
+    let p = common::column_lidar();
     let mut lidar = MountedLidar::new(&p, &chain, "lidar").unwrap();
     let scan = lidar.scan(&scene, &bodies, 0.0);
     let origin = Vector3::new(0.2, 0.0, 0.07);

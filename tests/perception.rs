@@ -481,7 +481,6 @@ fn default_motion_detection_sees_a_five_cm_per_second_mover() {
 /// cloud, the column's do not, also in the scans after (the memory).
 #[test]
 fn returns_on_the_arm_are_filtered_without_the_world_model() {
-    use twin::params::LinkRef;
     use twin::perception::SelfFilter;
     use twin::robot::{Chain, JointVector};
     use twin::world::lidar::MountedLidar;
@@ -496,12 +495,7 @@ fn returns_on_the_arm_are_filtered_without_the_world_model() {
         )],
         -0.05,
     );
-    let p = LidarParams {
-        link: LinkRef::Index(0),
-        xyz: [0.2, 0.0, 0.07],
-        self_occlusion: true,
-        ..LidarParams::default()
-    };
+    let p = common::column_lidar();
     let mut lidar = MountedLidar::new(&p, &chain, "lidar").unwrap();
     let params = PerceptionParams {
         memory_time: 5.0,

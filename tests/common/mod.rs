@@ -5,7 +5,20 @@ pub mod scene;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use twin::params::{LidarParams, LinkRef};
 use twin::robot::{Chain, JointVector};
+
+/// A self-occluding LiDAR on the base, 0.2 m out along x at the height of link 1's column (a
+/// cylinder of radius 0.024 m on the z axis, z 0.02–0.12 m): its ray back along −x stops at the
+/// column's surface, 0.176 m away.
+pub fn column_lidar() -> LidarParams {
+    LidarParams {
+        link: LinkRef::Index(0),
+        xyz: [0.2, 0.0, 0.07],
+        self_occlusion: true,
+        ..LidarParams::default()
+    }
+}
 
 /// A seeded RNG, so every test is repeatable.
 pub fn rng(seed: u64) -> ChaCha8Rng {
