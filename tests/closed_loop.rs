@@ -74,6 +74,33 @@ fn a_self_occluded_wrist_lidar_does_not_hold_the_arm_off_itself() {
     }
 }
 
+/// Range noise drove `table` seeds 1003 and 1004 into folded postures where the flange's second
+/// primitive, not the pair of primitives the self-collision damper watched, closed on link 1:
+/// 214 and 101 self-contact steps and 31 and 25 steps past a joint limit, with the dampers watching one
+/// primitive pair per body pair. With a witness per primitive pair: none.
+#[test]
+fn noisy_table_runs_keep_every_primitive_pair_apart() {
+    let sc = Scenario::resolve("table").expect("built-in");
+    let mut cfg = RunConfig::default();
+    cfg.set_pair("lidar.noise=0.005").unwrap();
+    for seed in [1003, 1004] {
+        let s = run(&sc, Some(seed), &cfg, &mut |_| true)
+            .expect("runs")
+            .summary;
+        assert_eq!(
+            (s.collisions, s.self_collisions, s.limit_violations),
+            (0, 0, 0),
+            "seed {seed}: {:?}",
+            s.failure
+        );
+        assert!(
+            s.min_self_clearance_m > 0.005,
+            "seed {seed}: {}",
+            s.min_self_clearance_m
+        );
+    }
+}
+
 /// Same scenario, seed and flags give the same summary (timings aside) and trajectory.
 #[test]
 fn runs_repeat_exactly() {

@@ -182,7 +182,7 @@ pub struct MpcInput<'a> {
     pub d_s: f64,
 }
 
-/// Closest points of two non-adjacent bodies, each in its own body frame (bodies 0 = base …
+/// Closest points of two primitives on non-adjacent bodies, each in its own body frame (0 = base …
 /// 6), for the body self-collision dampers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SelfWitness {
@@ -425,7 +425,7 @@ impl IkMpc {
         let origin_pairs = origin_pairs(&chain);
         Ok(IkMpc {
             chain,
-            self_witnesses: Vec::with_capacity(16),
+            self_witnesses: Vec::with_capacity(64),
             joint_ref: Vec::with_capacity(16),
             relaxed_rows: Vec::with_capacity(1024),
             relax_level: 1.0,

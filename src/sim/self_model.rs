@@ -47,9 +47,16 @@ impl SelfModel {
         })
     }
 
-    /// For each pair of non-adjacent bodies closer than `within` at the body poses `bodies`,
-    /// the closest points of their primitives in the bodies' own frames (one witness pair per
-    /// body pair: the closest of its shape pairs).
+    /// For each pair of primitives on non-adjacent bodies closer than `within` at the body
+    /// poses `bodies`, their closest points in the bodies' own frames, in the fixed order of
+    /// the pairs.
+    ///
+    /// One witness per *primitive* pair, not per body pair: a body carries a cylinder and a
+    /// box, and with the closest pair alone the second pair went unwatched. In `table` seed
+    /// 1003 with `lidar.noise = 0.005` the flange's other primitive approached link 1 at
+    /// 3 cm/s while the watched pair was kept apart; when it became the closest the damper
+    /// met an approach that the acceleration limits could no longer stop (214 self-contact
+    /// steps).
     pub fn witnesses(
         &mut self,
         bodies: &[Iso; N_JOINTS + 1],
@@ -58,9 +65,6 @@ impl SelfModel {
     ) {
         out.clear();
         self.arm.world_poses(bodies, &mut self.poses);
-        // Best (distance, witness) per body pair, indexed lo * 7 + hi.
-        let mut best: [Option<(f64, SelfWitness)>; (N_JOINTS + 1) * (N_JOINTS + 1)] =
-            [None; (N_JOINTS + 1) * (N_JOINTS + 1)];
         for &(i, j) in &self.pairs {
             let (a, b) = (&self.arm.shapes[i], &self.arm.shapes[j]);
             let (pa, pb) = (&self.poses[i], &self.poses[j]);
@@ -72,10 +76,6 @@ impl SelfModel {
             else {
                 continue;
             };
-            let slot = &mut best[a.body * (N_JOINTS + 1) + b.body];
-            if slot.is_some_and(|(d, _)| d <= c.dist) {
-                continue;
-            }
             let to_local = |body: usize, p: Vector3<f64>| -> Vector3<f64> {
                 bodies[body]
                     .inverse_transform_point(&Point3::from(p))
@@ -83,17 +83,13 @@ impl SelfModel {
             };
             let w1 = Vector3::new(c.point1.x, c.point1.y, c.point1.z);
             let w2 = Vector3::new(c.point2.x, c.point2.y, c.point2.z);
-            *slot = Some((
-                c.dist,
-                SelfWitness {
-                    body_a: a.body,
-                    local_a: to_local(a.body, w1),
-                    body_b: b.body,
-                    local_b: to_local(b.body, w2),
-                },
-            ));
+            out.push(SelfWitness {
+                body_a: a.body,
+                local_a: to_local(a.body, w1),
+                body_b: b.body,
+                local_b: to_local(b.body, w2),
+            });
         }
-        out.extend(best.iter().flatten().map(|(_, w)| *w));
     }
 
     /// Smallest distance between the primitives of non-adjacent bodies at the body poses
@@ -114,5 +110,88 @@ impl SelfModel {
             }
         }
         best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::JointVector;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Every pair of primitives on non-adjacent bodies that comes within range has its own
+    /// witness, at the pair's distance: none is shadowed by a nearer pair of the same bodies.
+    #[test]
+    fn every_near_primitive_pair_has_its_own_witness() {
+        let chain = Chain::mycobot280();
+        let mut model = SelfModel::new(&chain).expect("primitives");
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let within = 0.06;
+        let (mut out, mut poses) = (Vec::new(), Vec::new());
+        let mut shadowed = 0;
+        for _ in 0..400 {
+            let q = JointVector::from_fn(|k, _| {
+                let l = &chain.joints[k].limits;
+                rng.random_range(l.lower..=l.upper)
+            });
+            let fk = chain.fk(&q);
+            model.witnesses(&fk.bodies, within, &mut out);
+            model.arm.world_poses(&fk.bodies, &mut poses);
+            // Every pair the distance query puts within range (pairs within 0.1 mm of the
+            // range may go either way: the two queries iterate GJK separately).
+            let mut near = Vec::new();
+            let mut borderline = 0;
+            for &(i, j) in &model.pairs {
+                let (a, b) = (&model.arm.shapes[i], &model.arm.shapes[j]);
+                let d = query::distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref())
+                    .expect("convex primitives")
+                    .distance;
+                if (d - within).abs() <= 1e-4 {
+                    borderline += 1;
+                } else if d < within {
+                    near.push((a.body, b.body, d));
+                }
+            }
+            assert!(
+                (near.len()..=near.len() + borderline).contains(&out.len()),
+                "q = {q:?}: {} witnesses, {} pairs within range (+{borderline})",
+                out.len(),
+                near.len()
+            );
+            // Each witness spans its pair's distance (overlapping pairs, which a random
+            // posture may have, span the depth instead and are left out).
+            for w in &out {
+                let pa = fk.bodies[w.body_a] * Point3::from(w.local_a);
+                let pb = fk.bodies[w.body_b] * Point3::from(w.local_b);
+                let w_d = (pa - pb).norm();
+                let body_pair =
+                    |&&(ba, bb, _): &&(usize, usize, f64)| (ba, bb) == (w.body_a, w.body_b);
+                if near.iter().filter(body_pair).any(|&(_, _, d)| d == 0.0) {
+                    continue;
+                }
+                assert!(
+                    near.iter()
+                        .filter(body_pair)
+                        .any(|&(_, _, d)| (w_d - d).abs() < 1e-4)
+                        || w_d > within - 1e-4,
+                    "witness of bodies {}-{} spans {w_d}",
+                    w.body_a,
+                    w.body_b
+                );
+            }
+            // Body pairs watched through more than one primitive pair: the case the witness
+            // per body pair missed.
+            for (k, w) in out.iter().enumerate() {
+                shadowed += out[..k]
+                    .iter()
+                    .any(|v| (v.body_a, v.body_b) == (w.body_a, w.body_b))
+                    as usize;
+            }
+        }
+        assert!(
+            shadowed > 0,
+            "no configuration had two near primitive pairs on one body pair"
+        );
     }
 }
