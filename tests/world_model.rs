@@ -65,3 +65,24 @@ fn the_held_out_scenes_load() {
     }
     assert_eq!(n, 5);
 }
+
+/// `heldout/unseen_swing`: a post in the wrist LiDAR's blind cone beside the base, 1.15 cm from
+/// the arm at q_init, where joint 2 tilts the upper arm down on its way to the target. Taking
+/// the unseen space for free, the default return memory drives link 2 onto the post (46
+/// contact steps, first at 2.8 s, before any ray has seen it). With the world model the upper
+/// arm may enter only space observed free (or the scene's 1 cm prior): the run reaches the
+/// target and returns home without touching the post or itself.
+#[test]
+fn the_upper_arm_does_not_swing_into_an_unseen_post() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/heldout/unseen_swing.toml"
+    );
+    let sc = Scenario::resolve(path).expect("held-out scene");
+    let mut cfg = RunConfig::default();
+    cfg.map.enabled = true;
+    let s = run(&sc, None, &cfg, &mut |_| true).expect("runs").summary;
+    assert_eq!((s.collisions, s.self_collisions), (0, 0), "{:?}", s.failure);
+    assert!(s.success, "{:?}", s.failure);
+    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+}
