@@ -127,7 +127,8 @@ pub struct LidarParams {
     /// obstacles only (on, the wrist LiDAR cannot see round the forearm: docs/experiments.md).
     pub self_occlusion: bool,
     /// σ of Gaussian range noise added to every return before quantisation [m] (0 = none);
-    /// noisy readings are clamped to [d_res, range].
+    /// noisy readings are clamped to [d_res, range]. Perception denoises a noisy LiDAR's
+    /// returns (`perception::denoise`).
     pub noise: f64,
     /// Probability that a ray's reading is lost (0 = none, below 1): the ray is then flagged
     /// invalid (`Scan::valid`), neither a return nor a free ray. Every ray, return or not, is

@@ -4,6 +4,7 @@
 
 pub mod closest;
 pub mod cluster;
+pub mod denoise;
 pub mod memory;
 pub mod motion;
 pub mod occupancy;
@@ -87,6 +88,9 @@ pub struct ObstacleFinder {
     /// Without the world model: the returns of each rig LiDAR's latest scan (rig LiDAR i at
     /// `i - 1`), clustered with the primary scan's.
     rig_returns: Vec<Vec<Vector3<f64>>>,
+    /// Per LiDAR (0 the primary, then the rig): the range denoiser of a noisy one; see
+    /// [`ObstacleFinder::set_denoisers`].
+    denoisers: Vec<Option<denoise::RangeDenoiser>>,
 }
 
 impl ObstacleFinder {
@@ -121,6 +125,24 @@ impl ObstacleFinder {
         self.self_filter = pads.iter().any(Option::is_some).then_some((filter, pads));
     }
 
+    /// Range denoisers for the noisy LiDARs among `lidars` (0 the primary, then the rig):
+    /// after the self-filter and before anything else reads a scan, its returns are moved onto
+    /// the planes their neighbourhoods fit ([`denoise`]). A noiseless LiDAR's scans stay as read.
+    pub fn set_denoisers(&mut self, lidars: &[&LidarParams]) {
+        self.denoisers = lidars
+            .iter()
+            .map(|l| denoise::RangeDenoiser::new(l))
+            .collect();
+    }
+
+    /// The self-filter, then the denoiser, of LiDAR `sensor` on `scan`.
+    fn prepare(&mut self, scan: &mut Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
+        self.filter_self(scan, sensor, bodies);
+        if let Some(Some(d)) = self.denoisers.get_mut(sensor) {
+            d.apply(scan);
+        }
+    }
+
     /// Flags the returns of `scan` (from LiDAR `sensor`) on the arm at `bodies`, if that
     /// LiDAR has the self-filter.
     fn filter_self(&mut self, scan: &mut Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
@@ -138,7 +160,7 @@ impl ObstacleFinder {
     /// into the world model, if there is one, else its returns join the next clustering of
     /// the primary scan (only the primary scan is clustered and remembered).
     pub fn observe(&mut self, scan: &mut Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
-        self.filter_self(scan, sensor, bodies);
+        self.prepare(scan, sensor, bodies);
         if let Some(wm) = &mut self.world_model {
             wm.integrate(scan, sensor, bodies);
         } else if sensor >= 1 {
@@ -161,7 +183,7 @@ impl ObstacleFinder {
     /// remembered returns it did not see, or with the world model the map's barrier near the
     /// arm (k-means, N_obs clusters).
     pub fn cluster_at(&mut self, scan: &mut Scan, bodies: &[Iso; N_JOINTS + 1]) {
-        self.filter_self(scan, 0, bodies);
+        self.prepare(scan, 0, bodies);
         self.cluster_scan(scan, bodies);
     }
 

@@ -164,6 +164,9 @@ impl<'a> Loop<'a> {
         perception
             .finder
             .set_self_filter(crate::perception::SelfFilter::new(&chain)?, pads);
+        let all: Vec<&crate::params::LidarParams> =
+            std::iter::once(&config.lidar).chain(&config.rig).collect();
+        perception.finder.set_denoisers(&all);
         if config.map.enabled {
             let bodies0 = chain.fk(&q0).bodies;
             let lidars: Vec<&crate::params::LidarParams> =
