@@ -17,6 +17,7 @@
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
+use super::memory::RayGrid;
 use super::Scan;
 use crate::params::LidarParams;
 
@@ -26,9 +27,7 @@ const MIN_BLOCK: usize = 6;
 /// The denoiser of one LiDAR's scans.
 #[derive(Clone, Debug)]
 pub struct RangeDenoiser {
-    n_az: usize,
-    n_el: usize,
-    full: bool,
+    grid: RayGrid,
     /// σ of a reading's error along its ray: the range noise and the rounding up to d_res.
     sigma: f64,
     /// Largest angle between neighbouring rays [rad].
@@ -41,9 +40,7 @@ impl RangeDenoiser {
     /// A denoiser for scans of `lidar`; `None` for a noiseless LiDAR (nothing to remove).
     pub fn new(lidar: &LidarParams) -> Option<RangeDenoiser> {
         (lidar.noise > 0.0).then(|| RangeDenoiser {
-            n_az: lidar.n_azimuth(),
-            n_el: lidar.n_elevation(),
-            full: lidar.azimuth_fov_deg >= 360.0 - 1e-9,
+            grid: RayGrid::new(lidar),
             sigma: (lidar.noise.powi(2) + lidar.d_res.powi(2) / 12.0).sqrt(),
             gap: lidar
                 .azimuth_step_deg
@@ -56,7 +53,7 @@ impl RangeDenoiser {
     /// Moves every return of `scan` whose block is a plane within the noise onto that plane,
     /// along its ray (distance and point); every other ray is left as it is.
     pub fn apply(&mut self, scan: &mut Scan) {
-        let n = self.n_az * self.n_el;
+        let n = self.grid.len();
         if scan.distances.len() != n || scan.points.len() != n || scan.directions.len() != n {
             return;
         }
@@ -98,29 +95,12 @@ impl RangeDenoiser {
         gate: f64,
         block: &mut [Vector3<f64>; 9],
     ) -> usize {
-        let (e0, a0) = ((k / self.n_az) as i64, (k % self.n_az) as i64);
         block[0] = scan.points[k];
         let mut m = 1;
-        for de in -1i64..=1 {
-            let e = e0 + de;
-            if e < 0 || e >= self.n_el as i64 {
-                continue;
-            }
-            for da in -1i64..=1 {
-                if de == 0 && da == 0 {
-                    continue;
-                }
-                let mut a = a0 + da;
-                if self.full {
-                    a = a.rem_euclid(self.n_az as i64);
-                } else if a < 0 || a >= self.n_az as i64 {
-                    continue;
-                }
-                let j = e as usize * self.n_az + a as usize;
-                if scan.is_return(j) && (scan.distances[j] - r).abs() <= gate {
-                    block[m] = scan.points[j];
-                    m += 1;
-                }
+        for j in self.grid.block(k).filter(|&j| j != k) {
+            if scan.is_return(j) && (scan.distances[j] - r).abs() <= gate {
+                block[m] = scan.points[j];
+                m += 1;
             }
         }
         m

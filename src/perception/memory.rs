@@ -157,6 +157,32 @@ impl RayGrid {
         Some(e as usize * self.n_az + a)
     }
 
+    /// The rays of the 3 × 3 block around ray `i` that exist (`i` itself included), elevation
+    /// outer, azimuth inner, each from −1 to +1; the azimuth wraps on a full turn.
+    pub(crate) fn block(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        let (e0, a0) = ((i / self.n_az) as i64, (i % self.n_az) as i64);
+        (-1i64..=1).flat_map(move |de| {
+            (-1i64..=1).filter_map(move |da| {
+                let e = e0 + de;
+                if e < 0 || e >= self.n_el as i64 {
+                    return None;
+                }
+                let mut a = a0 + da;
+                if self.full {
+                    a = a.rem_euclid(self.n_az as i64);
+                } else if a < 0 || a >= self.n_az as i64 {
+                    return None;
+                }
+                Some(e as usize * self.n_az + a as usize)
+            })
+        })
+    }
+
+    /// Number of rays of the grid.
+    pub(crate) fn len(&self) -> usize {
+        self.n_az * self.n_el
+    }
+
     /// Whether every ray of the 3 × 3 block around unit direction `u` that the field covers
     /// reads more than `beyond`.
     pub(crate) fn block_reads_beyond(
@@ -168,27 +194,8 @@ impl RayGrid {
         let Some(i) = self.ray_of(u) else {
             return false;
         };
-        let (e0, a0) = ((i / self.n_az) as i64, (i % self.n_az) as i64);
-        let full = self.full;
-        for de in -1..=1 {
-            let e = e0 + de;
-            if e < 0 || e >= self.n_el as i64 {
-                continue;
-            }
-            for da in -1..=1 {
-                let mut a = a0 + da;
-                if full {
-                    a = a.rem_euclid(self.n_az as i64);
-                } else if a < 0 || a >= self.n_az as i64 {
-                    continue;
-                }
-                let j = e as usize * self.n_az + a as usize;
-                if j >= distances.len() || distances[j] <= beyond {
-                    return false;
-                }
-            }
-        }
-        true
+        self.block(i)
+            .all(|j| j < distances.len() && distances[j] > beyond)
     }
 }
 

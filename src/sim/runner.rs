@@ -154,8 +154,10 @@ impl<'a> Loop<'a> {
         let mut perception = Perception::new(config)?;
         // The self-filter of the LiDARs whose rays stop at the arm: padded by the reading
         // quantum, three σ of the range noise and `map.self_padding`, as the world model's.
-        let pads = std::iter::once(&config.lidar)
-            .chain(&config.rig)
+        let lidars: Vec<&crate::params::LidarParams> =
+            std::iter::once(&config.lidar).chain(&config.rig).collect();
+        let pads = lidars
+            .iter()
             .map(|l| {
                 l.self_occlusion
                     .then_some(l.d_res + 3.0 * l.noise + config.map.self_padding)
@@ -164,13 +166,9 @@ impl<'a> Loop<'a> {
         perception
             .finder
             .set_self_filter(crate::perception::SelfFilter::new(&chain)?, pads);
-        let all: Vec<&crate::params::LidarParams> =
-            std::iter::once(&config.lidar).chain(&config.rig).collect();
-        perception.finder.set_denoisers(&all);
+        perception.finder.set_denoisers(&lidars);
         if config.map.enabled {
             let bodies0 = chain.fk(&q0).bodies;
-            let lidars: Vec<&crate::params::LidarParams> =
-                std::iter::once(&config.lidar).chain(&config.rig).collect();
             perception.finder.world_model = Some(WorldModel::new(
                 config.map.clone(),
                 &lidars,
