@@ -65,11 +65,17 @@ impl WorldModel {
     }
 
     /// Flags the returns of `scan` (taken by LiDAR `sensor`, 0 the primary) on the arm at the
-    /// body poses `bodies`, then updates the map.
+    /// body poses `bodies`, then updates the map. A scan that perception's self-filter has
+    /// already flagged (a self-occluding LiDAR, with the same padding) keeps those flags.
     pub fn integrate(&mut self, scan: &Scan, sensor: usize, bodies: &[Iso; N_JOINTS + 1]) {
         self.filter.set_bodies(bodies);
-        let pad = self.self_padding(sensor);
-        self.filter.flag(scan, pad, &mut self.on_arm);
+        if scan.on_arm.len() == scan.distances.len() {
+            self.on_arm.clear();
+            self.on_arm.extend_from_slice(&scan.on_arm);
+        } else {
+            let pad = self.self_padding(sensor);
+            self.filter.flag(scan, pad, &mut self.on_arm);
+        }
         // The arm's own volume, when a body has moved by a quarter cell (a turn moves a shape's
         // point by at most the angle times the shapes' reach from their frames), or always
         // where things move, to keep its time fresh.
