@@ -14,7 +14,7 @@ use serde::Serialize;
 use crate::control::SolverKind;
 use crate::perception::Scan;
 use crate::planner::printed::polytope_as_printed;
-use crate::sim::{run, RunConfig};
+use crate::sim::{run, RunConfig, RunSummary};
 use crate::world::lidar::march;
 use crate::world::MountedLidar;
 use crate::world::Scenario;
@@ -391,8 +391,10 @@ fn physics_figure(o: &BenchOptions) -> Result<Figure> {
 }
 
 /// `real-time factor cluttered`: the whole loop on `cluttered` (physics plant, defaults, no
-/// rendering), simulated time over wall time; and `mpc step p99 cluttered`, the 99th percentile
-/// of the MPC step's time over that run (relaxed steps included: the closed loop's tail).
+/// rendering), simulated time over wall time, beside the same run with the world model instead
+/// of the return memory (`map.enabled = true`); and `mpc step p99 cluttered`, the 99th
+/// percentile of the MPC step's time over the default run (relaxed steps included: the closed
+/// loop's tail).
 fn loop_figures(o: &BenchOptions) -> Result<[Figure; 2]> {
     let scenario = Scenario::builtin("cluttered")
         .ok_or_else(|| Error::invalid("scenario", "the built-in 'cluttered' is missing"))?;
@@ -401,19 +403,30 @@ fn loop_figures(o: &BenchOptions) -> Result<[Figure; 2]> {
         time_limit: o.quick.then_some(1.0),
         ..RunConfig::default()
     };
-    let t0 = Instant::now();
-    let r = run(&scenario, None, &config, &mut |_| true)?;
-    let wall = t0.elapsed().as_secs_f64();
-    let rtf = if wall > 0.0 {
-        r.summary.sim_time_s / wall
-    } else {
-        0.0
+    let rtf_of = |config: &RunConfig| -> Result<(f64, RunSummary)> {
+        let t0 = Instant::now();
+        let r = run(&scenario, None, config, &mut |_| true)?;
+        let wall = t0.elapsed().as_secs_f64();
+        let rtf = if wall > 0.0 {
+            r.summary.sim_time_s / wall
+        } else {
+            0.0
+        };
+        Ok((rtf, r.summary))
     };
+    let (rtf, summary) = rtf_of(&config)?;
+    let mut with_map = config.clone();
+    with_map.map.enabled = true;
+    let (rtf_map, _) = rtf_of(&with_map)?;
     Ok([
-        figure("real-time factor cluttered", rtf, "x", Some(50.0)),
+        with_baseline(
+            figure("real-time factor cluttered", rtf, "x", Some(50.0)),
+            "real-time factor cluttered, with the world model",
+            rtf_map,
+        ),
         figure(
             "mpc step p99 cluttered",
-            r.summary.mpc_step_us.p99,
+            summary.mpc_step_us.p99,
             "us",
             Some(100.0),
         ),

@@ -203,8 +203,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "N", allow_negative_numbers = true, default_value_t = twin::render::frames::DEFAULT_EVERY)]
     pub frame_every: usize,
     /// Frames of --frames also draw the world model: its occupied cells (violet cubes) and the
-    /// boundary of unknown space near the arm (translucent teal). Needs the world model (on by
-    /// default, off with `--preset thesis`).
+    /// boundary of unknown space near the arm (translucent teal). Needs the world model
+    /// (`--set map.enabled=true`; off by default and with `--preset thesis`).
     #[arg(long)]
     pub frame_map: bool,
     /// Frame size in pixels, WIDTHxHEIGHT.

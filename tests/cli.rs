@@ -193,11 +193,14 @@ fn bench_quick_json_lists_every_figure() {
         .find(|f| f["name"] == "mpc step M=5 active-set")
         .unwrap();
     assert_eq!(m5["baseline"]["name"], "mpc step M=5 clarabel");
+    let rtf = figs
+        .iter()
+        .find(|f| f["name"] == "real-time factor cluttered")
+        .unwrap();
+    assert_eq!(rtf["unit"], "x");
     assert_eq!(
-        figs.iter()
-            .find(|f| f["name"] == "real-time factor cluttered")
-            .unwrap()["unit"],
-        "x"
+        rtf["baseline"]["name"],
+        "real-time factor cluttered, with the world model"
     );
 }
 

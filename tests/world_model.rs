@@ -86,3 +86,25 @@ fn the_upper_arm_does_not_swing_into_an_unseen_post() {
     assert!(s.success, "{:?}", s.failure);
     assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
 }
+
+/// `heldout/crossing` seed 942 with the world model (and its 64 seed postures): every joint stood
+/// still from 21.8 s while the 5 cm/s sphere closed on the forearm, 99 contact steps from 22.7 s.
+/// The QP was infeasible with the boundary of unknown space lifted for the mover, the lift was
+/// undone, and the relaxation braked the arm in the mover's way. Kept lifted under the
+/// relaxation, the boundary lets the arm out of the way.
+#[test]
+fn a_mover_squeezing_a_body_against_unknown_space_does_not_find_it_braked() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/heldout/crossing.toml"
+    );
+    let sc = Scenario::resolve(path).expect("held-out scene");
+    let mut cfg = RunConfig::default();
+    cfg.map.enabled = true;
+    cfg.planner.reconfigure_seeds = 64;
+    let s = run(&sc, Some(942), &cfg, &mut |_| true)
+        .expect("runs")
+        .summary;
+    assert_eq!((s.collisions, s.self_collisions), (0, 0), "{:?}", s.failure);
+    assert!(s.success, "{:?}", s.failure);
+}

@@ -1106,11 +1106,12 @@ impl IkMpc {
             // every row of an observed obstacle, moving or not, keeps its bound.
             self.solver.reset();
             stats = self.solver.solve(&self.qp, &mut self.u_sol);
+            // Still infeasible: the boundary stays lifted under the relaxation to braking
+            // below. Restored, it held the arm still while the mover came on (fresh
+            // `heldout/crossing` 900..1000: the forearm hit in 3 of 4 runs with contact).
             if self.accepts(&stats) {
                 diag.yielded_unknown = true;
                 self.counters.yielded_unknown += 1;
-            } else {
-                self.set_relaxation(0.0);
             }
         }
         if self.params.relax_dampers && !self.accepts(&stats) && self.relax_dampers(inp) {
