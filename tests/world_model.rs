@@ -45,6 +45,15 @@ fn a_body_driven_toward_unknown_space_stops_at_its_boundary() {
     eprintln!("excursion with the map {far:.4} m, without {far_blind:.4} m");
 }
 
+/// The held-out scene `scenarios/heldout/NAME.toml`.
+fn heldout(name: &str) -> Scenario {
+    let path = format!(
+        "{}/scenarios/heldout/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    Scenario::resolve(&path).expect("held-out scene")
+}
+
 /// Every held-out scene loads, with its random obstacles for a few seeds (each states the
 /// free space it guarantees around the arm at q_init when that is less than the default).
 #[test]
@@ -74,11 +83,7 @@ fn the_held_out_scenes_load() {
 /// target and returns home without touching the post or itself.
 #[test]
 fn the_upper_arm_does_not_swing_into_an_unseen_post() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/heldout/unseen_swing.toml"
-    );
-    let sc = Scenario::resolve(path).expect("held-out scene");
+    let sc = heldout("unseen_swing");
     let mut cfg = RunConfig::default();
     cfg.map.enabled = true;
     let s = run(&sc, None, &cfg, &mut |_| true).expect("runs").summary;
@@ -94,11 +99,7 @@ fn the_upper_arm_does_not_swing_into_an_unseen_post() {
 /// relaxation, the boundary lets the arm out of the way.
 #[test]
 fn a_mover_squeezing_a_body_against_unknown_space_does_not_find_it_braked() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/heldout/crossing.toml"
-    );
-    let sc = Scenario::resolve(path).expect("held-out scene");
+    let sc = heldout("crossing");
     let mut cfg = RunConfig::default();
     cfg.map.enabled = true;
     cfg.planner.reconfigure_seeds = 64;

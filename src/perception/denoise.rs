@@ -208,7 +208,6 @@ mod tests {
     }
 
     /// A noiseless LiDAR gets no denoiser: its scans are used as read.
-    /// beside its rim, whose blocks hold returns of the floor 10 cm below, keep their readings.
     #[test]
     fn a_noiseless_lidar_gets_no_denoiser() {
         assert!(RangeDenoiser::new(&LidarParams::default()).is_none());
