@@ -58,7 +58,7 @@ fn polytopes_contain_p_ee_hold_no_return_and_lie_in_w() {
             );
         }
         let p_out = (-ws.margin(&p)).max(0.0);
-        for v in &poly.vertices {
+        for v in poly.vertices() {
             assert!(
                 ws.margin(v) > -(p_out + 1e-3) - 1e-9,
                 "case {case}: vertex outside W"
@@ -165,7 +165,7 @@ fn degenerate_scans_get_defined_results() {
         .collect();
     let poly = pl.polytope(&scan_here, &p).expect("grows");
     assert!(poly
-        .vertices
+        .vertices()
         .iter()
         .all(|v| (v - p).norm() <= lidar.range + 1e-9));
     assert!(poly.contains(&p, 0.0));
@@ -243,9 +243,9 @@ fn polytopes_do_not_reach_into_obstacles_between_rays() {
         let b = inflated.polytope(&scan, &p).unwrap();
         vol.0 += a.volume();
         vol.1 += b.volume();
-        bad_plain += (scene.distance_to_hull(&a.vertices).0 <= 0.0) as usize;
-        let (depth, which) = scene.penetration(&b.vertices);
-        if depth > 0.0 || scene.distance_to_hull(&b.vertices).0 <= 0.0 {
+        bad_plain += (scene.distance_to_hull(a.vertices()).0 <= 0.0) as usize;
+        let (depth, which) = scene.penetration(b.vertices());
+        if depth > 0.0 || scene.distance_to_hull(b.vertices()).0 <= 0.0 {
             let seen = scan
                 .returns()
                 .filter(|r| scene.distance_to_obstacle(which, r) < lidar.d_res + 1e-3)
@@ -256,7 +256,7 @@ fn polytopes_do_not_reach_into_obstacles_between_rays() {
                 bad_unseen += 1;
             }
         }
-        ground_inflated += (scene.distance_to_hull(&b.vertices).1 < 0.0) as usize;
+        ground_inflated += (scene.distance_to_hull(b.vertices()).1 < 0.0) as usize;
     }
     println!(
         "polytopes reaching into a true obstacle: {bad_plain}/{n} without the fixes; with them {bad_seen}/{n} into \

@@ -629,12 +629,7 @@ fn box_polytope(c: Vector3<f64>, h: Vector3<f64>) -> twin::planner::Polytope {
             triangles.push([p, r, s]);
         }
     }
-    twin::planner::Polytope {
-        vertices,
-        triangles,
-        center: c,
-        ..Default::default()
-    }
+    twin::planner::Polytope::with_mesh(Vec::new(), Vec::new(), c, 0.0, vertices, triangles)
 }
 
 /// The free-space polytope: its faces tint what lies behind them with the polytope's green at

@@ -9,14 +9,23 @@
 //! How the "hull holds no return" test is made cheap (the thesis recomputed the hull after every
 //! step: 106 ms in MATLAB). Growth uses a local test: a vertex may move out as long as the
 //! faces around it on the fixed direction mesh (its star) keep every return of their cones below
-//! them; the test is monotone in the push, so each vertex's farthest d_step increment is found by
-//! bisection, in rounds (neighbours that moved can free a vertex again), and no vertex may spike
-//! past 1.1 times its farthest neighbour per round. The local test does not see everything the
-//! true hull covers, so a repair follows: the convex hull of the vertices is computed, every
+//! them; the test is monotone in the push (up to round-off), so each vertex's farthest d_step
+//! increment is found by bisection, in rounds (neighbours that moved can free a vertex again),
+//! and no vertex may spike past 1.1 times its farthest neighbour per round. The local test does
+//! not see everything the true hull covers, so a repair follows: the convex hull of the vertices is computed, every
 //! return is checked against it, and for each return inside (or within its inflation δ), the
 //! movable vertices of the hull face nearest to it are scaled about p_EE until the face passes δ
 //! below it; repeat until none is inside (a safety net falls back to the start sphere). The result
 //! is the true hull, so the polytope holds no return exactly as the printed method requires.
+//!
+//! What a build costs, and what keeps it down without changing its result (the same polytopes,
+//! bit for bit, as the plain loops: docs/experiments.md): in the growth, a cone without returns
+//! is not tested (the bisection stays: the star test is not exactly monotone, and a galloping
+//! search changed `cluttered` seed 21); the repair
+//! keeps, per hull face, the vertices on it and how many of them can still move this round, so
+//! a return inside finds its face in one pass over the planes instead of a selection of the
+//! nearest eight and a scan of every vertex for each; and the drawing mesh (vertex enumeration,
+//! two more hulls when W cuts) is made only when something draws it.
 //!
 //! Inflation (the fix for obstacles that fall between rays). Every reading may lie up to d_res
 //! behind the surface (distances are rounded up), and at a silhouette — where a neighbouring ray
@@ -28,6 +37,8 @@
 //! finally scaled about p_EE by 1 − 2 sin(Δ/2) (uniform scaling keeps it convex). The measured
 //! effect is in the README and in `PlannerParams::n_vertices`.
 
+use std::sync::OnceLock;
+
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::math::Vector as PVec;
 
@@ -35,21 +46,39 @@ use super::sphere::DirectionMesh;
 use crate::perception::Scan;
 use crate::robot::Workspace;
 
-/// A convex polytope {x : n_i·x ≤ b_i} with its vertices and a triangle mesh for drawing.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// A convex polytope {x : n_i·x ≤ b_i}, with its vertices and a triangle mesh for drawing made
+/// when first asked for: the planner and the controller use the half-spaces only, and the
+/// vertex enumeration (two convex hulls when W cuts the grown surface) was a third of a build.
+#[derive(Clone, Debug, Default)]
 pub struct Polytope {
-    /// Outward unit normals.
+    /// Outward unit normals. (The mesh is made from the half-spaces, or from the grown
+    /// vertices when W does not cut them, on first use: change no field of a built polytope.)
     pub normals: Vec<Vector3<f64>>,
     /// Plane offsets b_i, one per normal: n_i·x ≤ b_i inside [m].
     pub offsets: Vec<f64>,
-    /// Vertices of the polytope (after the intersection with W).
-    pub vertices: Vec<Vector3<f64>>,
-    /// Triangles over `vertices` for drawing.
-    pub triangles: Vec<[u32; 3]>,
     /// The point it was grown around (p_EE).
     pub center: Vector3<f64>,
     /// Closest reading distance the growth started from [m].
     pub d_min: f64,
+    /// Where the mesh comes from: the hull of these points, or (empty) the half-spaces.
+    hull_of: Vec<Vector3<f64>>,
+    /// The vertices (after the intersection with W) and triangles over them, once made.
+    mesh: OnceLock<Mesh>,
+}
+
+/// Vertices and the triangles over them.
+type Mesh = (Vec<Vector3<f64>>, Vec<[u32; 3]>);
+
+impl PartialEq for Polytope {
+    /// The same half-spaces, centre, d_min and mesh (made if not yet).
+    fn eq(&self, other: &Polytope) -> bool {
+        self.normals == other.normals
+            && self.offsets == other.offsets
+            && self.center == other.center
+            && self.d_min == other.d_min
+            && self.vertices() == other.vertices()
+            && self.triangles() == other.triangles()
+    }
 }
 
 /// The plane (unit normal, offset n·x ≤ offset) of hull triangle (a, b, c), its normal pointing
@@ -73,6 +102,57 @@ pub(super) fn face_plane(
 }
 
 impl Polytope {
+    /// The polytope {x : n_i·x ≤ b_i} around the interior point `center`; its mesh is made by
+    /// vertex enumeration when first asked for.
+    pub fn from_planes(
+        normals: Vec<Vector3<f64>>,
+        offsets: Vec<f64>,
+        center: Vector3<f64>,
+        d_min: f64,
+    ) -> Polytope {
+        Polytope {
+            normals,
+            offsets,
+            center,
+            d_min,
+            ..Polytope::default()
+        }
+    }
+
+    /// A polytope with its mesh given (a drawing, or a method that has its vertices already).
+    pub fn with_mesh(
+        normals: Vec<Vector3<f64>>,
+        offsets: Vec<f64>,
+        center: Vector3<f64>,
+        d_min: f64,
+        vertices: Vec<Vector3<f64>>,
+        triangles: Vec<[u32; 3]>,
+    ) -> Polytope {
+        let p = Polytope::from_planes(normals, offsets, center, d_min);
+        let _ = p.mesh.set((vertices, triangles));
+        p
+    }
+
+    /// The vertices (after the intersection with W).
+    pub fn vertices(&self) -> &[Vector3<f64>] {
+        &self.mesh().0
+    }
+
+    /// Triangles over [`Polytope::vertices`] for drawing.
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.mesh().1
+    }
+
+    fn mesh(&self) -> &Mesh {
+        self.mesh.get_or_init(|| {
+            if self.hull_of.is_empty() {
+                vertices_of(&self.normals, &self.offsets, &self.center)
+            } else {
+                convex_hull(&self.hull_of)
+            }
+        })
+    }
+
     /// Smallest slack min_i (b_i − n_i·p): ≥ 0 inside.
     pub fn margin(&self, p: &Vector3<f64>) -> f64 {
         self.normals
@@ -111,12 +191,13 @@ impl Polytope {
 
     /// Volume from the drawing mesh (divergence theorem about the centre) [m³].
     pub fn volume(&self) -> f64 {
-        self.triangles
+        let v = self.vertices();
+        self.triangles()
             .iter()
             .map(|t| {
-                let a = self.vertices[t[0] as usize] - self.center;
-                let b = self.vertices[t[1] as usize] - self.center;
-                let c = self.vertices[t[2] as usize] - self.center;
+                let a = v[t[0] as usize] - self.center;
+                let b = v[t[1] as usize] - self.center;
+                let c = v[t[2] as usize] - self.center;
                 a.dot(&b.cross(&c)).abs() / 6.0
             })
             .sum()
@@ -147,12 +228,31 @@ pub struct PolytopeBuilder {
     returns: Vec<(Vector3<f64>, f64)>,
     /// Planes of the current hull (outward normal, offset).
     planes: Vec<(Vector3<f64>, f64)>,
+    /// Per hull plane, the vertices on it when the repair round began (ascending).
+    on_plane: Vec<Vec<u32>>,
+    /// Vertices the repair round has scaled so far, and a flag per vertex for membership.
+    scaled: Vec<u32>,
+    scaled_flag: Vec<bool>,
+    /// Scratch: (signed distance of a return to a plane, plane) for the repair's face order on
+    /// an exact tie.
+    order: Vec<(f64, usize)>,
+    /// The vertices where the repair round began.
+    pts: Vec<Vector3<f64>>,
+    /// Per hull plane: how many of its vertices are above r0 and not scaled this round.
+    movable: Vec<usize>,
+    /// Per hull plane: h = b − n·p.
+    face_h: Vec<f64>,
+    /// Per vertex, the hull planes it was on when the round began.
+    vertex_planes: Vec<Vec<u32>>,
 }
 
 /// Most growth rounds (each vertex pushed as far as its neighbours allow).
 const GROWTH_ROUNDS: usize = 60;
 /// A vertex grows to at most this multiple of its farthest neighbour's radius per round.
 const SPIKE: f64 = 1.1;
+
+/// Faces the repair tries for a return inside, nearest first.
+const NEAREST_FACES: usize = 8;
 
 /// Most repair rounds (hull + check) before the safety net.
 const REPAIR_ROUNDS: usize = 200;
@@ -171,6 +271,14 @@ impl PolytopeBuilder {
             buckets: vec![Vec::new(); nt],
             returns: Vec::new(),
             planes: Vec::new(),
+            on_plane: Vec::new(),
+            scaled: Vec::new(),
+            scaled_flag: vec![false; n],
+            order: Vec::new(),
+            pts: Vec::with_capacity(n),
+            movable: Vec::new(),
+            face_h: Vec::new(),
+            vertex_planes: vec![Vec::new(); n],
         })
     }
 
@@ -240,8 +348,8 @@ impl PolytopeBuilder {
         let n = self.radius.len();
         // Rounds over the vertices; in each, a vertex is pushed out in d_step increments as far
         // as its faces (with the neighbours where they are now) hold no return and it stays in
-        // range. The test is monotone in the push, so the farthest increment is found by
-        // bisection. Rounds repeat until no vertex moves (neighbours that moved can free it).
+        // range. The test is monotone in the push (up to round-off), so the farthest increment
+        // is found by bisection. Rounds repeat until no vertex moves (neighbours that moved can free it).
         for _ in 0..GROWTH_ROUNDS {
             let mut moved = false;
             for i in 0..n {
@@ -289,18 +397,11 @@ impl PolytopeBuilder {
         Ok(self.assemble(p, ws, d_min))
     }
 
-    /// Vertices and triangles of the convex hull of the current vertices.
-    fn hull_mesh(&self, p: &Vector3<f64>) -> (Vec<Vector3<f64>>, Vec<[u32; 3]>) {
-        let pts: Vec<PVec> = (0..self.radius.len())
-            .map(|i| {
-                let v = self.vertex(i as u32, p);
-                PVec::new(v.x, v.y, v.z)
-            })
-            .collect();
-        match parry3d_f64::transformation::try_convex_hull(&pts) {
-            Ok((hv, ht)) => (hv.iter().map(|v| Vector3::new(v.x, v.y, v.z)).collect(), ht),
-            Err(_) => (Vec::new(), Vec::new()),
-        }
+    /// The current vertices.
+    fn points(&self, p: &Vector3<f64>) -> Vec<Vector3<f64>> {
+        (0..self.radius.len())
+            .map(|i| self.vertex(i as u32, p))
+            .collect()
     }
 
     /// Planes of the convex hull of the current vertices, outward from `p`.
@@ -327,8 +428,9 @@ impl PolytopeBuilder {
     }
 
     /// Makes the true hull of the vertices hold no (inflated) return: while some return lies
-    /// within δ of the hull, pull in by d_step the vertices nearest to the ray from p through
-    /// it (the printed method's "remove the last expansion"), recompute the hull and check again.
+    /// within δ of the hull, scale in the vertices of the hull face it is nearest to leaving
+    /// through (or, where none can move, pull every vertex in by d_step: the printed method's
+    /// "remove the last expansion"), recompute the hull and check again.
     /// Ends, at worst, with every vertex back at the start radius, where no return can be.
     fn repair(&mut self, p: &Vector3<f64>, d_step: f64, r0: f64) -> usize {
         for round in 0..REPAIR_ROUNDS {
@@ -340,50 +442,49 @@ impl PolytopeBuilder {
             let planes = &self.planes;
             self.returns
                 .retain(|(r, dl)| planes.iter().all(|(n, b)| n.dot(r) - b <= *dl));
-            let bad = self.returns.clone();
+            let bad = std::mem::take(&mut self.returns);
             if bad.is_empty() {
+                self.returns = bad;
                 return round;
             }
+            self.vertices_on_planes(p, r0);
             let mut moved = false;
-            for (r, dl) in bad {
-                // The face the return is nearest to leaving through (best first, among the few
-                // nearest): scale its movable vertices about p so that its plane passes δ below
-                // the return (scaling a face's vertices scales its plane's offset alike).
-                let mut order: Vec<(f64, usize)> = self
-                    .planes
-                    .iter()
-                    .enumerate()
-                    .map(|(f, (n, b))| (n.dot(&r) - b, f))
-                    .collect();
-                let top = order.len().min(8);
-                if order.len() > top {
-                    order.select_nth_unstable_by(top - 1, |x, y| y.0.total_cmp(&x.0));
-                }
-                order[..top].sort_by(|x, y| y.0.total_cmp(&x.0));
-                for &(_, f) in order[..top].iter() {
-                    let (n, b) = self.planes[f];
-                    let h = b - n.dot(p);
-                    if h <= 0.0 {
-                        continue;
-                    }
-                    // 10 % beyond what this face needs: the neighbouring faces usually need it too,
-                    // and it cuts the rounds (129 → 6 on the bench scene) at no loss of volume.
-                    let scale = (((n.dot(&(r - p)) - dl) / h) * 0.9).clamp(0.0, 0.9);
-                    let mut any = false;
-                    for i in 0..self.radius.len() {
-                        let v = self.vertex(i as u32, p);
-                        if (n.dot(&v) - b).abs() < 1e-9 * (1.0 + b.abs()) && self.radius[i] > r0 {
-                            self.radius[i] = (self.radius[i] * scale).max(r0);
-                            self.blocked[i] = true;
-                            any = true;
+            for &(r, dl) in &bad {
+                // Of the NEAREST_FACES faces the return is nearest to leaving through, the
+                // nearest that can move (p inside it, a vertex on it above r0 and not scaled
+                // this round; any other face would move nothing): scale its movable vertices
+                // about p so that its plane passes δ below the return (scaling a face's vertices
+                // scales its plane's offset alike). One pass: the nearest face that can move is
+                // among those NEAREST_FACES if fewer are nearer. An exact tie with it (where the
+                // order among equals would be the selection's) takes the full selection.
+                let mut best: Option<(f64, usize)> = None;
+                for (f, (n, b)) in self.planes.iter().enumerate() {
+                    if self.movable[f] > 0 && self.face_h[f] > 0.0 {
+                        let v = n.dot(&r) - b;
+                        if best.is_none_or(|(bv, _)| v.total_cmp(&bv).is_gt()) {
+                            best = Some((v, f));
                         }
                     }
-                    if any {
-                        moved = true;
-                        break;
-                    }
+                }
+                let Some((bv, bf)) = best else {
+                    continue;
+                };
+                let mut nearer = 0;
+                let mut tie = false;
+                for (f, (n, b)) in self.planes.iter().enumerate() {
+                    let v = n.dot(&r) - b;
+                    nearer += usize::from(v.total_cmp(&bv).is_gt());
+                    tie |= f != bf && v == bv;
+                }
+                if tie {
+                    moved |= self.nearest_faces_by_selection(&r, dl, p, r0);
+                } else if nearer < NEAREST_FACES {
+                    let ok = self.try_face(bf, &r, dl, p, r0);
+                    debug_assert!(ok, "a face that can move moves");
+                    moved |= ok;
                 }
             }
+            self.returns = bad;
             if !moved {
                 // Pull every vertex in: the hull shrinks towards the start sphere.
                 for r in &mut self.radius {
@@ -406,12 +507,134 @@ impl PolytopeBuilder {
         REPAIR_ROUNDS
     }
 
+    /// The repair's step for one return `r` as first written: the NEAREST_FACES faces by a
+    /// full selection, tried nearest first; returns whether one moved.
+    fn nearest_faces_by_selection(
+        &mut self,
+        r: &Vector3<f64>,
+        dl: f64,
+        p: &Vector3<f64>,
+        r0: f64,
+    ) -> bool {
+        self.order.clear();
+        self.order.extend(
+            self.planes
+                .iter()
+                .enumerate()
+                .map(|(f, (n, b))| (n.dot(r) - b, f)),
+        );
+        let order = &mut self.order;
+        let k = order.len().min(NEAREST_FACES);
+        if order.len() > k {
+            order.select_nth_unstable_by(k - 1, |x, y| y.0.total_cmp(&x.0));
+        }
+        order[..k].sort_by(|x, y| y.0.total_cmp(&x.0));
+        for j in 0..k {
+            let f = self.order[j].1;
+            if self.try_face(f, r, dl, p, r0) {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Scales the movable vertices of hull face `f` about p so that its plane passes δ = `dl`
+    /// below the return `r`; returns whether any moved (none does on a face p is not inside).
+    fn try_face(&mut self, f: usize, r: &Vector3<f64>, dl: f64, p: &Vector3<f64>, r0: f64) -> bool {
+        let (n, b) = self.planes[f];
+        let h = b - n.dot(p);
+        if h <= 0.0 {
+            return false;
+        }
+        // 10 % beyond what this face needs: the neighbouring faces usually need it too, and it
+        // cuts the rounds (129 → 6 on the bench scene) at no loss of volume.
+        let scale = (((n.dot(&(r - p)) - dl) / h) * 0.9).clamp(0.0, 0.9);
+        self.scale_face(f, scale, r0)
+    }
+
+    /// Fills `on_plane` with the vertices on each hull plane, and starts a round of scaling.
+    fn vertices_on_planes(&mut self, p: &Vector3<f64>, r0: f64) {
+        for &i in &self.scaled {
+            self.scaled_flag[i as usize] = false;
+        }
+        self.scaled.clear();
+        self.pts.clear();
+        for i in 0..self.radius.len() as u32 {
+            let v = self.vertex(i, p);
+            self.pts.push(v);
+        }
+        let nf = self.planes.len();
+        if self.on_plane.len() < nf {
+            self.on_plane.resize_with(nf, Vec::new);
+        }
+        self.movable.clear();
+        self.movable.resize(nf, 0);
+        self.face_h.clear();
+        self.face_h.resize(nf, 0.0);
+        self.vertex_planes.resize_with(self.radius.len(), Vec::new);
+        self.vertex_planes.iter_mut().for_each(Vec::clear);
+        for f in 0..nf {
+            let (n, b) = self.planes[f];
+            let mut list = std::mem::take(&mut self.on_plane[f]);
+            list.clear();
+            let mut movable = 0;
+            for (i, v) in self.pts.iter().enumerate() {
+                if on_plane(&n, b, v) {
+                    list.push(i as u32);
+                    self.vertex_planes[i].push(f as u32);
+                    movable += usize::from(self.radius[i] > r0);
+                }
+            }
+            self.on_plane[f] = list;
+            self.movable[f] = movable;
+            self.face_h[f] = b - n.dot(p);
+        }
+    }
+
+    /// Scales about p, by `scale` (not below `r0`), every vertex above the start radius that
+    /// lies on hull plane `f` (h = b − n·p > 0) now; returns whether any did.
+    ///
+    /// Only the vertices on it at the round's start and not scaled since can be: every vertex
+    /// lies on or inside every plane of the round's hull (n·v ≤ b up to round-off: the premise,
+    /// which a sliver face, whose normal is off by more, would break), so one scaled by s ≤ 0.9
+    /// lies (1 − s)·h ≥ 0.1·h inside every plane that p is h inside
+    /// (n·v′ − b = s(n·v − b) − (1 − s)h), far beyond the on-plane tolerance, and one clamped to
+    /// r0 is not above it.
+    fn scale_face(&mut self, f: usize, scale: f64, r0: f64) -> bool {
+        let (n, b) = self.planes[f];
+        let mut any = false;
+        for k in 0..self.on_plane[f].len() {
+            let i = self.on_plane[f][k];
+            let iu = i as usize;
+            if self.scaled_flag[iu] {
+                continue;
+            }
+            // Not scaled this round: where it was when the round began.
+            if self.radius[iu] > r0 && on_plane(&n, b, &self.pts[iu]) {
+                self.radius[iu] = (self.radius[iu] * scale).max(r0);
+                self.blocked[iu] = true;
+                self.scaled_flag[iu] = true;
+                self.scaled.push(i);
+                for &g in &self.vertex_planes[iu] {
+                    self.movable[g as usize] -= 1;
+                }
+                any = true;
+            }
+        }
+        any
+    }
+
     fn vertex(&self, i: u32, p: &Vector3<f64>) -> Vector3<f64> {
         p + self.mesh.directions[i as usize] * self.radius[i as usize]
     }
 
     fn star_holds_return(&self, i: usize, p: &Vector3<f64>) -> bool {
         self.mesh.vertex_triangles[i].iter().any(|&t| {
+            let bucket = &self.buckets[t as usize];
+            if bucket.is_empty() {
+                // A cone without returns holds none, whatever its face (most cones of a scan).
+                return false;
+            }
             let tri = self.mesh.triangles[t as usize];
             let (a, b, c) = (
                 self.vertex(tri[0], p),
@@ -419,14 +642,12 @@ impl PolytopeBuilder {
                 self.vertex(tri[2], p),
             );
             let n = (b - a).cross(&(c - a)).normalize();
-            self.buckets[t as usize]
-                .iter()
-                .any(|(r, dl)| n.dot(&(r - a)) <= *dl)
+            bucket.iter().any(|(r, dl)| n.dot(&(r - a)) <= *dl)
         })
     }
 
-    /// H-form of the grown surface stacked with the faces of W that can cut it, and the vertices
-    /// of the intersection (through the dual hull).
+    /// H-form of the grown surface stacked with the faces of W that can cut it; the vertices of
+    /// the intersection are enumerated (through the dual hull) when first asked for.
     fn assemble(&mut self, p: &Vector3<f64>, ws: &Workspace, d_min: f64) -> Polytope {
         self.hull_planes(p);
         let mut normals = Vec::with_capacity(self.mesh.triangles.len() + 32);
@@ -439,36 +660,50 @@ impl PolytopeBuilder {
             normals.push(*n);
             offsets.push(*b);
         }
-        let own = normals.len();
         let mut cut = false;
+        let pts = self.points(p);
+        let (mut lo, mut hi) = (*p, *p);
+        for v in &pts {
+            lo = lo.inf(v);
+            hi = hi.sup(v);
+        }
         for (n, &b) in ws.normals.iter().zip(&ws.offsets) {
             let n = Vector3::from(*n);
             let slack = b - n.dot(p);
-            // The face cuts the polytope only if some vertex lies beyond it.
-            let beyond = (0..self.radius.len()).any(|i| n.dot(&self.vertex(i as u32, p)) > b);
-            if slack < reach && beyond {
+            // The face cuts the polytope only if some vertex lies beyond it: none can where
+            // the vertices' bounding box lies below it (with a margin for round-off), nor where
+            // the face is farther than the farthest vertex.
+            let support: f64 = (0..3).map(|k| (n[k] * lo[k]).max(n[k] * hi[k])).sum();
+            let beyond = || support > b - 1e-9 && pts.iter().any(|v| n.dot(v) > b);
+            if slack < reach && beyond() {
                 cut = true;
                 // This face can cut the grown surface; keep p inside (1 mm) when W misses it.
                 normals.push(n);
                 offsets.push(if slack < 1e-3 { n.dot(p) + 1e-3 } else { b });
             }
         }
-        let _ = own;
-        let (vertices, triangles) = if cut {
-            vertices_of(&normals, &offsets, p)
-        } else {
+        let mut poly = Polytope::from_planes(normals, offsets, *p, d_min);
+        if !cut {
             // W does not cut it: the vertices are the hull's own.
-            self.hull_mesh(p)
-        };
-        Polytope {
-            normals,
-            offsets,
-            vertices,
-            triangles,
-            center: *p,
-            d_min,
+            poly.hull_of = pts;
         }
+        poly
     }
+}
+
+/// Vertices and triangles of the convex hull of `points` (empty if degenerate).
+fn convex_hull(points: &[Vector3<f64>]) -> Mesh {
+    let pts: Vec<PVec> = points.iter().map(|v| PVec::new(v.x, v.y, v.z)).collect();
+    match parry3d_f64::transformation::try_convex_hull(&pts) {
+        Ok((hv, ht)) => (hv.iter().map(|v| Vector3::new(v.x, v.y, v.z)).collect(), ht),
+        Err(_) => (Vec::new(), Vec::new()),
+    }
+}
+
+/// Whether `v` lies on the plane n·x = b (within round-off).
+#[inline]
+fn on_plane(n: &Vector3<f64>, b: f64, v: &Vector3<f64>) -> bool {
+    (n.dot(v) - b).abs() < 1e-9 * (1.0 + b.abs())
 }
 
 /// Vertex enumeration of {x : n_i·x ≤ b_i} around an interior point `c` by the dual hull: the

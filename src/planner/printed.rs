@@ -107,12 +107,7 @@ pub fn polytope_as_printed(
         offsets.push(if slack < 1e-3 { n.dot(p) + 1e-3 } else { b });
     }
     let (vertices, triangles) = vertices_of(&normals, &offsets, p);
-    Ok(Ok(Polytope {
-        normals,
-        offsets,
-        vertices,
-        triangles,
-        center: *p,
-        d_min,
-    }))
+    Ok(Ok(Polytope::with_mesh(
+        normals, offsets, *p, d_min, vertices, triangles,
+    )))
 }

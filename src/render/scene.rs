@@ -426,9 +426,10 @@ pub fn feature_edges(vertices: &[Vector3<f64>], triangles: &[[u32; 3]]) -> Vec<(
 
 /// A polytope: translucent faces and its edges.
 fn add_polytope(draw: &mut DrawList, p: &Polytope, face: Rgba, edge: Rgba, px: f32) {
-    draw.translucent.add_convex(&p.vertices, &p.triangles, face);
-    for (a, b) in feature_edges(&p.vertices, &p.triangles) {
-        let (a, b) = (&p.vertices[a as usize], &p.vertices[b as usize]);
+    draw.translucent
+        .add_convex(p.vertices(), p.triangles(), face);
+    for (a, b) in feature_edges(p.vertices(), p.triangles()) {
+        let (a, b) = (&p.vertices()[a as usize], &p.vertices()[b as usize]);
         draw.overlay.add_segment(a, b, EDGE_WIDTH_PX * px, edge);
     }
 }

@@ -620,21 +620,21 @@ fn polytope_entity(plan: &Plan, t: f64) -> Entity {
     let mut e = Entity::new(t, WORLD_FRAME, "polytope");
     match &plan.polytope {
         Some(p) => {
-            let tri: Vec<u32> = p.triangles.iter().flatten().copied().collect();
+            let tri: Vec<u32> = p.triangles().iter().flatten().copied().collect();
             e.triangles
-                .push(triangles(&p.vertices, tri, palette::POLYTOPE));
-            let edges: Vec<u32> = feature_edges(&p.vertices, &p.triangles)
+                .push(triangles(p.vertices(), tri, palette::POLYTOPE));
+            let edges: Vec<u32> = feature_edges(p.vertices(), p.triangles())
                 .into_iter()
                 .flat_map(|(a, b)| [a, b])
                 .collect();
             e.lines.push(line(
                 LineType::List,
-                &p.vertices,
+                p.vertices(),
                 edges,
                 f64::from(crate::render::scene::EDGE_WIDTH_PX),
                 palette::POLYTOPE_EDGE,
             ));
-            e.meta("vertices", p.vertices.len().to_string());
+            e.meta("vertices", p.vertices().len().to_string());
             e.meta("volume_m3", format!("{:.6e}", p.volume()));
             e.meta("d_min_m", format!("{:.4}", p.d_min));
         }
