@@ -646,9 +646,9 @@ pub struct MapParams {
     /// this far from the centres of the unknown cells next to free space (the boundary itself
     /// lies within half a cell diagonal of them) [m].
     pub unknown_d_s: f64,
-    /// The self-filter drops returns within d_res + the noise margin + this of the arm's
-    /// collision shapes (calibration and latency; MoveIt pads by a few mm to cm); it is also
-    /// the padding of a self-occluding LiDAR's filter without the world model [m].
+    /// The self-filter of a LiDAR whose rays stop at the arm drops returns within d_res + the
+    /// noise margin + this of the arm's collision shapes (calibration and latency; MoveIt pads
+    /// by a few mm to cm), with or without the world model; other LiDARs get no filter [m].
     pub self_padding: f64,
 }
 

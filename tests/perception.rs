@@ -567,3 +567,65 @@ fn a_rig_lidars_returns_reach_the_clusters_without_the_world_model() {
     finder.cluster_at(&mut s, &bodies);
     assert_eq!(near_far(finder.cloud()), 0);
 }
+
+/// A LiDAR whose rays pass through the arm (`self_occlusion` off) returns from obstacles only:
+/// the world model keeps the returns next to a body, even within the self-filter's padding
+/// (3 cm under 5 mm range noise), and marks their cells occupied. Before, they were dropped as
+/// the arm's own and their rays carved the obstacle free beside the body (`heldout/crossing`
+/// with the map under noise: 14 runs with contact in 100). A self-occluding LiDAR's returns
+/// there are still flagged.
+#[test]
+fn returns_beside_the_arm_stay_obstacles_for_a_lidar_that_sees_through_it() {
+    use twin::perception::occupancy::OCCUPIED;
+    use twin::perception::WorldModel;
+    use twin::robot::{Chain, JointVector, Workspace};
+    use twin::world::{Lidar, Obstacle, SceneGeometry};
+    let chain = Chain::mycobot280();
+    let fk = chain.fk(&JointVector::zeros());
+    let bodies = fk.bodies;
+    let ee = fk.ee_position();
+    let centre = ee + Vector3::new(0.0, 0.0, 0.065);
+    let scene = SceneGeometry::new(&[Obstacle::sphere("s", centre, 0.03)], -10.0);
+    let origin = ee + Vector3::new(0.12, 0.0, 0.04);
+    let scan = Lidar::new(&LidarParams::default())
+        .unwrap()
+        .scan(&scene, &origin, 0.0);
+    for occluding in [false, true] {
+        let noisy = LidarParams {
+            noise: 0.005,
+            self_occlusion: occluding,
+            ..LidarParams::default()
+        };
+        let params = twin::params::MapParams {
+            enabled: true,
+            ..Default::default()
+        };
+        let mut wm = WorldModel::new(
+            params,
+            &[&noisy],
+            &chain,
+            &Workspace::mycobot280(),
+            &bodies,
+            0.0,
+        )
+        .unwrap();
+        let pad = wm.self_padding(0);
+        assert!((pad - 0.03).abs() < 1e-12, "d_res + 3σ + self_padding");
+        wm.integrate(&scan, 0, &bodies);
+        let beside: Vec<usize> = (0..scan.len())
+            .filter(|&k| scan.is_return(k) && wm.filter.near_arm(&scan.points[k], pad))
+            .collect();
+        assert!(
+            beside.len() >= 3,
+            "the scene puts returns within the padding"
+        );
+        if occluding {
+            assert!(beside.iter().all(|&k| wm.on_arm[k]), "flagged as the arm's");
+        } else {
+            assert!(wm.on_arm.iter().all(|&f| !f), "no return is the arm's");
+            for &k in &beside {
+                assert_eq!(wm.map.state_at(&scan.points[k], 0.0), OCCUPIED);
+            }
+        }
+    }
+}

@@ -29,6 +29,8 @@ pub struct WorldModel {
     marked: Option<[Iso; N_JOINTS + 1]>,
     /// Per LiDAR: its reading quantum d_res [m].
     d_res: Vec<f64>,
+    /// Per LiDAR: whether its rays stop at the arm (`lidar.self_occlusion`).
+    self_occluding: Vec<bool>,
 }
 
 impl WorldModel {
@@ -55,6 +57,7 @@ impl WorldModel {
             noise_margins: lidars.iter().map(|l| 3.0 * l.noise).collect(),
             marked: None,
             d_res: lidars.iter().map(|l| l.d_res).collect(),
+            self_occluding: lidars.iter().map(|l| l.self_occlusion).collect(),
         })
     }
 
@@ -72,9 +75,15 @@ impl WorldModel {
         if scan.on_arm.len() == scan.distances.len() {
             self.on_arm.clear();
             self.on_arm.extend_from_slice(&scan.on_arm);
-        } else {
+        } else if self.self_occluding.get(sensor).copied().unwrap_or(true) {
             let pad = self.self_padding(sensor);
             self.filter.flag(scan, pad, &mut self.on_arm);
+        } else {
+            // Rays that pass through the arm return from obstacles only: a filter would drop
+            // the obstacle's returns within its padding of a body (3 cm under 5 mm range
+            // noise), and their rays would carve the obstacle's cells free, next to the body.
+            self.on_arm.clear();
+            self.on_arm.resize(scan.distances.len(), false);
         }
         // The arm's own volume, when a body has moved by a quarter cell (a turn moves a shape's
         // point by at most the angle times the shapes' reach from their frames), or always
