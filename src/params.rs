@@ -382,9 +382,11 @@ pub struct PlannerParams {
     /// A goal within this distance of a trail point counts as visited [m].
     pub retrace_within: f64,
     /// The way home in joint space (`planner::retrace`): towards the position the run began at,
-    /// when the reconfiguration's search finds no route, drive the configurations the arm drove
-    /// through, backwards with their loops cut out, shortcut where the route checks allow, while
-    /// the perceived returns leave that path free; off = the local planning and the search only.
+    /// first (from the moment the target is reached, and again when returns seen on the way
+    /// block it) and when the reconfiguration's search finds no route, drive the configurations
+    /// the arm drove through, backwards with their loops cut out, shortcut where the route
+    /// checks allow, while the perceived returns leave that path free; off = the local planning
+    /// and the search only.
     pub retrace_joints: bool,
     /// Peak speed of any joint origin along the way home in joint space [m/s].
     pub retrace_speed: f64,

@@ -110,6 +110,48 @@ fn routes_followed_without_stops_bring_a_late_target_home_in_time() {
     assert!(home < 60.0, "{home}");
 }
 
+/// Regression (out of time on the way home): `cluttered` seed 174 reached the target at 36.4 s
+/// and, planning home locally, ran out of time 0.21 m from home. The way home now comes first:
+/// the configurations driven, loops cut out and shortened where the route checks allow, from
+/// the moment the target is reached. Home 4.0 s later.
+#[test]
+fn the_way_the_arm_came_brings_a_late_target_home_in_time() {
+    let sc = Scenario::resolve("cluttered").unwrap();
+    let r = run(&sc, Some(174), &RunConfig::default(), &mut |_| true).unwrap();
+    let s = &r.summary;
+    assert!(s.success, "{:?}", s.failure);
+    assert_no_contact(s);
+    let reached = s.time_to_target_s.unwrap();
+    // The first plan after the target is the way home, driven as a joint path.
+    let first_home = r
+        .plans
+        .iter()
+        .find(|p| p.segment.t0 >= reached - 1e-9)
+        .unwrap();
+    assert!(first_home.reconfiguration);
+    assert!(s.time_to_home_s.unwrap() < 8.0, "{:?}", s.time_to_home_s);
+}
+
+/// Regression (stuck on the way home): `cluttered` seed 191 reached the target and then made
+/// no progress towards home for 20 s, the local planner stalled among the obstacles. It drives
+/// the way it came instead, and is home 14.2 s after the target, blocked ahead and started
+/// again more than once on the way as returns come into view.
+#[test]
+fn a_way_home_blocked_by_returns_seen_on_it_is_started_again() {
+    let sc = Scenario::resolve("cluttered").unwrap();
+    let r = run(&sc, Some(191), &RunConfig::default(), &mut |_| true).unwrap();
+    let s = &r.summary;
+    assert!(s.success, "{:?}", s.failure);
+    assert_no_contact(s);
+    let reached = s.time_to_target_s.unwrap();
+    let home_paths = r
+        .plans
+        .iter()
+        .filter(|p| p.segment.t0 >= reached - 1e-9 && p.reconfiguration && !p.continuation)
+        .count();
+    assert!(home_paths >= 2, "{home_paths}");
+}
+
 /// Regression (an unsolvable scene ended as a time-out or stuck like any other failure): the
 /// target 2 cm above a box top is walled in for the final approach (no return may lie within
 /// 3 cm of it). The run ends early as unreachable, well before the stuck clock (20 s), without

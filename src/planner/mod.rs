@@ -200,6 +200,12 @@ pub struct Planner {
     /// followed: a route or the way home (see [`retrace`]).
     joint_trail: retrace::JointTrail,
     following: Option<retrace::Following>,
+    /// The goal [`Planner::home_first`] last tried, how often it started the way home
+    /// towards it and when it last tried.
+    homeward: Option<(Vector3<f64>, u32, f64)>,
+    /// When the mission ends [s] (infinite: never): a way home that cannot be driven by then
+    /// is not started first ([`Planner::home_first`]).
+    deadline: f64,
 }
 
 impl Planner {
@@ -234,6 +240,8 @@ impl Planner {
             first_q: None,
             joint_trail: retrace::JointTrail::default(),
             following: None,
+            homeward: None,
+            deadline: f64::INFINITY,
             chain,
             params,
         })
@@ -342,8 +350,9 @@ impl Planner {
     /// straight joint motion to a posture with the end effector at the goal, else an
     /// RRT-Connect route, along which every link keeps clear of the perceived returns
     /// (`check`), or one to a staging point beside a goal too near a surface
-    /// ([`reconfigure::staging_points`]); towards home, when the search finds nothing, the way
-    /// the arm came ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a
+    /// ([`reconfigure::staging_points`]); towards home, before all of that
+    /// ([`Planner::home_first`]) and when the search finds nothing, the way the arm came
+    /// ([`retrace`]). Either is followed as one [`retrace::TimedPath`], half a
     /// second per plan, each leg of a route checked again as the arm comes to it and the way
     /// home checked 2 s ahead. `None` when it is not time to look or nothing was found: then
     /// plan with [`Planner::plan`].
@@ -356,6 +365,9 @@ impl Planner {
     ) -> Option<Plan> {
         // The route or way home being followed, chunk by chunk while it is free ahead.
         if let Some(plan) = self.follow(q, goal, t, check) {
+            return Some(plan);
+        }
+        if let Some(plan) = self.home_first(q, goal, t, check) {
             return Some(plan);
         }
         let pp = self.params.clone();
@@ -379,7 +391,7 @@ impl Planner {
             }
             // No route: towards home, the way the arm came.
             None => {
-                self.start_homeward(q, goal, t, check);
+                self.start_homeward(q, goal, t, check, true);
             }
         }
         self.follow(q, goal, t, check)

@@ -4,8 +4,11 @@
 //! from the current configuration back to the first one with every loop cut out; and
 //! [`TimedPath`] times that path within the joint limits, without stopping at its corners.
 //!
-//! The planner checks the path against the perceived returns before and while it drives it
-//! (something may have moved into it) and falls back to its local planning when it is blocked.
+//! Towards home it is the first thing the planner tries, from the moment the target is reached
+//! ([`Planner::home_first`]): planned locally, the return took as long as the way out. The
+//! planner checks the path against the perceived returns before and while it drives it
+//! (something may have moved into it, or a shortcut comes to returns not seen before) and falls
+//! back to its local planning when it is blocked, starting the way home again from there.
 //!
 //! The same follower ([`Following`], [`PathKind`]) drives the reconfiguration's routes: a
 //! route is timed as one [`TimedPath`] through its waypoints instead of a rest-to-rest motion
@@ -411,6 +414,18 @@ const OFF_PATH: f64 = 0.05;
 /// The way home starts only once no joint moves faster than this: it starts at rest [rad/s].
 const START_SPEED: f64 = 0.2;
 
+/// Least time between two tries of [`Planner::home_first`] towards one goal [s].
+const HOME_RETRY: f64 = 0.5;
+
+/// Most starts of [`Planner::home_first`] towards one goal: after each the way home may have
+/// been blocked by returns seen on the way (a shortcut leaves the configurations driven).
+const HOME_STARTS: u32 = 4;
+
+/// Security distance of the way home beyond the body margin [m]: the configurations were
+/// driven, the final approach to the target as close as its floor of 1 cm (the runner's
+/// `APPROACH_FLOOR`), so the way back keeps that much, not a route's clearance.
+const HOME_D_S: f64 = 0.01;
+
 /// How long the arm holds the last configuration once the path is over [s].
 const HOLD: f64 = 0.5;
 
@@ -444,6 +459,12 @@ impl Planner {
     /// Records the measured joint state on the joint trail (every control step).
     pub fn record_joints(&mut self, q: &JointVector, qd: &JointVector) {
         self.joint_trail.record(q, qd);
+    }
+
+    /// The time the mission ends [s]: [`Planner::home_first`] starts no way home that would
+    /// end later (the local planner may be quicker, and the search's fallback still has it).
+    pub fn set_deadline(&mut self, t: f64) {
+        self.deadline = t;
     }
 
     /// The limits a followed path of `kind` is timed within.
@@ -488,13 +509,15 @@ impl Planner {
     /// Starts the way home in joint space when `goal` is where the run began: the
     /// configurations driven, backwards from `q` with their loops cut out ([`JointTrail::
     /// way_back`]), when the perceived returns (`check.cloud`) leave them free; simplified and
-    /// shortened where the route checks allow ([`simplify`], [`shortcut`]). Only from rest.
+    /// shortened where the route checks allow ([`simplify`], [`shortcut`]). Only from rest
+    /// when `from_rest`.
     pub(super) fn start_homeward(
         &mut self,
         q: &JointVector,
         goal: &Vector3<f64>,
         t: f64,
         check: &mut BodyCheck,
+        from_rest: bool,
     ) -> bool {
         let pp = &self.params;
         let Some(first) = self.joint_trail.first() else {
@@ -503,20 +526,75 @@ impl Planner {
         let home = self.chain.fk(first).ee_position();
         if !pp.retrace_joints
             || (home - goal).norm() > pp.retrace_within
-            || self.joint_trail.speed() > START_SPEED
+            || (from_rest && self.joint_trail.speed() > START_SPEED)
         {
             return false;
         }
         let Some(back) = self.joint_trail.way_back(q) else {
             return false;
         };
-        // The clearance the dampers keep on a route, the body margin included.
-        if !clear_of(&self.chain, check.cloud, check.clearance - 0.002, q, &back) {
+        if !clear_of(
+            &self.chain,
+            check.cloud,
+            self.home_clearance(check),
+            q,
+            &back,
+        ) {
             return false;
         }
         let simple = simplify(&back, SIMPLIFY_TOLERANCE);
         let short = shortcut(&mut Motions::new(&self.chain, check, q, 0.03), &simple);
         self.start_following(goal, t, PathKind::Home, &short)
+    }
+
+    /// What the way home is checked with: every link segment [`HOME_D_S`] beyond the body
+    /// margin from the returns, less 2 mm, the clearance its chunks' dampers keep.
+    fn home_clearance(&self, check: &BodyCheck) -> f64 {
+        let body_margin = check.clearance - self.params.reconfigure_clearance;
+        body_margin + HOME_D_S.min(self.params.reconfigure_clearance) - 0.002
+    }
+
+    /// Towards home, the way the arm came before anything else (issue "Every solvable scene"):
+    /// the configurations driven are known free where nothing moved, and they are checked
+    /// against the returns as the arm comes to them. Tried every [`HOME_RETRY`] while no path
+    /// is followed, started up to [`HOME_STARTS`] times per goal, also while the arm still
+    /// moves (the MPC brakes it onto the path, which starts from rest where the arm is), and
+    /// only when it ends before the deadline ([`Planner::set_deadline`]). `None`: not home,
+    /// not due, blocked or too long; then the local planner goes on, with the way home as the
+    /// search's fallback.
+    pub(super) fn home_first(
+        &mut self,
+        q: &JointVector,
+        goal: &Vector3<f64>,
+        t: f64,
+        check: &mut BodyCheck,
+    ) -> Option<Plan> {
+        let home = self.chain.fk(self.joint_trail.first()?).ee_position();
+        if !self.params.retrace_joints || (home - goal).norm() > self.params.retrace_within {
+            return None;
+        }
+        let (starts, last) = match self.homeward {
+            Some((g, starts, last)) if (g - goal).norm() <= 1e-9 => (starts, last),
+            _ => (0, f64::NEG_INFINITY),
+        };
+        if starts >= HOME_STARTS || t - last < HOME_RETRY {
+            return None;
+        }
+        let mut started = self.start_homeward(q, goal, t, check, false);
+        if started
+            && self
+                .following
+                .as_ref()
+                .is_some_and(|f| t + f.path.duration() > self.deadline)
+        {
+            self.following = None;
+            started = false;
+        }
+        self.homeward = Some((*goal, starts + u32::from(started), t));
+        if !started {
+            return None;
+        }
+        self.follow(q, goal, t, check)
     }
 
     /// The next chunk of the path being followed towards `goal`, while it is free ahead:
@@ -551,7 +629,13 @@ impl Planner {
                 let k0 = f.path.piece_at(tau.min(f.path.duration()));
                 let k1 = (f.path.piece_at(tau + LOOK_AHEAD) + 1).min(pts.len() - 1);
                 let ahead = &pts[(k0 + 1).min(k1)..=k1];
-                clear_of(&self.chain, check.cloud, check.clearance - 0.002, q, ahead)
+                clear_of(
+                    &self.chain,
+                    check.cloud,
+                    self.home_clearance(check),
+                    q,
+                    ahead,
+                )
             }
             PathKind::Route => self.check_legs(&mut f, q, tau, check),
         };
@@ -636,7 +720,11 @@ impl Planner {
             (0..=n).map(|i| f.path.sample(t0 + i as f64 * dt)).collect();
         let segment = Segment::joint_table(&self.chain, t, &samples, dt);
         let p_end = self.chain.fk(f.path.last()).ee_position();
-        let d_s = (pp.d_security - pp.relax_inside).min(pp.reconfigure_clearance - 0.002);
+        let d_s = match f.kind {
+            PathKind::Route => pp.d_security - pp.relax_inside,
+            PathKind::Home => HOME_D_S,
+        }
+        .min(pp.reconfigure_clearance - 0.002);
         Plan {
             segment,
             temp_target: p_end,
@@ -727,7 +815,7 @@ mod tests {
             self_clearance: 0.0,
             self_distance: &mut no_self,
         };
-        assert!(planner.start_homeward(&q1, &goal, 5.0, &mut check));
+        assert!(planner.start_homeward(&q1, &goal, 5.0, &mut check, true));
         let plan = planner.follow(&q1, &goal, 5.0, &mut check).unwrap();
         assert!(plan.reconfiguration);
         let (q_start, _) = plan.segment.sample_joints(5.0).unwrap();
@@ -739,6 +827,99 @@ mod tests {
         assert!(pts.iter().all(|p| (p[2] - q0[2]).abs() < 0.02));
         // The plan drives half a second of it, from rest.
         assert!((plan.segment.duration - CHUNK).abs() < 1e-9);
+    }
+
+    #[test]
+    fn towards_home_the_way_back_comes_first_not_after_a_stall() {
+        let (mut planner, [q0, _, q1]) = planner_after_an_l();
+        let chain = Chain::mycobot280();
+        let home = chain.fk(&q0).ee_position();
+        let mut no_self = |_: &Fk| f64::INFINITY;
+        let mut check = BodyCheck {
+            cloud: &[],
+            clearance: 0.045,
+            ground_clearance: -1.0,
+            self_clearance: 0.0,
+            self_distance: &mut no_self,
+        };
+        // Towards another goal, nothing before the stall clock runs out: local planning.
+        let elsewhere = home + Vector3::new(0.1, 0.0, 0.0);
+        assert!(planner
+            .reconfigure(&q1, &elsewhere, 5.0, &mut check)
+            .is_none());
+        // Towards home, at once: the first plan drives the way back.
+        let plan = planner.reconfigure(&q1, &home, 5.0, &mut check).unwrap();
+        assert!(plan.reconfiguration);
+        let f = planner.following.as_ref().unwrap();
+        assert_eq!(f.kind, PathKind::Home);
+        assert!((f.path.last() - q0).amax() < 1e-12);
+        // Given up (say, blocked ahead): started again after HOME_RETRY, HOME_STARTS times.
+        planner.following = None;
+        assert!(planner.reconfigure(&q1, &home, 5.2, &mut check).is_none());
+        for k in 1..HOME_STARTS {
+            planner.following = None;
+            let t = 5.0 + k as f64 * HOME_RETRY;
+            assert!(planner.reconfigure(&q1, &home, t, &mut check).is_some());
+        }
+        planner.following = None;
+        assert!(planner.reconfigure(&q1, &home, 60.0, &mut check).is_none());
+    }
+
+    #[test]
+    fn no_way_home_is_started_first_that_would_end_after_the_deadline() {
+        let (mut planner, [q0, _, q1]) = planner_after_an_l();
+        let chain = Chain::mycobot280();
+        let home = chain.fk(&q0).ee_position();
+        let mut no_self = |_: &Fk| f64::INFINITY;
+        let mut check = BodyCheck {
+            cloud: &[],
+            clearance: 0.045,
+            ground_clearance: -1.0,
+            self_clearance: 0.0,
+            self_distance: &mut no_self,
+        };
+        let mut free = planner.clone();
+        assert!(free.reconfigure(&q1, &home, 5.0, &mut check).is_some());
+        let duration = free.following.as_ref().unwrap().path.duration();
+        planner.set_deadline(5.0 + duration - 0.01);
+        assert!(planner.reconfigure(&q1, &home, 5.0, &mut check).is_none());
+        assert!(planner.following.is_none());
+        // With time enough it starts.
+        planner.set_deadline(5.5 + duration);
+        assert!(planner.reconfigure(&q1, &home, 5.5, &mut check).is_some());
+    }
+
+    #[test]
+    fn the_way_home_comes_first_also_while_moving_and_is_retried_when_blocked() {
+        let (mut planner, [q0, qa, q1]) = planner_after_an_l();
+        let chain = Chain::mycobot280();
+        let home = chain.fk(&q0).ee_position();
+        let mut no_self = |_: &Fk| f64::INFINITY;
+        let mut moving = planner.clone();
+        moving.record_joints(&q1, &JointVector::repeat(1.0));
+        let mut check = BodyCheck {
+            cloud: &[],
+            clearance: 0.045,
+            ground_clearance: -1.0,
+            self_clearance: 0.0,
+            self_distance: &mut no_self,
+        };
+        assert!(
+            moving
+                .reconfigure(&q1, &home, 5.0, &mut check)
+                .unwrap()
+                .reconfiguration
+        );
+        // Something on the way out's corner: not started; tried again HOME_RETRY later.
+        let cloud = [chain.fk(&qa).ee_position()];
+        check.cloud = &cloud;
+        assert!(planner.reconfigure(&q1, &home, 5.0, &mut check).is_none());
+        check.cloud = &[];
+        assert!(planner.reconfigure(&q1, &home, 5.2, &mut check).is_none());
+        let plan = planner
+            .reconfigure(&q1, &home, 5.0 + HOME_RETRY, &mut check)
+            .unwrap();
+        assert!(plan.reconfiguration);
     }
 
     #[test]
@@ -756,14 +937,14 @@ mod tests {
             self_clearance: 0.0,
             self_distance: &mut no_self,
         };
-        assert!(!planner.start_homeward(&q1, &goal, 5.0, &mut check));
+        assert!(!planner.start_homeward(&q1, &goal, 5.0, &mut check, true));
         // Not towards another goal, and not while a joint moves.
         check.cloud = &[];
         let elsewhere = goal + Vector3::new(0.1, 0.0, 0.0);
-        assert!(!planner.start_homeward(&q1, &elsewhere, 5.0, &mut check));
+        assert!(!planner.start_homeward(&q1, &elsewhere, 5.0, &mut check, true));
         let moved = q1 + JointVector::repeat(0.01);
         planner.record_joints(&moved, &JointVector::repeat(1.0));
-        assert!(!planner.start_homeward(&moved, &goal, 5.0, &mut check));
+        assert!(!planner.start_homeward(&moved, &goal, 5.0, &mut check, true));
     }
 
     fn limits() -> ([f64; 6], [f64; 6]) {

@@ -178,14 +178,15 @@ impl<'a> Loop<'a> {
                 scenario.prior_margin,
             )?);
         }
-        let planning = Planning::new(&chain, ws, config)?;
+        let time_limit = config.time_limit.unwrap_or(scenario.time_limit);
+        let mut planning = Planning::new(&chain, ws, config)?;
+        planning.planner.set_deadline(time_limit);
         let control = Control::new(&chain, config)?;
         let judge = Judge::new(&chain, config)?;
         let goals = match scenario.task {
             Task::ReachAndReturn => vec![scenario.target, scenario.p_init],
             Task::Reach => vec![scenario.target],
         };
-        let time_limit = config.time_limit.unwrap_or(scenario.time_limit);
         let n_max = (time_limit / config.mpc.ts).ceil() as usize;
         let fk = chain.fk(&q0);
         Ok(Loop {
