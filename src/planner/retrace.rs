@@ -411,7 +411,8 @@ const LAG: f64 = 0.02;
 /// off): the path is given up and planned anew [rad].
 const OFF_PATH: f64 = 0.05;
 
-/// The way home starts only once no joint moves faster than this: it starts at rest [rad/s].
+/// The search's fallback starts the way home only once no joint moves faster than this (at
+/// rest; [`Planner::home_first`] does not wait) [rad/s].
 const START_SPEED: f64 = 0.2;
 
 /// Least time between two tries of [`Planner::home_first`] towards one goal [s].
