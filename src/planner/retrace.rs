@@ -809,13 +809,7 @@ mod tests {
             assert!(c.iter().all(|&d| d > 0.047), "{c:?} at {i}");
         }
         let mut no_self = |_: &Fk| f64::INFINITY;
-        let mut check = BodyCheck {
-            cloud: &cloud,
-            clearance: 0.045,
-            ground_clearance: -1.0,
-            self_clearance: 0.0,
-            self_distance: &mut no_self,
-        };
+        let mut check = cloud_check(&cloud, &mut no_self);
         assert!(planner.start_homeward(&q1, &goal, 5.0, &mut check, true));
         let plan = planner.follow(&q1, &goal, 5.0, &mut check).unwrap();
         assert!(plan.reconfiguration);
@@ -836,13 +830,7 @@ mod tests {
         let chain = Chain::mycobot280();
         let home = chain.fk(&q0).ee_position();
         let mut no_self = |_: &Fk| f64::INFINITY;
-        let mut check = BodyCheck {
-            cloud: &[],
-            clearance: 0.045,
-            ground_clearance: -1.0,
-            self_clearance: 0.0,
-            self_distance: &mut no_self,
-        };
+        let mut check = cloud_check(&[], &mut no_self);
         // Towards another goal, nothing before the stall clock runs out: local planning.
         let elsewhere = home + Vector3::new(0.1, 0.0, 0.0);
         assert!(planner
@@ -872,13 +860,7 @@ mod tests {
         let chain = Chain::mycobot280();
         let home = chain.fk(&q0).ee_position();
         let mut no_self = |_: &Fk| f64::INFINITY;
-        let mut check = BodyCheck {
-            cloud: &[],
-            clearance: 0.045,
-            ground_clearance: -1.0,
-            self_clearance: 0.0,
-            self_distance: &mut no_self,
-        };
+        let mut check = cloud_check(&[], &mut no_self);
         let mut free = planner.clone();
         assert!(free.reconfigure(&q1, &home, 5.0, &mut check).is_some());
         let duration = free.following.as_ref().unwrap().path.duration();
@@ -898,13 +880,7 @@ mod tests {
         let mut no_self = |_: &Fk| f64::INFINITY;
         let mut moving = planner.clone();
         moving.record_joints(&q1, &JointVector::repeat(1.0));
-        let mut check = BodyCheck {
-            cloud: &[],
-            clearance: 0.045,
-            ground_clearance: -1.0,
-            self_clearance: 0.0,
-            self_distance: &mut no_self,
-        };
+        let mut check = cloud_check(&[], &mut no_self);
         assert!(
             moving
                 .reconfigure(&q1, &home, 5.0, &mut check)
@@ -931,13 +907,7 @@ mod tests {
         // Something moved onto the corner of the way out.
         let cloud = [chain.fk(&qa).ee_position()];
         let mut no_self = |_: &Fk| f64::INFINITY;
-        let mut check = BodyCheck {
-            cloud: &cloud,
-            clearance: 0.045,
-            ground_clearance: -1.0,
-            self_clearance: 0.0,
-            self_distance: &mut no_self,
-        };
+        let mut check = cloud_check(&cloud, &mut no_self);
         assert!(!planner.start_homeward(&q1, &goal, 5.0, &mut check, true));
         // Not towards another goal, and not while a joint moves.
         check.cloud = &[];
@@ -946,6 +916,20 @@ mod tests {
         let moved = q1 + JointVector::repeat(0.01);
         planner.record_joints(&moved, &JointVector::repeat(1.0));
         assert!(!planner.start_homeward(&moved, &goal, 5.0, &mut check, true));
+    }
+
+    /// A check against `cloud` only: 4.5 cm from the link segments, no ground, no self.
+    fn cloud_check<'a>(
+        cloud: &'a [Vector3<f64>],
+        no_self: &'a mut dyn FnMut(&Fk) -> f64,
+    ) -> BodyCheck<'a> {
+        BodyCheck {
+            cloud,
+            clearance: 0.045,
+            ground_clearance: -1.0,
+            self_clearance: 0.0,
+            self_distance: no_self,
+        }
     }
 
     fn limits() -> ([f64; 6], [f64; 6]) {
