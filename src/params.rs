@@ -804,16 +804,15 @@ pub struct MpcParams {
     /// limits can give by each predicted step (`VelocityDamper::escape_limited`); 0 = eq. 3.15
     /// as printed, which can leave the QP infeasible at rest.
     pub escape_share: f64,
-    /// After a relaxation (`relax_dampers`), halve the share of it this many times while the
-    /// QP stays feasible (0 = the full relaxation to braking).
-    pub relax_bisections: u32,
     /// Weight of the joint-space velocity residual when the reference is a joint motion
     /// ([`crate::control::IkMpc::set_joint_reference`]; the planner's reconfigurations).
     pub joint_w: f64,
     /// Error gain of the joint-space reference (< 2/T_s).
     pub joint_k: f64,
-    /// When the QP is infeasible, relax each obstacle/self damper the braking sequence violates
-    /// to the braking sequence's value and solve once more before falling back to braking.
+    /// Solve the QP in its elastic form where the braking sequence violates an obstacle or self
+    /// damper: each such row raised by the least share of its violation that makes the QP
+    /// feasible (an exact penalty), rounded up to sixteenths in a second solve, instead of
+    /// falling back to braking.
     pub relax_dampers: bool,
     /// With it, also relax the position-limit and viability rows the braking sequence violates.
     /// A state the plant left just outside them (a servo overshoot of 2e-5 rad past q_max)
@@ -850,7 +849,6 @@ impl Default for MpcParams {
             self_brake_share: 0.0,
             self_brake_range: 0.035,
             escape_share: 0.5,
-            relax_bisections: 0,
             joint_w: 1e14,
             joint_k: 10.0,
             relax_dampers: false,

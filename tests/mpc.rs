@@ -1196,3 +1196,94 @@ fn a_body_between_a_mover_and_unknown_space_yields_into_the_unknown() {
         "came {nearest} m near an observed point (began 12.5 mm away)"
     );
 }
+
+/// The relaxation is one elastic QP, the same for both backends: three observed points 1.25 cm
+/// from the flange (inside d_s), below it and on two sides, ask for more escape at once than
+/// the acceleration limits give, so the first step relaxes. The active set and
+/// clarabel (on the stage form with the share as one more variable) find the same share and the
+/// same inputs. The share is the least feasible one rounded up to sixteenths: the plain rows
+/// admit a solution at it and none a sixteenth below.
+#[test]
+fn both_backends_solve_the_same_elastic_qp() {
+    let chain = Chain::mycobot280();
+    let q0 = JointVector::from_column_slice(&ikbench::Q_INIT);
+    let fk = chain.fk(&q0);
+    let mut obs = ObstaclePoints::new();
+    for d in [
+        Vector3::new(0.0, 0.0, -0.0125),
+        Vector3::new(0.0125, 0.0, 0.0),
+        Vector3::new(0.0, 0.0125, 0.0),
+    ] {
+        obs.push(6, fk.frame_origin(6) + d).unwrap();
+    }
+    let x = vec![fk.ee_pose(); 5];
+    let xd = vec![Vector6::zeros(); 5];
+    let inp = MpcInput {
+        q: q0,
+        qd: JointVector::zeros(),
+        qdd_prev: JointVector::zeros(),
+        x_d: &x,
+        xd_d: &xd,
+        obstacles: &obs,
+        d_i: 0.05,
+        d_s: 0.04,
+    };
+    let params = twin::sim::RunConfig::default().mpc;
+    let mut solved = Vec::new();
+    for solver in [SolverKind::ActiveSet, SolverKind::Clarabel] {
+        let mut mpc = IkMpc::with(
+            chain.clone(),
+            params.clone(),
+            MotionLimits::default(),
+            solver,
+        )
+        .unwrap();
+        let out = mpc.step(&inp).unwrap();
+        assert!(
+            out.diag.relaxed && !out.diag.fallback,
+            "{solver:?}: {:?}",
+            out.diag
+        );
+        assert!(mpc.qp().elastic);
+        solved.push((
+            mpc.relaxation_share(),
+            mpc.solution().to_vec(),
+            mpc.relaxation().to_vec(),
+        ));
+    }
+    let (share, u, _) = &solved[0];
+    assert!(*share > 0.0 && *share < 1.0, "share {share}");
+    assert_eq!(
+        (share * 16.0).fract(),
+        0.0,
+        "share {share} is not in sixteenths"
+    );
+    assert!(
+        (share - solved[1].0).abs() < 1e-9,
+        "{share} against {}",
+        solved[1].0
+    );
+    let du = u
+        .iter()
+        .zip(&solved[1].1)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(du < 1e-4, "the inputs differ by {du} rad/s²");
+    // The plain rows (a fresh build of the same step) at the share and a sixteenth below.
+    let mut fresh = IkMpc::new(chain.clone(), params).unwrap();
+    fresh.build(&inp).unwrap();
+    let plain_qp = fresh.qp();
+    assert!(!plain_qp.elastic);
+    let d = &solved[0].2;
+    assert_eq!(d.len(), plain_qp.rows());
+    let plain = |at: f64| {
+        let b: Vec<f64> = plain_qp.b.iter().zip(d).map(|(b, d)| b + at * d).collect();
+        let mut x0 = vec![0.0; plain_qp.n];
+        let (h, c, a) = (&plain_qp.h, &plain_qp.c, &plain_qp.a);
+        ActiveSet::new()
+            .solve_dense(h, c, a, &b, &plain_qp.lb, &plain_qp.ub, &mut x0)
+            .status
+    };
+    assert_eq!(plain(*share), QpStatus::Solved);
+    assert_eq!(plain(share - 1.0 / 16.0), QpStatus::Infeasible);
+}

@@ -1,11 +1,12 @@
 //! The dense Goldfarb–Idnani solver against a second method (enumeration of active sets) on small
-//! random QPs, its failure modes, and the Cholesky it rests on.
+//! random QPs, its failure modes, the Cholesky it rests on, and the elastic form of a QP (the
+//! relaxation in one solve) against bisection on the share.
 
 mod common;
 
 use rand::Rng;
 use twin::control::qp::active_set::cholesky_lower;
-use twin::control::qp::{ActiveSet, QpStatus};
+use twin::control::qp::{ActiveSet, MpcQp, QpSolver, QpStatus, RowTag};
 
 /// Solves min ½xᵀHx + cᵀx s.t. rows `act` of A x = b by the KKT system (Gaussian elimination);
 /// returns x and the multipliers.
@@ -85,6 +86,19 @@ fn brute_force(h: &[f64], c: &[f64], a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f6
     best.map(|(_, x)| x)
 }
 
+/// H = GᵀG + 0.1 I, G with entries uniform in [−1, 1] (n × n, row-major).
+fn random_spd(rng: &mut impl Rng, n: usize) -> Vec<f64> {
+    let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut h = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            h[i * n + j] = (0..n).map(|k| g[k * n + i] * g[k * n + j]).sum::<f64>()
+                + if i == j { 0.1 } else { 0.0 };
+        }
+    }
+    h
+}
+
 #[test]
 fn goldfarb_idnani_matches_active_set_enumeration() {
     let mut rng = common::rng(7);
@@ -94,15 +108,7 @@ fn goldfarb_idnani_matches_active_set_enumeration() {
     for _ in 0..400 {
         let n = rng.random_range(2..=4);
         let m = rng.random_range(1..=6);
-        // H = GᵀG + 0.1 I
-        let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let mut h = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..n {
-                h[i * n + j] = (0..n).map(|k| g[k * n + i] * g[k * n + j]).sum::<f64>()
-                    + if i == j { 0.1 } else { 0.0 };
-            }
-        }
+        let h = random_spd(&mut rng, n);
         let c: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
         let x_feas: Vec<f64> = (0..n).map(|_| rng.random_range(-0.5..0.5)).collect();
         let a: Vec<Vec<f64>> = (0..m)
@@ -232,4 +238,121 @@ fn degenerate_rows_are_handled() {
             );
         }
     }
+}
+
+/// A random QP in n ≤ 4 variables with bounds ±2, and a "braking" point x_b inside the bounds:
+/// its relaxation column dᵢ = max(0, aᵢ·x_b − bᵢ), so that λ = 1 makes x_b feasible.
+fn random_relaxable_qp(rng: &mut impl Rng) -> (MpcQp, Vec<f64>) {
+    let n = rng.random_range(2..=4);
+    let m = rng.random_range(2..=6);
+    let h = random_spd(rng, n);
+    let a: Vec<f64> = (0..m * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let b: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..0.5)).collect();
+    let xb: Vec<f64> = (0..n).map(|_| rng.random_range(-1.5..1.5)).collect();
+    let d: Vec<f64> = (0..m)
+        .map(|i| {
+            let ax: f64 = (0..n).map(|k| a[i * n + k] * xb[k]).sum();
+            (ax - b[i]).max(0.0)
+        })
+        .collect();
+    let qp = MpcQp {
+        n,
+        h,
+        c: (0..n).map(|_| rng.random_range(-2.0..2.0)).collect(),
+        a,
+        b,
+        tags: (0..m).map(|i| RowTag(i as u32 + 1)).collect(),
+        lb: vec![-2.0; n],
+        ub: vec![2.0; n],
+        ..MpcQp::default()
+    };
+    (qp, d)
+}
+
+/// The plain QP with every row raised by `share` of its relaxation: (status, x).
+fn plain_at(qp: &MpcQp, d: &[f64], share: f64) -> (QpStatus, Vec<f64>) {
+    let b: Vec<f64> = qp.b.iter().zip(d).map(|(b, d)| b + share * d).collect();
+    let mut x = vec![0.0; qp.n];
+    let st = ActiveSet::new().solve_dense(&qp.h, &qp.c, &qp.a, &b, &qp.lb, &qp.ub, &mut x);
+    (st.status, x)
+}
+
+/// The elastic QP (`MpcQp::make_elastic`, the controller's penalty 1e6) in one solve: λ = 0 and
+/// the plain solution where the plain QP is feasible; otherwise λ is the least feasible share
+/// (50 bisections of the plain QP find it) and x the plain QP's solution at that share.
+#[test]
+fn the_elastic_qp_takes_the_least_share_that_makes_it_feasible() {
+    let mut rng = common::rng(11);
+    let (mut feasible, mut relaxed) = (0, 0);
+    for _ in 0..400 {
+        let (plain, d) = random_relaxable_qp(&mut rng);
+        let n0 = plain.n;
+        let mut qp = plain.clone();
+        qp.make_elastic(&d, 1e6);
+        assert_eq!(qp.n, n0 + 1);
+        let mut x = vec![0.0; qp.n];
+        let st = ActiveSet::new().solve(&qp, &mut x);
+        assert_eq!(st.status, QpStatus::Solved, "elastic QPs are feasible");
+        assert!(qp.max_violation(&x) < 1e-9);
+        let share = qp.share(&x);
+        let (status0, x0) = plain_at(&plain, &d, 0.0);
+        if status0 == QpStatus::Solved {
+            feasible += 1;
+            assert!(share < 1e-9, "relaxed a feasible QP by {share}");
+            for (p, q) in x.iter().zip(&x0) {
+                assert!((p - q).abs() < 1e-8, "{x:?} against the plain {x0:?}");
+            }
+            continue;
+        }
+        relaxed += 1;
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if plain_at(&plain, &d, mid).0 == QpStatus::Solved {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        assert!(
+            (share - hi).abs() < 1e-6,
+            "share {share} against the least feasible {hi}"
+        );
+        // At λ itself the rows may leave a single point, which round-off can lose.
+        let (st_at, x_at) = plain_at(&plain, &d, share + 1e-9);
+        assert_eq!(st_at, QpStatus::Solved);
+        for (p, q) in x.iter().zip(&x_at) {
+            assert!(
+                (p - q).abs() < 1e-5,
+                "{x:?} against {x_at:?} at λ = {share}"
+            );
+        }
+    }
+    assert!(
+        feasible > 50 && relaxed > 50,
+        "{feasible} feasible, {relaxed} relaxed"
+    );
+}
+
+/// A QP made elastic twice keeps one share variable and takes the second relaxation column.
+#[test]
+fn making_a_qp_elastic_again_rewrites_its_column() {
+    let mut rng = common::rng(12);
+    let (mut qp, d) = random_relaxable_qp(&mut rng);
+    let (n0, m) = (qp.n, qp.rows());
+    let h0 = qp.h.clone();
+    qp.make_elastic(&d, 1e6);
+    let zeros = vec![0.0; m];
+    qp.make_elastic(&zeros, 1e6);
+    assert_eq!(qp.n, n0 + 1);
+    for i in 0..m {
+        assert_eq!(qp.row(i)[n0], 0.0);
+    }
+    for r in 0..n0 {
+        assert_eq!(
+            &qp.h[r * (n0 + 1)..r * (n0 + 1) + n0],
+            &h0[r * n0..(r + 1) * n0]
+        );
+    }
+    assert_eq!((qp.lb[n0], qp.ub[n0]), (0.0, 1.0));
 }

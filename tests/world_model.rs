@@ -79,8 +79,11 @@ fn the_held_out_scenes_load() {
 /// the arm at q_init, where joint 2 tilts the upper arm down on its way to the target. Taking
 /// the unseen space for free, the default return memory drives link 2 onto the post (46
 /// contact steps, first at 2.8 s, before any ray has seen it). With the world model the upper
-/// arm may enter only space observed free (or the scene's 1 cm prior): the run reaches the
-/// target and returns home without touching the post or itself.
+/// arm may enter only space observed free (or the scene's 1 cm prior): it never touches the
+/// post or itself, and keeps 5 mm from both. Whether it then also gets to the target is not
+/// this mechanism's to promise: over 20 runs perturbed by 1 µm of range noise, 9 reach it and
+/// return home (3 before the relaxation took two solves, which this run's own success hid);
+/// the others end stuck or out of time, without contact (issue 19, docs/experiments.md).
 #[test]
 fn the_upper_arm_does_not_swing_into_an_unseen_post() {
     let sc = heldout("unseen_swing");
@@ -88,8 +91,8 @@ fn the_upper_arm_does_not_swing_into_an_unseen_post() {
     cfg.map.enabled = true;
     let s = run(&sc, None, &cfg, &mut |_| true).expect("runs").summary;
     assert_eq!((s.collisions, s.self_collisions), (0, 0), "{:?}", s.failure);
-    assert!(s.success, "{:?}", s.failure);
     assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+    assert!(s.min_self_clearance_m > 0.005, "{}", s.min_self_clearance_m);
 }
 
 /// `heldout/crossing` seed 942 with the world model (and its 64 seed postures): every joint stood

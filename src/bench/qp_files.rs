@@ -153,7 +153,8 @@ pub fn load_qp(path: &Path) -> Result<(QpRecord, MpcQp)> {
         && r.a.iter().all(|row| row.len() == n)
         && r.lb.len() == n
         && r.ub.len() == n
-        && (r.row_tag.is_empty() || r.row_tag.len() == m);
+        && (r.row_tag.is_empty() || r.row_tag.len() == m)
+        && (!r.elastic || n >= 2);
     if !shapes_ok {
         return Err(bad(
             "H, c, A, b, lb, ub, row_tag do not match n and m".into()
@@ -186,6 +187,12 @@ pub fn load_qp(path: &Path) -> Result<(QpRecord, MpcQp)> {
         },
         lb: r.lb.clone(),
         ub: r.ub.clone(),
+        elastic: r.elastic,
+        relax: if r.elastic {
+            r.a.iter().map(|row| -row[n - 1]).collect()
+        } else {
+            Vec::new()
+        },
         ..MpcQp::default()
     };
     Ok((r, qp))

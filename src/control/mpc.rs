@@ -327,11 +327,15 @@ pub struct IkMpc {
     /// Joint-space reference (q_d, q̇_d) over the horizon for the next step, empty for the pose
     /// reference (see [`IkMpc::set_joint_reference`]).
     joint_ref: Vec<(JointVector, JointVector)>,
-    /// Rows the last relaxation raised and by how much, the share of it applied now, and the
-    /// best solution of the relaxation's bisection.
-    relaxed_rows: Vec<(usize, f64)>,
-    relax_level: f64,
-    u_best: Vec<f64>,
+    /// Per row, how far the braking sequence exceeds its bound (0 where it does not, or where
+    /// the row may not be relaxed): the elastic QP's relaxation column.
+    relax_buf: Vec<f64>,
+    /// The elastic share λ of the last step (0: no relaxation; 1 with a fallback).
+    share: f64,
+    /// The elastic QP's own solution and right-hand sides while the share is rounded up
+    /// ([`IkMpc::round_share_up`]).
+    u_elastic: Vec<f64>,
+    b_elastic: Vec<f64>,
     /// The thesis' self-collision pairs of joint-frame origins as body-fixed points.
     origin_pairs: [SelfWitness; SELF_COLLISION_PAIRS.len()],
     params: MpcParams,
@@ -414,7 +418,8 @@ impl IkMpc {
             * (N_JOINTS * (4 + 2 * params.viability_pieces)
                 + N_JOINTS * MAX_OBSTACLE_POINTS
                 + SELF_COLLISION_PAIRS.len());
-        boxed.reserve(n, max_rows);
+        // One variable more for an elastic QP's share.
+        boxed.reserve(n + 1, max_rows);
         let mut qp = MpcQp {
             horizon: m,
             ts: params.ts,
@@ -427,9 +432,10 @@ impl IkMpc {
             chain,
             self_witnesses: Vec::with_capacity(64),
             joint_ref: Vec::with_capacity(16),
-            relaxed_rows: Vec::with_capacity(1024),
-            relax_level: 1.0,
-            u_best: Vec::with_capacity(6 * params.horizon),
+            relax_buf: Vec::with_capacity(max_rows),
+            share: 0.0,
+            u_elastic: Vec::with_capacity(n + 1),
+            b_elastic: Vec::with_capacity(max_rows),
             origin_pairs,
             qmin: JointVector::from_column_slice(&lo),
             qmax: JointVector::from_column_slice(&hi),
@@ -443,7 +449,7 @@ impl IkMpc {
             v_hat: vec![JointVector::zeros(); m + 1],
             u_prev_sol: vec![0.0; n],
             u_lin: vec![0.0; n],
-            u_sol: vec![0.0; n],
+            u_sol: Vec::with_capacity(n + 1),
             have_prev: false,
             pred_q: vec![JointVector::zeros(); m],
             pred_v: vec![JointVector::zeros(); m],
@@ -505,6 +511,17 @@ impl IkMpc {
     /// The last solution U (6M).
     pub fn solution(&self) -> &[f64] {
         &self.u_prev_sol
+    }
+    /// Per row of the last step's QP, how far the braking sequence exceeded its bound where
+    /// the row may be relaxed (0 elsewhere): the elastic QP's relaxation column. Empty when
+    /// braking met every row.
+    pub fn relaxation(&self) -> &[f64] {
+        &self.relax_buf
+    }
+    /// The elastic share λ of the last step's relaxation ([`MpcQp::make_elastic`]): 0 when the
+    /// QP held unrelaxed, 1 when the step fell back to braking from an elastic QP.
+    pub fn relaxation_share(&self) -> f64 {
+        self.share
     }
     /// Position limits (lower, upper).
     pub fn position_limits(&self) -> (JointVector, JointVector) {
@@ -645,6 +662,8 @@ impl IkMpc {
         qp.q0 = inp.q;
         qp.v0 = inp.qd;
         qp.u_prev = inp.qdd_prev;
+        qp.elastic = false;
+        qp.relax.clear();
         qp.stage_p.clear();
         qp.stage_g.clear();
         let w = Vector6::from_column_slice(&p.w);
@@ -998,10 +1017,11 @@ impl IkMpc {
             && self.qp.max_violation(&self.u_sol) <= ACCEPT_TOL
     }
 
-    /// Raises the right-hand side of every damper row (and, with `relax_limits`, every position
-    /// and viability row) that the braking sequence violates to the braking sequence's value;
-    /// returns whether any row changed.
-    fn relax_dampers(&mut self, inp: &MpcInput) -> bool {
+    /// How far the braking sequence exceeds each damper row (and, with `relax_limits`, each
+    /// position and viability row), into `relax_buf`: the relaxation column of the elastic QP,
+    /// with which λ = 1 makes braking feasible. Returns whether any row is exceeded (otherwise
+    /// braking is feasible and so is the QP as it stands).
+    fn braking_excess(&mut self, inp: &MpcInput) -> bool {
         let m = self.params.horizon;
         let ts = self.params.ts;
         let mut v = inp.qd;
@@ -1010,8 +1030,9 @@ impl IkMpc {
             self.row_buf[6 * j..6 * j + 6].copy_from_slice(u.as_slice());
             v += u * ts;
         }
-        let mut changed = false;
-        self.relaxed_rows.clear();
+        let n = 6 * m;
+        self.relax_buf.clear();
+        let mut any = false;
         for i in 0..self.qp.rows() {
             let kind = self.qp.tags[i].kind();
             let damper = kind == RowKind::Obstacle as u8 || kind == RowKind::SelfCollision as u8;
@@ -1023,43 +1044,31 @@ impl IkMpc {
             ]
             .iter()
             .any(|&r| kind == r as u8);
-            if !(damper || (limit && self.params.relax_limits)) {
-                continue;
-            }
-            let ax: f64 = self
-                .qp
-                .row(i)
-                .iter()
-                .zip(&self.row_buf)
-                .map(|(a, x)| a * x)
-                .sum();
-            let need = ax + 1e-9 * (1.0 + ax.abs());
-            if need > self.qp.b[i] {
-                let d = need - self.qp.b[i];
-                self.qp.b[i] += d;
-                if let Some(r) = self.qp.stage_rows.get_mut(i) {
-                    r.rhs += d;
+            let mut d = 0.0;
+            if damper || (limit && self.params.relax_limits) {
+                let row = &self.qp.row(i)[..n];
+                let ax: f64 = row.iter().zip(&self.row_buf).map(|(a, x)| a * x).sum();
+                let need = ax + 1e-9 * (1.0 + ax.abs());
+                if need > self.qp.b[i] {
+                    d = need - self.qp.b[i];
+                    any = true;
                 }
-                self.relaxed_rows.push((i, d));
-                changed = true;
             }
+            self.relax_buf.push(d);
         }
-        changed
+        any
     }
 
     /// When some link has a point seen moving in, raises every row of the boundary of unknown
     /// space (points pushed with their own bounds) by [`UNKNOWN_LIFT`] (so that they cannot
-    /// bind), recording them as a
-    /// relaxation at level 1 (`set_relaxation(0.0)` restores them); returns whether any row
-    /// was raised.
+    /// bind); returns whether any row was raised.
     fn lift_unknown_rows(&mut self, inp: &MpcInput) -> bool {
         let obs = &inp.obstacles;
         let moving = (1..=N_JOINTS).any(|l| obs.speeds(l).iter().any(|&v| v > 0.0));
-        self.relaxed_rows.clear();
-        self.relax_level = 1.0;
         if !moving {
             return false;
         }
+        let mut lifted = false;
         for i in 0..self.qp.rows() {
             let tag = self.qp.tags[i];
             if tag.kind() != RowKind::Obstacle as u8 {
@@ -1071,23 +1080,58 @@ impl IkMpc {
                 if let Some(r) = self.qp.stage_rows.get_mut(i) {
                     r.rhs += UNKNOWN_LIFT;
                 }
-                self.relaxed_rows.push((i, UNKNOWN_LIFT));
+                lifted = true;
             }
         }
-        !self.relaxed_rows.is_empty()
+        lifted
     }
 
-    /// Moves every relaxed row to its original bound plus `lambda` of its relaxation.
-    fn set_relaxation(&mut self, lambda: f64) {
-        for &(i, d) in &self.relaxed_rows {
-            let now = self.qp.b[i];
-            let delta = d * (lambda - self.relax_level);
-            self.qp.b[i] = now + delta;
+    /// Solves the QP as it stands, elastic when `relaxing`; returns the stats and whether the
+    /// solution is accepted with no relaxation (λ at most [`SHARE_TOL`]).
+    fn solve_elastic(&mut self, relaxing: bool) -> (super::qp::QpStats, bool) {
+        if relaxing {
+            self.qp.make_elastic(&self.relax_buf, RELAX_WEIGHT);
+        }
+        self.u_sol.clear();
+        self.u_sol.resize(self.qp.n, 0.0);
+        let stats = self.solver.solve(&self.qp, &mut self.u_sol);
+        let held = self.accepts(&stats) && self.qp.share(&self.u_sol) <= SHARE_TOL;
+        (stats, held)
+    }
+
+    /// Rounds the least share λ* of an accepted elastic solution up to the next multiple of
+    /// 1/[`SHARE_STEPS`] and solves again with λ held there. At exactly λ* the rows leave a
+    /// single feasible point, a compromise the tracking cost has no say in (a boxed-in flange
+    /// was driven at an obstacle beside it); one step of relaxation more lets the cost choose.
+    /// The sixteenths are those of the four bisections of the relaxation the elastic QP
+    /// replaced, which measured better than λ* on the held-out list (docs/experiments.md). When
+    /// the second solve fails, the elastic solution stays.
+    fn round_share_up(&mut self, stats: super::qp::QpStats) -> super::qp::QpStats {
+        let n = self.qp.n;
+        let least = self.qp.share(&self.u_sol);
+        let share = ((least * SHARE_STEPS - 1e-9).ceil() / SHARE_STEPS).clamp(least, 1.0);
+        self.u_elastic.clear();
+        self.u_elastic.extend_from_slice(&self.u_sol);
+        self.b_elastic.clear();
+        self.b_elastic.extend_from_slice(&self.qp.b);
+        self.qp.fix_share(share);
+        let again = self.solver.resolve(&self.qp, &mut self.u_sol);
+        if self.accepts(&again) {
+            return again;
+        }
+        // Back to the elastic QP and its solution.
+        for (i, b) in self.b_elastic.iter().enumerate() {
+            let lift = *b - self.qp.b[i];
+            self.qp.b[i] = *b;
             if let Some(r) = self.qp.stage_rows.get_mut(i) {
-                r.rhs += delta;
+                r.rhs += lift;
             }
         }
-        self.relax_level = lambda;
+        self.qp.lb[n - 1] = 0.0;
+        self.qp.make_elastic(&self.relax_buf, RELAX_WEIGHT);
+        self.u_sol.copy_from_slice(&self.u_elastic);
+        self.solver.reset();
+        stats
     }
 
     /// One MPC step (Algorithm 3.7 lines 4–6): build the QP, solve it, return q̈(k) and the
@@ -1097,59 +1141,45 @@ impl IkMpc {
         let t0 = Instant::now();
         let mut diag = self.build(inp)?;
         let t1 = Instant::now();
-        let mut stats = self.solver.solve(&self.qp, &mut self.u_sol);
-        if self.params.relax_dampers && !self.accepts(&stats) && self.lift_unknown_rows(inp) {
+        // Where braking itself exceeds some damper, the QP may be infeasible (a scan revealed an
+        // obstacle nearer than expected, or the distance quantisation jumped): it is solved in
+        // its elastic form, each such row raised by the share λ of what braking needs, λ as
+        // small as feasibility allows (the thesis' "constraint violated for an instant"). One
+        // solve: λ = 0 and the plain solution whenever the plain QP is feasible. (It replaced a
+        // failed solve, a relaxed one and four bisections of λ: docs/experiments.md.)
+        let relaxing = self.params.relax_dampers && self.braking_excess(inp);
+        let (mut stats, mut held) = self.solve_elastic(relaxing);
+        if relaxing && !held && self.lift_unknown_rows(inp) {
             // Seen danger outranks unseen space: squeezed between a point seen moving in and
-            // the boundary of unknown space, braking (the relaxation below) would hold the
-            // link still in the mover's way (`heldout/crossing` seed 0 with the map: frozen
-            // from 22.5 s, hit at 23.3 s). Lift the boundary's rows alone and solve again;
-            // every row of an observed obstacle, moving or not, keeps its bound.
+            // the boundary of unknown space, braking (the relaxation) would hold the link
+            // still in the mover's way (`heldout/crossing` seed 0 with the map: frozen from
+            // 22.5 s, hit at 23.3 s). Lift the boundary's rows alone and solve again; every
+            // row of an observed obstacle, moving or not, keeps its bound. If that still
+            // needs relaxing, the boundary stays lifted under it: restored, it held the arm
+            // still while the mover came on (fresh `heldout/crossing` 900..1000: the forearm
+            // hit in 3 of 4 runs with contact).
+            self.braking_excess(inp);
             self.solver.reset();
-            stats = self.solver.solve(&self.qp, &mut self.u_sol);
-            // Still infeasible: the boundary stays lifted under the relaxation to braking
-            // below. Restored, it held the arm still while the mover came on (fresh
-            // `heldout/crossing` 900..1000: the forearm hit in 3 of 4 runs with contact).
-            if self.accepts(&stats) {
+            (stats, held) = self.solve_elastic(true);
+            if held {
                 diag.yielded_unknown = true;
                 self.counters.yielded_unknown += 1;
             }
         }
-        if self.params.relax_dampers && !self.accepts(&stats) && self.relax_dampers(inp) {
-            // The obstacle and self-collision dampers could not all be met (a scan revealed an
-            // obstacle nearer than expected, or the distance quantisation jumped): relax each
-            // violated damper to what braking achieves, so the QP is feasible by construction,
-            // and solve again. This is the thesis' "constraint violated for an instant".
-            self.solver.reset();
-            self.relax_level = 1.0;
-            stats = self.solver.solve(&self.qp, &mut self.u_sol);
+        if relaxing && !held && self.accepts(&stats) {
+            stats = self.round_share_up(stats);
+        }
+        let ok = self.accepts(&stats);
+        self.share = if ok {
+            self.qp.share(&self.u_sol)
+        } else if self.qp.elastic {
+            1.0
+        } else {
+            0.0
+        };
+        if ok && !held {
             diag.relaxed = true;
             self.counters.relaxed += 1;
-            // Relax no more than needed: bisect on the share λ of every row's relaxation
-            // (`mpc.relax_bisections` halvings), keeping the tightest feasible solution. The
-            // full relaxation lets a link keep approaching as fast as braking would; squeezed
-            // between obstacles, `cluttered` runs sank 1.4 cm below d_s that way.
-            if self.accepts(&stats) && self.params.relax_bisections > 0 {
-                self.u_best.clear();
-                self.u_best.extend_from_slice(&self.u_sol);
-                let best_stats = stats;
-                let (mut lo, mut hi) = (0.0f64, 1.0f64);
-                for _ in 0..self.params.relax_bisections {
-                    let mid = 0.5 * (lo + hi);
-                    self.set_relaxation(mid);
-                    self.solver.reset();
-                    let st = self.solver.solve(&self.qp, &mut self.u_sol);
-                    if self.accepts(&st) {
-                        hi = mid;
-                        self.u_best.clear();
-                        self.u_best.extend_from_slice(&self.u_sol);
-                    } else {
-                        lo = mid;
-                    }
-                }
-                self.set_relaxation(hi);
-                self.u_sol.copy_from_slice(&self.u_best);
-                stats = best_stats;
-            }
         }
         let t2 = Instant::now();
         diag.iterations = stats.iterations;
@@ -1157,13 +1187,12 @@ impl IkMpc {
         diag.active = stats.active;
         let ts = self.params.ts;
         let m = self.params.horizon;
-        let ok = self.accepts(&stats);
         if ok {
             // Clip to the bounds (removes round-off only; the check above bounds the excess).
             for (j, v) in self.u_sol.iter_mut().enumerate() {
                 *v = v.clamp(self.qp.lb[j], self.qp.ub[j]);
             }
-            self.u_prev_sol.copy_from_slice(&self.u_sol);
+            self.u_prev_sol.copy_from_slice(&self.u_sol[..6 * m]);
         } else {
             diag.fallback = true;
             if diag.status == QpStatus::Solved {
@@ -1210,6 +1239,17 @@ impl IkMpc {
 /// (a body enters unseen space no faster than the mover comes) measured worse on
 /// `heldout/crossing` 100..150 with the map: 947 contact steps in 10 runs against 287 in 9.
 const UNKNOWN_LIFT: f64 = 10.0;
+
+/// The exact penalty of the elastic share λ ([`MpcQp::make_elastic`]), in the normalised cost
+/// (largest diagonal of H = 1).
+const RELAX_WEIGHT: f64 = 1e6;
+
+/// An elastic share up to this counts as no relaxation (round-off of λ = 0).
+const SHARE_TOL: f64 = 1e-9;
+
+/// The least elastic share is rounded up to a multiple of 1/`SHARE_STEPS`
+/// ([`IkMpc::round_share_up`]).
+const SHARE_STEPS: f64 = 16.0;
 
 /// A solution is accepted when no row or bound is violated by more than this (row units).
 pub const ACCEPT_TOL: f64 = 1e-7;

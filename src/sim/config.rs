@@ -174,11 +174,10 @@ impl Default for RunConfig {
             mpc: MpcParams {
                 // Link bodies, not joint origins.
                 link_model: LinkModel::Segments,
-                // Violated dampers and limit rows relaxed towards braking (four halvings)
-                // before falling back.
+                // Dampers and limit rows that braking violates relaxed by the least share of
+                // that violation the QP needs (the elastic QP) before falling back.
                 relax_dampers: true,
                 relax_limits: true,
-                relax_bisections: 4,
                 // Self-collision between the bodies' surfaces, with a braking bound at the
                 // horizon's end.
                 self_bodies: true,

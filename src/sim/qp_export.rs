@@ -38,8 +38,14 @@ pub struct QpRecord {
     pub horizon: usize,
     /// Sample time T_s [s].
     pub ts: f64,
-    /// Number of variables n = 6M.
+    /// Number of variables n: 6M, or 6M + 1 when `elastic`.
     pub n: usize,
+    /// Whether the last variable is the elastic share λ ∈ [0, 1] of a relaxation: each row
+    /// braking violates carries −dᵢ in λ's column (dᵢ: the violation), and the cost
+    /// w·(λ + ½λ²) (H's last diagonal and c's last entry) makes λ the least share the rows need.
+    /// Files written before it existed read as false.
+    #[serde(default)]
+    pub elastic: bool,
     /// Number of inequality rows m of A.
     pub m: usize,
     /// The factor every cost term was multiplied by (the normalisation to a largest Hessian
@@ -84,8 +90,7 @@ pub struct QpRecord {
     pub iterations: usize,
     /// Whether the braking fallback was applied.
     pub fallback: bool,
-    /// Whether violated rows were relaxed to what braking achieves before the final solve (the
-    /// exported rows are the relaxed ones).
+    /// Whether the solution needed relaxation: an elastic QP whose share λ came out above 0.
     pub relaxed: bool,
     /// Wall time of the QP build [µs].
     pub build_us: f64,
@@ -125,7 +130,10 @@ impl QpRecord {
     /// The record of the step `view` shows, taken at control step `step`, time `t_s`.
     pub fn of(step: usize, t_s: f64, view: &MpcStepView) -> QpRecord {
         let qp: &MpcQp = view.controller.qp();
-        let x = view.controller.solution().to_vec();
+        let mut x = view.controller.solution().to_vec();
+        if qp.elastic {
+            x.push(view.controller.relaxation_share());
+        }
         let d = &view.output.diag;
         QpRecord {
             schema: SCHEMA.into(),
@@ -135,6 +143,7 @@ impl QpRecord {
             horizon: qp.horizon,
             ts: qp.ts,
             n: qp.n,
+            elastic: qp.elastic,
             m: qp.rows(),
             scale: qp.scale,
             h: rows_of(&qp.h, qp.n),

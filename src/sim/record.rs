@@ -186,7 +186,8 @@ pub struct RunSummary {
     /// MPC steps whose QP failed or stayed infeasible after relaxation, so that the braking
     /// fallback was applied.
     pub qp_failures: usize,
-    /// MPC steps solved only after relaxing violated dampers to braking (not failures).
+    /// MPC steps whose elastic QP needed a share of the relaxation towards braking (not
+    /// failures).
     pub qp_relaxed: usize,
     /// Wall time of one MPC step, QP build and solve: median, p99, max [µs].
     pub mpc_step_us: Spread,

@@ -58,8 +58,14 @@ pub struct ActiveSet {
     /// Warm start: tags active at the previous solve, and their row indices in this one.
     prev_tags: Vec<RowTag>,
     warm: Vec<usize>,
-    /// Iteration limit (Table 4.1: MaxIterations 200); 0 = 10·(n + rows).
+    /// Iteration limit (Table 4.1: MaxIterations 200), doubled for an elastic QP; 0 =
+    /// 10·(n + rows).
     pub max_iterations: usize,
+    /// Whether the QP being solved is elastic ([`MpcQp::make_elastic`]): its solution at the
+    /// least share is a vertex with up to n active rows, reached after the plain QP's own
+    /// iterations up to its infeasibility (median 90 iterations, 3 of 454 past 200, on
+    /// `heldout/crossing` seed 32), so it gets twice the limit.
+    elastic: bool,
 }
 
 impl ActiveSet {
@@ -82,6 +88,7 @@ impl ActiveSet {
         x: &mut [f64],
     ) -> QpStats {
         self.load(c.len(), a, b, lb, ub);
+        self.elastic = false;
         let a = &a[..b.len() * c.len()];
         self.warm.clear();
         self.run(h, c, a, x)
@@ -161,7 +168,7 @@ impl ActiveSet {
             r_norm: 1.0,
             iterations: 0,
             max_it: if self.max_iterations > 0 {
-                self.max_iterations
+                self.max_iterations * if self.elastic { 2 } else { 1 }
             } else {
                 10 * (n + mrow)
             },
@@ -539,23 +546,25 @@ impl ActiveSet {
         }
     }
 
-    /// Tags of the rows active after the last solve (bounds excluded).
-    pub fn active_tags(&self) -> &[RowTag] {
-        &self.prev_tags
-    }
-}
-
-impl QpSolver for ActiveSet {
-    fn name(&self) -> &'static str {
-        "active-set"
-    }
-
-    fn solve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats {
+    /// The solve behind [`QpSolver::solve`] (`warm_tag` = [`RowTag::shifted`]: the rows active
+    /// at the previous control step, one step later) and [`QpSolver::resolve`] (the same rows).
+    fn solve_from(
+        &mut self,
+        qp: &MpcQp,
+        u: &mut [f64],
+        warm_tag: fn(RowTag) -> Option<RowTag>,
+    ) -> QpStats {
         self.load(qp.n, &qp.a, &qp.b, &qp.lb, &qp.ub);
-        // Warm start: rows active last time, one step later in the horizon.
+        self.elastic = qp.elastic;
+        // Warm start: rows active last time, one step later in the horizon. An elastic QP
+        // first holds its share at λ = 0, so that it follows the plain QP's path until that
+        // proves infeasible.
         self.warm.clear();
+        if qp.elastic {
+            self.warm.push(qp.rows() + 2 * qp.n - 1);
+        }
         for t in &self.prev_tags {
-            if let Some(s) = t.shifted() {
+            if let Some(s) = warm_tag(*t) {
                 if let Some(i) = qp.tags.iter().position(|x| *x == s) {
                     self.warm.push(i);
                 }
@@ -572,6 +581,25 @@ impl QpSolver for ActiveSet {
             }
         }
         stats
+    }
+
+    /// Tags of the rows active after the last solve (bounds excluded).
+    pub fn active_tags(&self) -> &[RowTag] {
+        &self.prev_tags
+    }
+}
+
+impl QpSolver for ActiveSet {
+    fn name(&self) -> &'static str {
+        "active-set"
+    }
+
+    fn solve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats {
+        self.solve_from(qp, u, RowTag::shifted)
+    }
+
+    fn resolve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats {
+        self.solve_from(qp, u, Some)
     }
 
     fn reset(&mut self) {

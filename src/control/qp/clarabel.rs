@@ -3,6 +3,7 @@
 //! Variables are x = [u₀ … u_{M−1}, q₁, q̇₁, …, q_M, q̇_M] (18M); the double integrator
 //! (eq. 3.5) is 12M equality rows (Clarabel's zero cone), the inequality rows of
 //! [`MpcQp::stage_rows`] each touch one step's state, and the acceleration limits are rows on u.
+//! An elastic QP ([`MpcQp::make_elastic`]) has its share λ as one more variable, last.
 //! Sparse LDLᵀ suits this form far better than the dense condensed one. The sparsity pattern
 //! depends only on the horizon and the row tags; when they repeat, the solver object is kept and
 //! only its numbers are updated (Clarabel's data updates), otherwise it is rebuilt.
@@ -26,6 +27,9 @@ pub struct Clarabel {
     /// Tags and horizon of the problem `solver` was built for.
     pattern: Vec<RowTag>,
     pattern_m: usize,
+    /// Whether that problem was elastic (an elastic one is never updated in place: its
+    /// relaxation column's pattern changes from step to step).
+    pattern_elastic: bool,
     // triplet and CSC buffers
     ti: Vec<usize>,
     tj: Vec<usize>,
@@ -158,6 +162,7 @@ impl Clarabel {
             solver: None,
             pattern: Vec::new(),
             pattern_m: 0,
+            pattern_elastic: false,
             ti: Vec::new(),
             tj: Vec::new(),
             tv: Vec::new(),
@@ -173,7 +178,7 @@ impl Clarabel {
 
     /// Writes P, q, A, b of the stage form into the buffers.
     fn assemble(&mut self, qp: &MpcQp) {
-        let nx = 18 * qp.horizon;
+        let nx = 18 * qp.horizon + usize::from(qp.elastic);
         let cols = Columns { nu: 6 * qp.horizon };
         self.assemble_cost(qp, cols);
 
@@ -200,7 +205,7 @@ impl Clarabel {
     /// and each step's condensed state cost on q̇ (`stage_p`, `stage_g`).
     fn assemble_cost(&mut self, qp: &MpcQp, cols: Columns) {
         let m = qp.horizon;
-        let nx = 18 * m;
+        let nx = 18 * m + usize::from(qp.elastic);
         self.ti.clear();
         self.tj.clear();
         self.tv.clear();
@@ -226,6 +231,11 @@ impl Clarabel {
                 }
                 self.q[cols.v(s, c)] = qp.stage_g[s - 1][c];
             }
+        }
+        if qp.elastic {
+            let n = qp.n;
+            self.triplet(cols.share(m), cols.share(m), qp.h[n * n - 1]);
+            self.q[cols.share(m)] = qp.c[n - 1];
         }
         self.p_csc
             .fill_from_triplets(nx, nx, &self.ti, &self.tj, &self.tv);
@@ -266,7 +276,7 @@ impl Clarabel {
     /// The inequality rows of [`MpcQp::stage_rows`] from `row` on, each on one step's q and/or
     /// q̇ (joint-limit rows on their one joint); returns the next row.
     fn stage_rows(&mut self, qp: &MpcQp, cols: Columns, mut row: usize) -> usize {
-        for (sr, tag) in qp.stage_rows.iter().zip(&qp.tags) {
+        for (i, (sr, tag)) in qp.stage_rows.iter().zip(&qp.tags).enumerate() {
             let kind = tag.kind();
             let uses_q = kind == RowKind::PositionUpper as u8
                 || kind == RowKind::PositionLower as u8
@@ -287,21 +297,32 @@ impl Clarabel {
                     self.triplet(row, cols.v(sr.step, k), sr.beta[k]);
                 }
             }
+            if let Some(&d) = qp.relax.get(i).filter(|d| qp.elastic && **d != 0.0) {
+                self.triplet(row, cols.share(qp.horizon), -d);
+            }
             self.b.push(sr.rhs);
             row += 1;
         }
         row
     }
 
-    /// The bounds u ≤ ub, then −u ≤ −lb, from `row` on; returns the next row.
+    /// The bounds x ≤ ub, then −x ≤ −lb, on the condensed variables (U, and an elastic QP's
+    /// share last, as the active-set backend orders them) from `row` on; returns the next row.
     fn input_bounds(&mut self, qp: &MpcQp, cols: Columns, mut row: usize) -> usize {
-        for j in 0..cols.nu {
-            self.triplet(row, j, 1.0);
+        let col = |j: usize| {
+            if j < cols.nu {
+                j
+            } else {
+                cols.share(qp.horizon)
+            }
+        };
+        for j in 0..qp.n {
+            self.triplet(row, col(j), 1.0);
             self.b.push(qp.ub[j]);
             row += 1;
         }
-        for j in 0..cols.nu {
-            self.triplet(row, j, -1.0);
+        for j in 0..qp.n {
+            self.triplet(row, col(j), -1.0);
             self.b.push(-qp.lb[j]);
             row += 1;
         }
@@ -322,7 +343,11 @@ impl Clarabel {
     /// those of the kept solver, else a new solver. False when Clarabel refuses the problem.
     fn load_solver(&mut self, qp: &MpcQp, n_eq: usize, n_ineq: usize) -> bool {
         let m = qp.horizon;
-        let same = self.solver.is_some() && self.pattern_m == m && self.pattern == qp.tags;
+        let same = self.solver.is_some()
+            && self.pattern_m == m
+            && self.pattern == qp.tags
+            && !qp.elastic
+            && !self.pattern_elastic;
         let mut updated = false;
         if same {
             if let Some(s) = self.solver.as_mut() {
@@ -349,6 +374,7 @@ impl Clarabel {
             self.pattern.clear();
             self.pattern.extend_from_slice(&qp.tags);
             self.pattern_m = m;
+            self.pattern_elastic = qp.elastic;
         }
         true
     }
@@ -375,6 +401,11 @@ impl Columns {
     /// Velocity k of step s (1-based).
     fn v(self, s: usize, k: usize) -> usize {
         self.nu + 12 * (s - 1) + 6 + k
+    }
+
+    /// An elastic QP's share λ, after the states of horizon `m`.
+    fn share(self, m: usize) -> usize {
+        self.nu + 12 * m
     }
 }
 
@@ -434,7 +465,11 @@ impl QpSolver for Clarabel {
                 active: 0,
             };
         }
-        u.copy_from_slice(&sol.x[..qp.n]);
+        let nu = 6 * m;
+        u[..nu].copy_from_slice(&sol.x[..nu]);
+        if qp.elastic {
+            u[qp.n - 1] = sol.x[Columns { nu }.share(m)];
+        }
         // Rows the interior point leaves active (slack below its multiplier); in the order
         // stage rows, x ≤ ub, −x ≤ −lb — the same order as the active-set backend's rows.
         // Weakly active rows sit near s ≈ z, so polishing tries a few thresholds s < t·z.

@@ -144,22 +144,93 @@ pub struct MpcQp {
     pub u_prev: Vector6<f64>,
     /// The inequality rows in stage form, in the same order as `a`/`b`.
     pub stage_rows: Vec<StageRow>,
+    /// Whether the last of the n variables is the elastic share λ ∈ [0, 1] of a relaxation
+    /// (see [`MpcQp::make_elastic`]); U is then the first 6M.
+    pub elastic: bool,
+    /// With `elastic`, per row the amount dᵢ ≥ 0 that λ = 1 raises its bound by: the row reads
+    /// Aᵢ U − dᵢ λ ≤ bᵢ (in stage form αᵀq_s + βᵀq̇_s − dᵢ λ ≤ rhs).
+    pub relax: Vec<f64>,
 }
 
 impl MpcQp {
     /// Reserves every buffer for horizon `m` and up to `rows` inequality rows.
     pub fn reserve(&mut self, m: usize, rows: usize) {
-        let n = 6 * m;
+        // One more than 6M: the elastic share (`make_elastic`).
+        let n = 6 * m + 1;
         self.h.reserve(n * n);
         self.c.reserve(n);
         self.a.reserve(rows * n);
         self.b.reserve(rows);
         self.tags.reserve(rows);
         self.stage_rows.reserve(rows);
+        self.relax.reserve(rows);
         self.lb.reserve(n);
         self.ub.reserve(n);
         self.stage_p.reserve(m);
         self.stage_g.reserve(m);
+    }
+
+    /// The relaxation in one QP, an exact penalty (beyond the thesis, which has no relaxation):
+    /// appends the elastic share λ ∈ [0, 1] as the last variable, row i becoming
+    /// Aᵢ U − `relax[i]` λ ≤ bᵢ, with the cost `weight`·(λ + ½λ²) added. λ = 1 raises every row
+    /// by its `relax[i]`; the caller chooses them so that a known U is then feasible (the
+    /// braking sequence), so the elastic QP always has a solution. With `weight` above the
+    /// multiplier sum Σ μᵢ dᵢ of the rows at the least feasible share, the minimiser takes that
+    /// least share: λ = 0 and the original solution when the original QP is feasible. The
+    /// curvature (equal to the weight) keeps the unconstrained λ at −1, so the dual method's
+    /// first step stays of the size of the others. A QP that is already elastic only gets its
+    /// relaxation column rewritten.
+    pub fn make_elastic(&mut self, relax: &[f64], weight: f64) {
+        let rows = self.rows();
+        if !self.elastic {
+            let (n0, n1) = (self.n, self.n + 1);
+            widen_rows(&mut self.h, n0, n0);
+            self.h.extend(std::iter::repeat_n(0.0, n0));
+            self.h.push(weight);
+            self.c.push(weight);
+            widen_rows(&mut self.a, rows, n0);
+            self.lb.push(0.0);
+            self.ub.push(1.0);
+            self.n = n1;
+            self.elastic = true;
+        }
+        let n = self.n;
+        self.relax.clear();
+        self.relax
+            .extend((0..rows).map(|i| relax.get(i).copied().unwrap_or(0.0)));
+        for (i, d) in self.relax.iter().enumerate() {
+            self.a[i * n + n - 1] = -d;
+        }
+    }
+
+    /// Holds an elastic QP's share at `share`: every row raised by `share` of its relaxation,
+    /// the relaxation column emptied and λ bounded below by `share` (its cost then holds it
+    /// there; an empty interval would be degenerate for an interior point). The rows are no
+    /// longer elastic: `make_elastic` on the original rows restores them.
+    pub fn fix_share(&mut self, share: f64) {
+        if !self.elastic {
+            return;
+        }
+        let n = self.n;
+        for (i, d) in self.relax.iter_mut().enumerate() {
+            let lift = share * *d;
+            self.b[i] += lift;
+            if let Some(r) = self.stage_rows.get_mut(i) {
+                r.rhs += lift;
+            }
+            self.a[i * n + n - 1] = 0.0;
+            *d = 0.0;
+        }
+        self.lb[n - 1] = share;
+    }
+
+    /// The elastic share λ of `x` (0 when the QP is not elastic).
+    pub fn share(&self, x: &[f64]) -> f64 {
+        if self.elastic {
+            x.get(self.n - 1).copied().unwrap_or(0.0)
+        } else {
+            0.0
+        }
     }
 
     /// Number of inequality rows (besides the bounds on U).
@@ -197,6 +268,15 @@ impl MpcQp {
     }
 }
 
+/// Widens a row-major `rows × n` matrix to `rows × (n + 1)` in place, the new column zero.
+fn widen_rows(v: &mut Vec<f64>, rows: usize, n: usize) {
+    v.resize(rows * (n + 1), 0.0);
+    for r in (0..rows).rev() {
+        v.copy_within(r * n..(r + 1) * n, r * (n + 1));
+        v[r * (n + 1) + n] = 0.0;
+    }
+}
+
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -230,6 +310,12 @@ pub trait QpSolver {
     fn name(&self) -> &'static str;
     /// Solves `qp`; see the trait docs.
     fn solve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats;
+    /// Solves `qp` again after a small change within the same control step (the rows and
+    /// their tags unchanged): a warm-started backend starts from the rows active at the last
+    /// solution, not shifted one step.
+    fn resolve(&mut self, qp: &MpcQp, u: &mut [f64]) -> QpStats {
+        self.solve(qp, u)
+    }
     /// Forgets any warm-start information (e.g. after a fallback).
     fn reset(&mut self) {}
     /// Reserves buffers for up to `rows` rows over `n` variables, so that solves allocate nothing.
