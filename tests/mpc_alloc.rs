@@ -69,3 +69,55 @@ fn active_set_steps_do_not_allocate_once_warm() {
     assert!(rows > 0, "no obstacle rows were written");
     assert_eq!(counted, 0, "{counted} allocations in 200 warm steps");
 }
+
+/// The same for the elastic QP and its second solve (the run's defaults, relaxation on): three
+/// observed points 1.25 cm from the flange, below it and on two sides, kept there step after
+/// step, so that nearly every step relaxes.
+#[test]
+fn relaxed_steps_do_not_allocate_once_warm() {
+    let chain = Chain::mycobot280();
+    let (q0, _) = arc_reference(&chain);
+    // Holding the start pose, which the points keep the flange from.
+    let x = vec![chain.fk(&q0).ee_pose(); 5];
+    let xd = vec![nalgebra::Vector6::zeros(); 5];
+    let params = twin::sim::RunConfig::default().mpc;
+    let mut mpc = IkMpc::new(chain.clone(), params).unwrap();
+    let mut plant = IdealPlant::at_rest(q0);
+    let mut obs = ObstaclePoints::new();
+    let (mut counted, mut relaxed) = (0, 0);
+    for k in 0..400 {
+        let (q, qd) = plant.measure();
+        let flange = chain.fk(&q).frame_origin(6);
+        obs.clear();
+        for d in [
+            Vector3::new(0.0, 0.0, -0.0125),
+            Vector3::new(0.0125, 0.0, 0.0),
+            Vector3::new(0.0, 0.0125, 0.0),
+        ] {
+            obs.push(6, flange + d).unwrap();
+        }
+        let inp = MpcInput {
+            q,
+            qd,
+            qdd_prev: JointVector::zeros(),
+            x_d: &x,
+            xd_d: &xd,
+            obstacles: &obs,
+            d_i: 0.05,
+            d_s: 0.04,
+        };
+        let before = ALLOCS.load(Ordering::Relaxed);
+        let out = mpc.step(&inp).unwrap();
+        let after = ALLOCS.load(Ordering::Relaxed);
+        if k >= 200 {
+            counted += after - before;
+            relaxed += usize::from(out.diag.relaxed);
+        }
+        plant.apply(&out, 0.01);
+    }
+    assert!(relaxed > 150, "only {relaxed} of 200 steps relaxed");
+    assert_eq!(
+        counted, 0,
+        "{counted} allocations in 200 warm relaxed steps"
+    );
+}

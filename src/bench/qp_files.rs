@@ -154,7 +154,7 @@ pub fn load_qp(path: &Path) -> Result<(QpRecord, MpcQp)> {
         && r.lb.len() == n
         && r.ub.len() == n
         && (r.row_tag.is_empty() || r.row_tag.len() == m)
-        && (!r.elastic || n >= 2);
+        && (!r.elastic || n == 6 * r.horizon + 1);
     if !shapes_ok {
         return Err(bad(
             "H, c, A, b, lb, ub, row_tag do not match n and m".into()

@@ -513,8 +513,8 @@ impl IkMpc {
         &self.u_prev_sol
     }
     /// Per row of the last step's QP, how far the braking sequence exceeded its bound where
-    /// the row may be relaxed (0 elsewhere): the elastic QP's relaxation column. Empty when
-    /// braking met every row.
+    /// the row may be relaxed (0 elsewhere): the elastic QP's relaxation column (all zeros
+    /// when braking met every row; empty when `relax_dampers` is off).
     pub fn relaxation(&self) -> &[f64] {
         &self.relax_buf
     }
@@ -1099,16 +1099,17 @@ impl IkMpc {
         (stats, held)
     }
 
-    /// Rounds the least share λ* of an accepted elastic solution up to the next multiple of
-    /// 1/[`SHARE_STEPS`] and solves again with λ held there. At exactly λ* the rows leave a
+    /// Rounds the least share λ* of an accepted elastic solution up to the nearest multiple of
+    /// 1/[`SHARE_STEPS`] at or above it (λ* itself when it is one, as the bisection had it) and
+    /// solves again with λ held there. At exactly λ* the rows leave a
     /// single feasible point, a compromise the tracking cost has no say in (a boxed-in flange
     /// was driven at an obstacle beside it); one step of relaxation more lets the cost choose.
     /// The sixteenths are those of the four bisections of the relaxation the elastic QP
     /// replaced, which measured better than λ* on the held-out list (docs/experiments.md). When
     /// the second solve fails, the elastic solution stays.
     fn round_share_up(&mut self, stats: super::qp::QpStats) -> super::qp::QpStats {
-        let n = self.qp.n;
-        let least = self.qp.share(&self.u_sol);
+        // An accepted solution may sit 1e-7 outside λ's bounds.
+        let least = self.qp.share(&self.u_sol).clamp(0.0, 1.0);
         let share = ((least * SHARE_STEPS - 1e-9).ceil() / SHARE_STEPS).clamp(least, 1.0);
         self.u_elastic.clear();
         self.u_elastic.extend_from_slice(&self.u_sol);
@@ -1127,7 +1128,6 @@ impl IkMpc {
                 r.rhs += lift;
             }
         }
-        self.qp.lb[n - 1] = 0.0;
         self.qp.make_elastic(&self.relax_buf, RELAX_WEIGHT);
         self.u_sol.copy_from_slice(&self.u_elastic);
         self.solver.reset();
@@ -1149,6 +1149,8 @@ impl IkMpc {
         // failed solve, a relaxed one and four bisections of λ: docs/experiments.md.)
         let relaxing = self.params.relax_dampers && self.braking_excess(inp);
         let (mut stats, mut held) = self.solve_elastic(relaxing);
+        // (Where braking meets every row, the plain QP is feasible: a failed solve there is
+        // numerical, and neither the lift below nor a relaxation would help.)
         if relaxing && !held && self.lift_unknown_rows(inp) {
             // Seen danger outranks unseen space: squeezed between a point seen moving in and
             // the boundary of unknown space, braking (the relaxation) would hold the link
@@ -1170,13 +1172,6 @@ impl IkMpc {
             stats = self.round_share_up(stats);
         }
         let ok = self.accepts(&stats);
-        self.share = if ok {
-            self.qp.share(&self.u_sol)
-        } else if self.qp.elastic {
-            1.0
-        } else {
-            0.0
-        };
         if ok && !held {
             diag.relaxed = true;
             self.counters.relaxed += 1;
@@ -1192,9 +1187,11 @@ impl IkMpc {
             for (j, v) in self.u_sol.iter_mut().enumerate() {
                 *v = v.clamp(self.qp.lb[j], self.qp.ub[j]);
             }
+            self.share = self.qp.share(&self.u_sol);
             self.u_prev_sol.copy_from_slice(&self.u_sol[..6 * m]);
         } else {
             diag.fallback = true;
+            self.share = if self.qp.elastic { 1.0 } else { 0.0 };
             if diag.status == QpStatus::Solved {
                 diag.status = QpStatus::NumericalError;
             }

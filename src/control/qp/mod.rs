@@ -178,8 +178,9 @@ impl MpcQp {
     /// multiplier sum Σ μᵢ dᵢ of the rows at the least feasible share, the minimiser takes that
     /// least share: λ = 0 and the original solution when the original QP is feasible. The
     /// curvature (equal to the weight) keeps the unconstrained λ at −1, so the dual method's
-    /// first step stays of the size of the others. A QP that is already elastic only gets its
-    /// relaxation column rewritten.
+    /// first step stays of the size of the others. A QP that is already elastic gets its
+    /// relaxation column rewritten and λ's lower bound reset to 0 (its right-hand sides are
+    /// the caller's: after `fix_share`, restore them first).
     pub fn make_elastic(&mut self, relax: &[f64], weight: f64) {
         let rows = self.rows();
         if !self.elastic {
@@ -193,6 +194,10 @@ impl MpcQp {
             self.ub.push(1.0);
             self.n = n1;
             self.elastic = true;
+        } else {
+            // After `fix_share`: λ free again.
+            let n = self.n;
+            self.lb[n - 1] = 0.0;
         }
         let n = self.n;
         self.relax.clear();
@@ -206,7 +211,7 @@ impl MpcQp {
     /// Holds an elastic QP's share at `share`: every row raised by `share` of its relaxation,
     /// the relaxation column emptied and λ bounded below by `share` (its cost then holds it
     /// there; an empty interval would be degenerate for an interior point). The rows are no
-    /// longer elastic: `make_elastic` on the original rows restores them.
+    /// longer elastic: restoring the right-hand sides and then `make_elastic` undoes it.
     pub fn fix_share(&mut self, share: f64) {
         if !self.elastic {
             return;
