@@ -1,8 +1,9 @@
 //! The active-set MPC step allocates nothing once its caches are warm (OpEn-style): a counting
-//! global allocator watches 200 steps of the arc with obstacle points.
+//! global allocator watches 200 steps of the arc with obstacle points. It counts per thread:
+//! the tests of this file run in parallel, and one's warm-up must not land in another's count.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use nalgebra::Vector3;
 use twin::control::ikbench::{arc_reference, thesis_weights};
@@ -10,18 +11,30 @@ use twin::control::{IdealPlant, IkMpc, MpcInput, ObstaclePoints, Plant};
 use twin::robot::{Chain, JointVector};
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // A const-initialised `Cell` needs no destructor and no allocation of its own.
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCS.with(Cell::get)
+}
+
+fn count() {
+    // `try_with`: the slot is gone while the thread's locals are torn down.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -57,9 +70,9 @@ fn active_set_steps_do_not_allocate_once_warm() {
             d_i: 0.05,
             d_s: 0.04,
         };
-        let before = ALLOCS.load(Ordering::Relaxed);
+        let before = allocations();
         let out = mpc.step(&inp).unwrap();
-        let after = ALLOCS.load(Ordering::Relaxed);
+        let after = allocations();
         if k >= 200 {
             counted += after - before;
             rows += out.diag.obstacle_rows;
@@ -106,9 +119,9 @@ fn relaxed_steps_do_not_allocate_once_warm() {
             d_i: 0.05,
             d_s: 0.04,
         };
-        let before = ALLOCS.load(Ordering::Relaxed);
+        let before = allocations();
         let out = mpc.step(&inp).unwrap();
-        let after = ALLOCS.load(Ordering::Relaxed);
+        let after = allocations();
         if k >= 200 {
             counted += after - before;
             relaxed += usize::from(out.diag.relaxed);
