@@ -171,6 +171,126 @@ fn infeasible_and_bad_problems_do_not_panic() {
     assert!(x.iter().all(|v| v.is_finite()));
 }
 
+/// The Cholesky factor, L⁻¹ and the unconstrained minimum −L⁻ᵀL⁻¹c, one dot product per entry
+/// summed in order (the solver's code before its tiles; the reference of the next test).
+fn plain_unconstrained_minimum(h: &[f64], c: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = c.len();
+    let mut l = h.to_vec();
+    for j in 0..n {
+        let d = l[j * n + j] - l[j * n..j * n + j].iter().map(|v| v * v).sum::<f64>();
+        let d = d.sqrt();
+        l[j * n + j] = d;
+        for i in j + 1..n {
+            let s = l[i * n + j] - (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum::<f64>();
+            l[i * n + j] = s / d;
+        }
+    }
+    // Y = L⁻¹ column by column by forward substitution.
+    let mut y = vec![0.0; n * n];
+    for col in 0..n {
+        for k in col..n {
+            let acc: f64 = (col..k).map(|i| l[k * n + i] * y[i * n + col]).sum();
+            let rhs = if k == col { 1.0 } else { 0.0 };
+            y[k * n + col] = (rhs - acc) / l[k * n + k];
+        }
+    }
+    let d: Vec<f64> = (0..n)
+        .map(|k| (0..=k).map(|i| y[k * n + i] * c[i]).sum::<f64>())
+        .collect();
+    let mut x = vec![0.0; n];
+    for k in 0..n {
+        for (i, xi) in x.iter_mut().enumerate().take(k + 1) {
+            *xi -= y[k * n + i] * d[k];
+        }
+    }
+    (l, x)
+}
+
+/// The tiles of the factorisation (eight sums in flight) change no bit: L and the
+/// unconstrained minimum equal those of one dot product per entry, at sizes below, at and
+/// between multiples of the tile (the MPC's QPs have n = 30 and 31).
+#[test]
+fn the_tiled_factorisation_is_bit_for_bit_the_plain_one() {
+    let mut rng = common::rng(23);
+    for n in [1, 2, 7, 8, 9, 15, 16, 17, 24, 30, 31, 40] {
+        for _ in 0..5 {
+            let h = random_spd(&mut rng, n);
+            let c: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let (l_plain, x_plain) = plain_unconstrained_minimum(&h, &c);
+            let mut l = h.clone();
+            assert!(cholesky_lower(&mut l, n));
+            for i in 0..n {
+                for j in 0..=i {
+                    assert_eq!(
+                        l[i * n + j].to_bits(),
+                        l_plain[i * n + j].to_bits(),
+                        "n = {n}: L({i}, {j})"
+                    );
+                }
+            }
+            // Bounds far away: the solution is the unconstrained minimum, in 0 iterations.
+            let (lb, ub) = (vec![-1e9; n], vec![1e9; n]);
+            let mut x = vec![0.0; n];
+            let st = ActiveSet::new().solve_dense(&h, &c, &[], &[], &lb, &ub, &mut x);
+            assert_eq!((st.status, st.iterations), (QpStatus::Solved, 0));
+            for (i, (p, q)) in x.iter().zip(&x_plain).enumerate() {
+                assert_eq!(p.to_bits(), q.to_bits(), "n = {n}: x[{i}] {p} vs {q}");
+            }
+        }
+    }
+}
+
+/// At the MPC's sizes (where the tiles of Jᵀn are used), with general rows and bounds active:
+/// the solution is a KKT point (the equality QP of its active rows gives it back, with
+/// multipliers ≥ 0).
+#[test]
+fn solutions_at_the_mpc_size_are_kkt_points() {
+    let mut rng = common::rng(29);
+    let mut solver = ActiveSet::new();
+    let mut active_seen = 0;
+    for trial in 0..40 {
+        let n = if trial % 2 == 0 { 30 } else { 31 };
+        let m = 20;
+        let h = random_spd(&mut rng, n);
+        let c: Vec<f64> = (0..n).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let a: Vec<Vec<f64>> = (0..m)
+            .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .collect();
+        // Feasible at 0.
+        let b: Vec<f64> = (0..m).map(|_| rng.random_range(0.05..0.5)).collect();
+        let (lb, ub) = (vec![-0.3; n], vec![0.3; n]);
+        let flat: Vec<f64> = a.iter().flatten().copied().collect();
+        let mut x = vec![0.0; n];
+        let st = solver.solve_dense(&h, &c, &flat, &b, &lb, &ub, &mut x);
+        assert_eq!(st.status, QpStatus::Solved);
+        // Every row and bound as a row of one system; the active ones by their slack.
+        let mut rows = a.clone();
+        let mut rhs = b.clone();
+        for i in 0..n {
+            let mut e = vec![0.0; n];
+            e[i] = 1.0;
+            rows.push(e.clone());
+            rhs.push(ub[i]);
+            e[i] = -1.0;
+            rows.push(e);
+            rhs.push(-lb[i]);
+        }
+        let slack = |r: &Vec<f64>, v: f64| v - r.iter().zip(&x).map(|(p, q)| p * q).sum::<f64>();
+        assert!(rows.iter().zip(&rhs).all(|(r, &v)| slack(r, v) > -1e-9));
+        let act: Vec<usize> = (0..rows.len())
+            .filter(|&i| slack(&rows[i], rhs[i]) < 1e-9)
+            .collect();
+        assert_eq!(act.len(), st.active, "trial {trial}");
+        active_seen += act.len();
+        let (x_eq, lam) = equality_qp(&h, &c, &rows, &rhs, &act).expect("independent rows");
+        assert!(lam.iter().all(|l| *l > -1e-8), "trial {trial}: {lam:?}");
+        for (p, q) in x.iter().zip(&x_eq) {
+            assert!((p - q).abs() < 1e-8, "trial {trial}");
+        }
+    }
+    assert!(active_seen > 100, "only {active_seen} active rows in all");
+}
+
 #[test]
 fn cholesky_reproduces_the_matrix() {
     let mut rng = common::rng(3);

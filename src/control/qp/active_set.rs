@@ -12,6 +12,13 @@
 //! The dual method starts at the unconstrained minimum and adds the most violated constraint
 //! (scaled by its row norm) until none is violated, keeping dual feasibility throughout; rows that
 //! were active at the previous step (matched by [`RowTag`], shifted one step) are tried first.
+//!
+//! Speed: the Cholesky factor, J and the products Jᵀn are computed in tiles of eight sums kept
+//! in registers (vectorised, or eight independent chains) instead of one dot product at a time,
+//! and every sum still adds its terms in the order of the plain loops, so the solutions are bit
+//! for bit those of the unblocked code. On `cluttered` seed 1's exported QPs (every 5th step)
+//! that made the median solve 1.9× faster, level with daqp's setup + solve
+//! (docs/experiments.md); the QPs of many iterations are bound by the Givens rotations.
 
 use super::{MpcQp, QpSolver, QpStats, QpStatus, RowTag};
 
@@ -157,11 +164,11 @@ impl ActiveSet {
             iterations: 0,
             active: 0,
         };
-        if !self.inputs_valid(h, c, a, x) || !self.factor_hessian(h) {
+        if !self.inputs_valid(h, c, a, x) || !self.factor_hessian(h, c) {
             x.iter_mut().for_each(|v| *v = 0.0);
             return fail(QpStatus::NumericalError);
         }
-        self.unconstrained_minimum(c, x);
+        self.unconstrained_minimum(x);
         self.reset_working_set(mrow);
         let mut st = Progress {
             iq: 0,
@@ -199,49 +206,73 @@ impl ActiveSet {
         h.len() == n * n && x.len() == n && [h, c, &self.rhs, a].iter().all(|v| all_finite(v))
     }
 
-    /// Initialisation, part 1: H = L Lᵀ (into `self.l`) and J = L⁻ᵀ (into `self.j`); false when
-    /// H is not positive definite.
-    fn factor_hessian(&mut self, h: &[f64]) -> bool {
+    /// Initialisation, part 1: H = L Lᵀ (into `self.l`), J = L⁻ᵀ (into `self.j`) and Jᵀc (into
+    /// `self.d`, each entry as its row of L⁻¹ is made); false when H is not positive definite.
+    fn factor_hessian(&mut self, h: &[f64], c: &[f64]) -> bool {
         let n = self.n;
         self.l.clear();
         self.l.extend_from_slice(h);
         if !cholesky_lower(&mut self.l, n) {
             return false;
         }
+        // Y = L⁻¹ row by row: row k of Y is (e_k − Σ_{i<k} L(k,i)·row i of Y) / L(k,k). Row i of
+        // Y is column i of J (column-major, at i·n…: J(c, i) = Y(i, c)), so a tile of `TILE`
+        // entries of row k sums over contiguous reads in registers the compiler vectorises.
+        // Every entry still adds its terms in the order of i, from its first nonzero (Y is
+        // zero above its diagonal, and zero terms leave a zero sum zero), as a forward
+        // substitution column by column does: J is the same bit for bit.
+        const TILE: usize = 8;
         self.j.clear();
         self.j.resize(n * n, 0.0);
-        // Y = L⁻¹ (lower) column by column by forward substitution; J = Yᵀ, so column k of J
-        // (column-major, at k·n…) is row k of Y: J(c, k) = Y(k, c) is stored at k·n + c.
         self.d.clear();
         self.d.resize(n, 0.0);
-        for col in 0..n {
-            let y = &mut self.d;
-            for k in col..n {
-                let lrow = &self.l[k * n + col..k * n + k];
-                let acc: f64 = lrow.iter().zip(&y[col..k]).map(|(a, b)| a * b).sum();
-                let rhs = if k == col { 1.0 } else { 0.0 };
-                y[k] = (rhs - acc) / self.l[k * n + k];
+        for k in 0..n {
+            let (done, rest) = self.j.split_at_mut(k * n);
+            let yk = &mut rest[..n];
+            let lrow = &self.l[k * n..k * n + k];
+            let lkk = self.l[k * n + k];
+            let unit = |c: usize| if c == k { 1.0 } else { 0.0 };
+            let mut c0 = 0;
+            while c0 + TILE <= n && c0 <= k {
+                let mut acc = [0.0f64; TILE];
+                for (i, &lki) in lrow.iter().enumerate().skip(c0) {
+                    let yi = &done[i * n + c0..i * n + c0 + TILE];
+                    for (a, y) in acc.iter_mut().zip(yi) {
+                        *a += lki * y;
+                    }
+                }
+                if c0 + TILE <= k {
+                    // Wholly left of the diagonal: the divisions as one vector operation.
+                    let mut out = [0.0f64; TILE];
+                    for (o, a) in out.iter_mut().zip(&acc) {
+                        *o = (0.0 - a) / lkk;
+                    }
+                    yk[c0..c0 + TILE].copy_from_slice(&out);
+                } else {
+                    for (q, a) in acc.iter().enumerate().take((k + 1 - c0).min(TILE)) {
+                        yk[c0 + q] = (unit(c0 + q) - a) / lkk;
+                    }
+                }
+                c0 += TILE;
             }
-            for (k, yk) in y.iter().enumerate().skip(col) {
-                self.j[k * n + col] = *yk;
+            for c in c0..=k {
+                let acc: f64 = (c..k).map(|i| lrow[i] * done[i * n + c]).sum();
+                yk[c] = (unit(c) - acc) / lkk;
             }
+            // (Jᵀc)_k while row k is at hand: column k of J is zero beyond entry k.
+            self.d[k] = dot(&yk[..=k], c);
         }
         true
     }
 
-    /// Initialisation, part 2: the unconstrained minimum x = −H⁻¹ c = −J Jᵀ c.
-    fn unconstrained_minimum(&mut self, c: &[f64], x: &mut [f64]) {
+    /// Initialisation, part 2: the unconstrained minimum x = −H⁻¹ c = −J (Jᵀ c), Jᵀc from
+    /// [`Self::factor_hessian`].
+    fn unconstrained_minimum(&mut self, x: &mut [f64]) {
         let n = self.n;
-        self.d.clear();
-        self.d.resize(n, 0.0);
-        // Column k of J = L⁻ᵀ is zero beyond entry k until the first rotation.
-        for k in 0..n {
-            let col = &self.j[k * n..k * n + k + 1];
-            self.d[k] = dot(col, c);
-        }
         for xi in x.iter_mut() {
             *xi = 0.0;
         }
+        // Column k of J = L⁻ᵀ is zero beyond entry k until the first rotation.
         for k in 0..n {
             let dk = self.d[k];
             let col = &self.j[k * n..k * n + k + 1];
@@ -381,9 +412,26 @@ impl ActiveSet {
                 self.d[k] = sign * self.j[k * n + i];
             }
         } else {
-            for k in 0..n {
-                let col = &self.j[k * n..(k + 1) * n];
-                self.d[k] = dot(col, &self.np);
+            // Eight columns at a time: eight sums in flight, each in the order of `dot`.
+            const COLS: usize = 8;
+            let mut blocks = self.j[..n * n].chunks_exact(COLS * n);
+            let mut k0 = 0;
+            for block in &mut blocks {
+                let cols: [&[f64]; COLS] = std::array::from_fn(|q| &block[q * n..(q + 1) * n]);
+                for c in &cols {
+                    assert_eq!(c.len(), self.np.len());
+                }
+                let mut acc = [-0.0f64; COLS];
+                for (i, &v) in self.np.iter().enumerate() {
+                    for (a, c) in acc.iter_mut().zip(&cols) {
+                        *a += c[i] * v;
+                    }
+                }
+                self.d[k0..k0 + COLS].copy_from_slice(&acc);
+                k0 += COLS;
+            }
+            for (k, col) in blocks.remainder().chunks_exact(n).enumerate() {
+                self.d[k0 + k] = dot(col, &self.np);
             }
         }
         self.z.iter_mut().for_each(|v| *v = 0.0);
@@ -628,17 +676,43 @@ impl QpSolver for ActiveSet {
 /// as is); false when H is not (numerically) positive definite.
 pub fn cholesky_lower(a: &mut [f64], n: usize) -> bool {
     for j in 0..n {
-        let rowj = &mut a[j * n..(j + 1) * n];
+        let (upper, lower) = a.split_at_mut((j + 1) * n);
+        let rowj = &mut upper[j * n..];
         let d = rowj[j] - rowj[..j].iter().map(|v| v * v).sum::<f64>();
         if d.is_nan() || d <= 0.0 || !d.is_finite() {
             return false;
         }
         let d = d.sqrt();
         rowj[j] = d;
-        for i in j + 1..n {
-            let (upper, lower) = a.split_at_mut(i * n);
-            let rj = &upper[j * n..j * n + j];
-            let ri = &mut lower[..n];
+        let rj = &rowj[..j];
+        // The rows below, eight at a time: eight independent sums in flight instead of one
+        // chain of dependent additions, each still summed in the order of k (the rounding of
+        // one row at a time, so L is the same bit for bit).
+        const ROWS: usize = 8;
+        let mut blocks = lower.chunks_exact_mut(ROWS * n);
+        for block in &mut blocks {
+            // From −0, as Rust's `sum` starts.
+            let mut acc = [-0.0f64; ROWS];
+            let rows: [&[f64]; ROWS] = std::array::from_fn(|q| &block[q * n..q * n + j]);
+            // (Lengths stated once, so that the loop below runs without bounds checks.)
+            for r in &rows {
+                assert_eq!(r.len(), rj.len());
+            }
+            for (k, &v) in rj.iter().enumerate() {
+                for (a, r) in acc.iter_mut().zip(&rows) {
+                    *a += r[k] * v;
+                }
+            }
+            // The divisions as one vector operation.
+            let mut x: [f64; ROWS] = std::array::from_fn(|q| block[q * n + j]);
+            for (x, a) in x.iter_mut().zip(&acc) {
+                *x = (*x - a) / d;
+            }
+            for (q, x) in x.iter().enumerate() {
+                block[q * n + j] = *x;
+            }
+        }
+        for ri in blocks.into_remainder().chunks_exact_mut(n) {
             let s = ri[j] - ri[..j].iter().zip(rj).map(|(x, y)| x * y).sum::<f64>();
             ri[j] = s / d;
         }
