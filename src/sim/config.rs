@@ -168,9 +168,12 @@ impl Default for RunConfig {
                 motion_lag: 0.6,
                 ..thesis.perception
             },
-            // The world model (`map.enabled`) is opt-in: on the held-out scenes it lost both
-            // ways (792 of 1001 succeeded against 896, 33 runs with contact against 6;
-            // docs/experiments.md), the return memory above stays the default.
+            // The world model (`map.enabled`) is opt-in: with 64 seed postures it matches the
+            // return memory on the held-out list (951 of 1001 against 947, 2 runs with contact
+            // against 3), but four tests that pass with the memory fail with it as the default
+            // (7a481ba: a self-occluded wrist LiDAR and three missions end stuck or reach a
+            // walled-in target), and `cluttered` runs at about half the real-time factor
+            // (docs/experiments.md). The return memory above stays the default.
             mpc: MpcParams {
                 // Link bodies, not joint origins.
                 link_model: LinkModel::Segments,
