@@ -22,6 +22,9 @@
 
 use super::{MpcQp, QpSolver, QpStats, QpStatus, RowTag};
 
+/// Sums the tiled loops keep in flight at once (registers, or independent chains).
+const TILE: usize = 8;
+
 /// A row is violated when bᵢ − aᵢᵀx < −`FEAS_TOL`·‖aᵢ‖ (scaled rows).
 pub const FEAS_TOL: f64 = 1e-12;
 /// Relative threshold below which a step direction or a new R diagonal counts as zero.
@@ -221,7 +224,6 @@ impl ActiveSet {
         // Every entry still adds its terms in the order of i, from its first nonzero (Y is
         // zero above its diagonal, and zero terms leave a zero sum zero), as a forward
         // substitution column by column does: J is the same bit for bit.
-        const TILE: usize = 8;
         self.j.clear();
         self.j.resize(n * n, 0.0);
         self.d.clear();
@@ -412,23 +414,13 @@ impl ActiveSet {
                 self.d[k] = sign * self.j[k * n + i];
             }
         } else {
-            // Eight columns at a time: eight sums in flight, each in the order of `dot`.
-            const COLS: usize = 8;
-            let mut blocks = self.j[..n * n].chunks_exact(COLS * n);
+            // `TILE` columns at a time, each sum in the order of `dot`.
+            let mut blocks = self.j[..n * n].chunks_exact(TILE * n);
             let mut k0 = 0;
             for block in &mut blocks {
-                let cols: [&[f64]; COLS] = std::array::from_fn(|q| &block[q * n..(q + 1) * n]);
-                for c in &cols {
-                    assert_eq!(c.len(), self.np.len());
-                }
-                let mut acc = [-0.0f64; COLS];
-                for (i, &v) in self.np.iter().enumerate() {
-                    for (a, c) in acc.iter_mut().zip(&cols) {
-                        *a += c[i] * v;
-                    }
-                }
-                self.d[k0..k0 + COLS].copy_from_slice(&acc);
-                k0 += COLS;
+                let cols: [&[f64]; TILE] = std::array::from_fn(|q| &block[q * n..(q + 1) * n]);
+                self.d[k0..k0 + TILE].copy_from_slice(&tile_dots(&cols, &self.np));
+                k0 += TILE;
             }
             for (k, col) in blocks.remainder().chunks_exact(n).enumerate() {
                 self.d[k0 + k] = dot(col, &self.np);
@@ -685,26 +677,15 @@ pub fn cholesky_lower(a: &mut [f64], n: usize) -> bool {
         let d = d.sqrt();
         rowj[j] = d;
         let rj = &rowj[..j];
-        // The rows below, eight at a time: eight independent sums in flight instead of one
+        // The rows below, `TILE` at a time: independent sums in flight instead of one
         // chain of dependent additions, each still summed in the order of k (the rounding of
         // one row at a time, so L is the same bit for bit).
-        const ROWS: usize = 8;
-        let mut blocks = lower.chunks_exact_mut(ROWS * n);
+        let mut blocks = lower.chunks_exact_mut(TILE * n);
         for block in &mut blocks {
-            // From −0, as Rust's `sum` starts.
-            let mut acc = [-0.0f64; ROWS];
-            let rows: [&[f64]; ROWS] = std::array::from_fn(|q| &block[q * n..q * n + j]);
-            // (Lengths stated once, so that the loop below runs without bounds checks.)
-            for r in &rows {
-                assert_eq!(r.len(), rj.len());
-            }
-            for (k, &v) in rj.iter().enumerate() {
-                for (a, r) in acc.iter_mut().zip(&rows) {
-                    *a += r[k] * v;
-                }
-            }
+            let rows: [&[f64]; TILE] = std::array::from_fn(|q| &block[q * n..q * n + j]);
+            let acc = tile_dots(&rows, rj);
             // The divisions as one vector operation.
-            let mut x: [f64; ROWS] = std::array::from_fn(|q| block[q * n + j]);
+            let mut x: [f64; TILE] = std::array::from_fn(|q| block[q * n + j]);
             for (x, a) in x.iter_mut().zip(&acc) {
                 *x = (*x - a) / d;
             }
@@ -718,6 +699,24 @@ pub fn cholesky_lower(a: &mut [f64], n: usize) -> bool {
         }
     }
     true
+}
+
+/// `TILE` dot products rᵀv at once, each summed in the order of its entries from −0 as
+/// [`dot`] (and Rust's `sum`) does, so each is bit for bit that dot product; the sums run side
+/// by side instead of as one chain of dependent additions.
+#[inline]
+fn tile_dots(rows: &[&[f64]; TILE], v: &[f64]) -> [f64; TILE] {
+    // (Lengths stated once, so that the loop below runs without bounds checks.)
+    for r in rows {
+        assert_eq!(r.len(), v.len());
+    }
+    let mut acc = [-0.0f64; TILE];
+    for (k, &vk) in v.iter().enumerate() {
+        for (a, r) in acc.iter_mut().zip(rows) {
+            *a += r[k] * vk;
+        }
+    }
+    acc
 }
 
 /// aᵀb over the shorter of the two, summed in order (the rounding of the solver's original
