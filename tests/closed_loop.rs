@@ -80,25 +80,44 @@ fn a_self_occluded_wrist_lidar_does_not_hold_the_arm_off_itself() {
 /// primitive pair per body pair. With a witness per primitive pair: none.
 #[test]
 fn noisy_table_runs_keep_every_primitive_pair_apart() {
+    for seed in [1003, 1004] {
+        noisy_table_run_keeps_apart(seed, &["lidar.noise=0.005"], 0.005);
+    }
+}
+
+/// `table` run `seed` with the settings `sets`: no contact of any kind, no limit violation,
+/// and at least `self_clearance` [m] between the arm's own bodies.
+fn noisy_table_run_keeps_apart(seed: u64, sets: &[&str], self_clearance: f64) {
     let sc = Scenario::resolve("table").expect("built-in");
     let mut cfg = RunConfig::default();
-    cfg.set_pair("lidar.noise=0.005").unwrap();
-    for seed in [1003, 1004] {
-        let s = run(&sc, Some(seed), &cfg, &mut |_| true)
-            .expect("runs")
-            .summary;
-        assert_eq!(
-            (s.collisions, s.self_collisions, s.limit_violations),
-            (0, 0, 0),
-            "seed {seed}: {:?}",
-            s.failure
-        );
-        assert!(
-            s.min_self_clearance_m > 0.005,
-            "seed {seed}: {}",
-            s.min_self_clearance_m
-        );
+    for set in sets {
+        cfg.set_pair(set).unwrap();
     }
+    let s = run(&sc, Some(seed), &cfg, &mut |_| true)
+        .expect("runs")
+        .summary;
+    assert_eq!(
+        (s.collisions, s.self_collisions, s.limit_violations),
+        (0, 0, 0),
+        "seed {seed}: {:?}",
+        s.failure
+    );
+    assert!(
+        s.min_self_clearance_m > self_clearance,
+        "seed {seed}: {}",
+        s.min_self_clearance_m
+    );
+}
+
+/// `table` seed 1106 with range noise and dropout: the folded arm swept the flange past link 1
+/// at about 0.5 m/s, 7.6 mm apart, and touched it (4 self-contact steps, −0.17 mm, and a step
+/// past a joint limit). The witness points of the pair, fixed to their bodies, slid apart
+/// sideways, and one step ahead their distance read as separation. Measured along the pair's
+/// normal held from the measured posture at the first predicted step, the approach shows:
+/// no contact, and 13.6 mm kept.
+#[test]
+fn a_flange_sliding_past_link_1_does_not_touch_it() {
+    noisy_table_run_keeps_apart(1106, &["lidar.noise=0.005", "lidar.dropout=0.1"], 0.01);
 }
 
 /// Same scenario, seed and flags give the same summary (timings aside) and trajectory.

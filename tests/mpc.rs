@@ -1060,10 +1060,11 @@ fn braking_bound_stops_a_pair_before_the_security_distance() {
     let o = fk.frame_origin(6) + Vector3::new(0.0, 0.0, 0.05);
     let (p, jac) = link_point(&fk, 6, &o, true);
     assert!(VelocityDamper::new(&p, &o, &jac, 0.5, d_i, d_s).is_none());
-    let b = VelocityDamper::braking(&p, &o, &jac, d_s, 0.06, &amax, share).unwrap();
+    let (d, n) = ((p - o).norm(), (p - o).normalize());
+    let b = VelocityDamper::braking(d, &n, &jac, d_s, 0.06, &amax, share).unwrap();
     assert!((b.rhs - (2.0 * share * b.reach(&amax) * (0.05 - d_s)).sqrt()).abs() < 1e-12);
-    assert!(VelocityDamper::braking(&p, &o, &jac, d_s, 0.045, &amax, share).is_none());
-    assert!(VelocityDamper::braking(&p, &o, &jac, d_s, 0.06, &amax, 0.0).is_none());
+    assert!(VelocityDamper::braking(d, &n, &jac, d_s, 0.045, &amax, share).is_none());
+    assert!(VelocityDamper::braking(d, &n, &jac, d_s, 0.06, &amax, 0.0).is_none());
 }
 
 /// Regression (`cluttered` seed 68 under the servo scheme of before the ratchet fix): a servo

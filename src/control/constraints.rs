@@ -54,23 +54,68 @@ impl VelocityDamper {
         d_i: f64,
         d_s: f64,
     ) -> Option<Self> {
-        let mut vd = Self::unbounded(p, o, jac, d_i)?;
+        let normal = Self::unit_normal(p, o)?;
+        Self::along((p - o).norm(), &normal, jac, zeta, d_i, d_s)
+    }
+
+    /// The damper of a pair whose distance is measured along a given unit `normal` (eq. 3.15
+    /// and 3.18 with n held): `distance` = nᵀ(p − o) and `jac` the Jacobian of p − o. `None` at
+    /// or beyond `d_i`. See [`Self::held_distance`] for why a pair of surfaces holds its normal.
+    pub fn along(
+        distance: f64,
+        normal: &Vector3<f64>,
+        jac: &Jacobian3,
+        zeta: f64,
+        d_i: f64,
+        d_s: f64,
+    ) -> Option<Self> {
+        let mut vd = Self::unbounded_along(distance, normal, jac, d_i)?;
         vd.rhs = velocity_damper_rhs(zeta, vd.distance, d_i, d_s);
         Some(vd)
     }
 
-    /// The row of robot point `p` against `o` (eq. 3.16–3.18) with no bound yet (rhs = ∞);
-    /// `None` at or beyond `within`, or for coinciding points.
-    fn unbounded(p: &Vector3<f64>, o: &Vector3<f64>, jac: &Jacobian3, within: f64) -> Option<Self> {
+    /// The distance of witness points `p` and `o` along the unit normal of the pair at the
+    /// measured configuration (`measured`), and that normal: what the first predicted step's
+    /// row of a pair of surfaces uses. Witness points are fixed to their bodies, but the
+    /// closest points of two surfaces slide along them. Where the bodies slide past each other
+    /// the fixed points drift apart sideways, and |p − o| with its turning normal reads as
+    /// separation what is a surface passing by: in `table` seed 1106 with range noise, the
+    /// flange passed link 1 at 0.5 m/s, 7.6 mm apart; one step ahead |p − o| gave a rate of
+    /// +1.6 cm/s, the held normal −3.2 cm/s, the true distance −2.9 cm/s, and the arm drove
+    /// the two into contact while every row seemed met. Along the normal held, a translation
+    /// of one body changes the distance exactly as it changes the distance of the two
+    /// surfaces' supporting planes. `None` where the measured points coincide (no normal).
+    pub fn held_distance(
+        p: &Vector3<f64>,
+        o: &Vector3<f64>,
+        measured: (&Vector3<f64>, &Vector3<f64>),
+    ) -> Option<(f64, Vector3<f64>)> {
+        let normal = Self::unit_normal(measured.0, measured.1)?;
+        Some((normal.dot(&(p - o)), normal))
+    }
+
+    /// The unit normal (p − o)/|p − o| (what [`Self::held_distance`] holds); `None` where the
+    /// points coincide.
+    pub fn unit_normal(p: &Vector3<f64>, o: &Vector3<f64>) -> Option<Vector3<f64>> {
         let diff = p - o;
         let d = diff.norm();
-        if d.is_nan() || d >= within || d < 1e-9 {
+        (d.is_finite() && d >= 1e-9).then(|| diff / d)
+    }
+
+    /// The row at `distance` along the unit `normal` (eq. 3.16–3.18) with no bound yet
+    /// (rhs = ∞); `None` at or beyond `within`.
+    fn unbounded_along(
+        distance: f64,
+        normal: &Vector3<f64>,
+        jac: &Jacobian3,
+        within: f64,
+    ) -> Option<Self> {
+        if !distance.is_finite() || distance >= within {
             return None;
         }
-        let normal = diff / d;
         Some(VelocityDamper {
-            distance: d,
-            normal,
+            distance,
+            normal: *normal,
             beta: -(jac.transpose() * normal),
             rhs: f64::INFINITY,
         })
@@ -103,11 +148,11 @@ impl VelocityDamper {
     }
 
     /// The braking bound alone ([`Self::braking_limited`]) for a pair beyond the influence
-    /// distance of the linear damper, within `range`; `None` outside it or for coinciding
-    /// points.
+    /// distance of the linear damper, within `range`, at `distance` along the unit `normal`
+    /// ([`Self::along`]); `None` outside the range.
     pub fn braking(
-        p: &Vector3<f64>,
-        o: &Vector3<f64>,
+        distance: f64,
+        normal: &Vector3<f64>,
         jac: &Jacobian3,
         d_s: f64,
         range: f64,
@@ -117,7 +162,8 @@ impl VelocityDamper {
         if share <= 0.0 {
             return None;
         }
-        Some(Self::unbounded(p, o, jac, range)?.braking_limited(d_s, qdd_max, share))
+        let vd = Self::unbounded_along(distance, normal, jac, range)?;
+        Some(vd.braking_limited(d_s, qdd_max, share))
     }
 
     /// Σ|β_k|·q̈_max,k: how fast the row's βᵀq̇ can change [m/s²].

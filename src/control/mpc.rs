@@ -324,6 +324,10 @@ pub struct IkMpc {
     /// Body-fixed witness points of nearby non-adjacent body pairs, set before each step when
     /// `params.self_bodies` is on (see [`IkMpc::set_self_witnesses`]).
     self_witnesses: Vec<SelfWitness>,
+    /// Per witness, its unit normal at the measured configuration (`None`: the points
+    /// coincide), which the first predicted step's row holds
+    /// ([`VelocityDamper::held_distance`]).
+    held_normals: Vec<Option<Vector3<f64>>>,
     /// Joint-space reference (q_d, q̇_d) over the horizon for the next step, empty for the pose
     /// reference (see [`IkMpc::set_joint_reference`]).
     joint_ref: Vec<(JointVector, JointVector)>,
@@ -431,6 +435,7 @@ impl IkMpc {
         Ok(IkMpc {
             chain,
             self_witnesses: Vec::with_capacity(64),
+            held_normals: Vec::with_capacity(64),
             joint_ref: Vec::with_capacity(16),
             relax_buf: Vec::with_capacity(max_rows),
             share: 0.0,
@@ -609,6 +614,7 @@ impl IkMpc {
         let mut rb = std::mem::take(&mut self.row_buf);
         self.limit_rows(inp, &mut rb, &mut diag);
         self.min_obstacle_distance(inp, &mut diag);
+        self.hold_self_normals();
         for s in 1..=self.params.horizon {
             self.obstacle_dampers(inp, s, &mut rb, &mut diag);
             self.self_collision_dampers(inp, s, &mut rb, &mut diag);
@@ -944,6 +950,22 @@ impl IkMpc {
         }
     }
 
+    /// The witnesses' normals at the measured configuration (`fk[0]`), for
+    /// [`IkMpc::self_collision_dampers`] (pairs of surfaces only).
+    fn hold_self_normals(&mut self) {
+        self.held_normals.clear();
+        if !self.params.self_bodies {
+            return;
+        }
+        let fk = &self.fk[0];
+        for w in &self.self_witnesses {
+            let pa = body_point(fk, w.body_a, &w.local_a);
+            let pb = body_point(fk, w.body_b, &w.local_b);
+            self.held_normals
+                .push(VelocityDamper::unit_normal(&pa, &pb));
+        }
+    }
+
     /// The self-collision dampers of predicted step `s` (the body pairs' closest points, or the
     /// thesis' joint-origin pairs), with the braking bound at the horizon's end.
     fn self_collision_dampers(
@@ -966,8 +988,28 @@ impl IkMpc {
         };
         let zs = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
         for (pi, w) in pairs.iter().enumerate() {
-            let pa = (fk.bodies[w.body_a] * nalgebra::Point3::from(w.local_a)).coords;
-            let pb = (fk.bodies[w.body_b] * nalgebra::Point3::from(w.local_b)).coords;
+            let pa = body_point(fk, w.body_a, &w.local_a);
+            let pb = body_point(fk, w.body_b, &w.local_b);
+            // The first predicted step of a pair of surfaces: the distance along the pair's
+            // measured normal (`VelocityDamper::held_distance`); the row that bounds the
+            // applied input reads the approach as it is. Later steps, and the thesis' origin
+            // pairs (points), use |pa − pb| and its own normal (held there too, the self rows
+            // bound earlier, and a mover's sphere found the folded arm with less room:
+            // docs/experiments.md).
+            let held = s == 1 && p.self_bodies;
+            let normal = if held {
+                self.held_normals[pi]
+            } else {
+                VelocityDamper::unit_normal(&pa, &pb)
+            };
+            let Some(normal) = normal else {
+                continue;
+            };
+            let d = if held {
+                normal.dot(&(pa - pb))
+            } else {
+                (pa - pb).norm()
+            };
             // The braking bound as a terminal constraint: the last predicted step must
             // leave each pair able to stop before d_s (on every step, the bound made
             // the QP chatter, and the `dynamic` box at 0.2 m/s hit the flange).
@@ -982,16 +1024,16 @@ impl IkMpc {
             } else {
                 d_i
             };
-            if (pa - pb).norm() >= reach_d {
+            if d >= reach_d {
                 continue;
             }
             let jac = fk.point_jacobian(w.body_a, &pa) - fk.point_jacobian(w.body_b, &pb);
-            let vd = VelocityDamper::new(&pa, &pb, &jac, zs, d_i, d_s)
+            let vd = VelocityDamper::along(d, &normal, &jac, zs, d_i, d_s)
                 .map(|vd| vd.braking_limited(d_s, &self.amax, brake))
                 .or_else(|| {
                     VelocityDamper::braking(
-                        &pa,
-                        &pb,
+                        d,
+                        &normal,
                         &jac,
                         d_s,
                         p.self_brake_range,
@@ -1250,6 +1292,11 @@ const SHARE_STEPS: f64 = 16.0;
 
 /// A solution is accepted when no row or bound is violated by more than this (row units).
 pub const ACCEPT_TOL: f64 = 1e-7;
+
+/// The world position of the point `local` fixed to body `body`.
+fn body_point(fk: &Fk, body: usize, local: &Vector3<f64>) -> Vector3<f64> {
+    (fk.bodies[body] * nalgebra::Point3::from(*local)).coords
+}
 
 /// Appends the row of a velocity damper at predicted step `s` (eq. 3.34: it bounds q̇_s only)
 /// and returns how many rows were written (0 when redundant or unreachable).

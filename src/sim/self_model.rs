@@ -116,6 +116,7 @@ impl SelfModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::constraints::VelocityDamper;
     use crate::robot::JointVector;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -192,6 +193,162 @@ mod tests {
         assert!(
             shadowed > 0,
             "no configuration had two near primitive pairs on one body pair"
+        );
+    }
+
+    /// The primitive pair of `model` whose distance at `bodies` is `d` (the pair a witness
+    /// came from), if one is within 1 µm of it.
+    fn pair_of(
+        model: &mut SelfModel,
+        bodies: &[Iso; N_JOINTS + 1],
+        d: f64,
+    ) -> Option<(usize, usize)> {
+        let mut poses = Vec::new();
+        model.arm.world_poses(bodies, &mut poses);
+        model.pairs.iter().copied().find(|&(i, j)| {
+            let (a, b) = (&model.arm.shapes[i], &model.arm.shapes[j]);
+            query::distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref())
+                .is_ok_and(|c| (c.distance - d).abs() < 1e-6)
+        })
+    }
+
+    /// The distance of primitive pair `(i, j)` at `bodies`.
+    fn pair_distance(
+        model: &mut SelfModel,
+        bodies: &[Iso; N_JOINTS + 1],
+        (i, j): (usize, usize),
+    ) -> f64 {
+        let mut poses = Vec::new();
+        model.arm.world_poses(bodies, &mut poses);
+        let (a, b) = (&model.arm.shapes[i], &model.arm.shapes[j]);
+        query::distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref())
+            .expect("convex primitives")
+            .distance
+    }
+
+    /// A witness's points in world space at `bodies`.
+    fn points(w: &SelfWitness, bodies: &[Iso; N_JOINTS + 1]) -> (Vector3<f64>, Vector3<f64>) {
+        (
+            (bodies[w.body_a] * Point3::from(w.local_a)).coords,
+            (bodies[w.body_b] * Point3::from(w.local_b)).coords,
+        )
+    }
+
+    /// Predicted distances of near witness pairs at random postures and joint speeds up to
+    /// 3 rad/s, s = 1…5 control steps ahead (T_s = 10 ms), against the pair's true distance:
+    /// measured along the normal held from the measured posture, the error is a fraction of
+    /// that of |p − o| between the fixed witness points, which reads sliding as separation
+    /// (the controller holds the normal on the first predicted step only: docs/design.md).
+    #[test]
+    fn distances_along_the_held_normal_predict_sliding_pairs() {
+        let chain = Chain::mycobot280();
+        let mut model = SelfModel::new(&chain).expect("primitives");
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let ts = 0.01;
+        let mut out = Vec::new();
+        // Per step ahead: Σ|error| and the largest optimism (model − truth) of each model.
+        let mut fixed = [(0.0, f64::NEG_INFINITY); 6];
+        let mut held = [(0.0, f64::NEG_INFINITY); 6];
+        let mut samples = 0;
+        while samples < 2000 {
+            let q = JointVector::from_fn(|k, _| {
+                let l = &chain.joints[k].limits;
+                rng.random_range(l.lower..=l.upper)
+            });
+            let qd = JointVector::from_fn(|_, _| rng.random_range(-3.0..=3.0));
+            let fk = chain.fk(&q);
+            model.witnesses(&fk.bodies, 0.03, &mut out);
+            for w in out.clone() {
+                let (pa, pb) = points(&w, &fk.bodies);
+                let Some(pair) = pair_of(&mut model, &fk.bodies, (pa - pb).norm()) else {
+                    continue;
+                };
+                // Overlapping pairs (random postures have some) have no separating normal.
+                if pair_distance(&mut model, &fk.bodies, pair) < 1e-4 {
+                    continue;
+                }
+                samples += 1;
+                for s in 1..=5 {
+                    let fks = chain.fk(&(q + qd * (s as f64 * ts)));
+                    let (pas, pbs) = points(&w, &fks.bodies);
+                    let truth = pair_distance(&mut model, &fks.bodies, pair);
+                    let (d_held, _) =
+                        VelocityDamper::held_distance(&pas, &pbs, (&pa, &pb)).expect("apart");
+                    for (acc, d) in [(&mut fixed[s], (pas - pbs).norm()), (&mut held[s], d_held)] {
+                        acc.0 += (d - truth).abs();
+                        acc.1 = acc.1.max(d - truth);
+                    }
+                }
+            }
+        }
+        for s in 1..=5 {
+            let (f, h) = (fixed[s].0 / samples as f64, held[s].0 / samples as f64);
+            // Seed 11: 0.12 / 0.026 mm at s = 1, 1.9 / 0.63 mm at s = 5; the largest optimism
+            // 3.9 / 3.1 mm at s = 1, 33 / 15 mm at s = 5 (rotations the held normal misses).
+            assert!(h < 0.5 * f, "s = {s}: mean error held {h:e}, fixed {f:e}");
+            assert!(
+                held[s].1 < fixed[s].1,
+                "s = {s}: optimism held {:?}, fixed {:?}",
+                held[s],
+                fixed[s]
+            );
+        }
+    }
+
+    /// `table` seed 1106 with range noise (0.005) and dropout (0.1), 20.65 s: the flange
+    /// (body 6) passes link 1 at about 0.5 m/s, 7.6 mm apart. One step ahead the fixed witness
+    /// points drift apart sideways: |p − o| turns its normal and reads +1.6 cm/s, while the
+    /// two surfaces close at 2.9 cm/s. Along the measured normal the rate is −3.2 cm/s. The
+    /// controller took the first for an escape and drove the pair into contact.
+    #[test]
+    fn a_flange_sliding_past_link_1_is_seen_closing_one_step_ahead() {
+        let chain = Chain::mycobot280();
+        let mut model = SelfModel::new(&chain).expect("primitives");
+        let q = JointVector::from_column_slice(&[
+            -0.289065, -1.828675, 2.402973, 1.684785, 0.502013, -0.813806,
+        ]);
+        let qd = JointVector::from_column_slice(&[
+            0.164818, -2.446730, -0.488963, 0.020071, 1.259287, -3.047293,
+        ]);
+        let fk = chain.fk(&q);
+        let mut out = Vec::new();
+        model.witnesses(&fk.bodies, 0.03, &mut out);
+        let (w, pair) = out
+            .iter()
+            .filter(|w| (w.body_a, w.body_b) == (1, 6))
+            .find_map(|w| {
+                let (pa, pb) = points(w, &fk.bodies);
+                let d = (pa - pb).norm();
+                (d < 0.01).then(|| (*w, pair_of(&mut model, &fk.bodies, d).expect("its pair")))
+            })
+            .expect("the flange within 1 cm of link 1");
+        let (pa, pb) = points(&w, &fk.bodies);
+        let rate = |q: &JointVector| {
+            let fk = chain.fk(q);
+            let (p, o) = points(&w, &fk.bodies);
+            let jac = fk.point_jacobian(w.body_a, &p) - fk.point_jacobian(w.body_b, &o);
+            let held = VelocityDamper::held_distance(&p, &o, (&pa, &pb))
+                .expect("apart")
+                .1;
+            let turned = (p - o).normalize();
+            (held.dot(&(jac * qd)), turned.dot(&(jac * qd)))
+        };
+        let q1 = q + qd * 0.01;
+        let h = 1e-6;
+        let fk1 = chain.fk(&q1);
+        let fk1h = chain.fk(&(q1 + qd * h));
+        let truth = (pair_distance(&mut model, &fk1h.bodies, pair)
+            - pair_distance(&mut model, &fk1.bodies, pair))
+            / h;
+        let (held, turned) = rate(&q1);
+        assert!(truth < -0.02, "the surfaces close: {truth}");
+        assert!(
+            (held - truth).abs() < 0.005,
+            "held normal {held}, truth {truth}"
+        );
+        assert!(
+            turned > 0.0,
+            "the fixed points' own normal reads separation: {turned}"
         );
     }
 }
