@@ -324,10 +324,6 @@ pub struct IkMpc {
     /// Body-fixed witness points of nearby non-adjacent body pairs, set before each step when
     /// `params.self_bodies` is on (see [`IkMpc::set_self_witnesses`]).
     self_witnesses: Vec<SelfWitness>,
-    /// Per witness, its unit normal at the measured configuration (`None`: the points
-    /// coincide), which the first predicted step's row holds
-    /// ([`VelocityDamper::held_distance`]).
-    held_normals: Vec<Option<Vector3<f64>>>,
     /// Joint-space reference (q_d, q̇_d) over the horizon for the next step, empty for the pose
     /// reference (see [`IkMpc::set_joint_reference`]).
     joint_ref: Vec<(JointVector, JointVector)>,
@@ -435,7 +431,6 @@ impl IkMpc {
         Ok(IkMpc {
             chain,
             self_witnesses: Vec::with_capacity(64),
-            held_normals: Vec::with_capacity(64),
             joint_ref: Vec::with_capacity(16),
             relax_buf: Vec::with_capacity(max_rows),
             share: 0.0,
@@ -614,7 +609,6 @@ impl IkMpc {
         let mut rb = std::mem::take(&mut self.row_buf);
         self.limit_rows(inp, &mut rb, &mut diag);
         self.min_obstacle_distance(inp, &mut diag);
-        self.hold_self_normals();
         for s in 1..=self.params.horizon {
             self.obstacle_dampers(inp, s, &mut rb, &mut diag);
             self.self_collision_dampers(inp, s, &mut rb, &mut diag);
@@ -950,22 +944,6 @@ impl IkMpc {
         }
     }
 
-    /// The witnesses' normals at the measured configuration (`fk[0]`), for
-    /// [`IkMpc::self_collision_dampers`] (pairs of surfaces only).
-    fn hold_self_normals(&mut self) {
-        self.held_normals.clear();
-        if !self.params.self_bodies {
-            return;
-        }
-        let fk = &self.fk[0];
-        for w in &self.self_witnesses {
-            let pa = body_point(fk, w.body_a, &w.local_a);
-            let pb = body_point(fk, w.body_b, &w.local_b);
-            self.held_normals
-                .push(VelocityDamper::unit_normal(&pa, &pb));
-        }
-    }
-
     /// The self-collision dampers of predicted step `s` (the body pairs' closest points, or the
     /// thesis' joint-origin pairs), with the braking bound at the horizon's end.
     fn self_collision_dampers(
@@ -996,19 +974,15 @@ impl IkMpc {
             // pairs (points), use |pa − pb| and its own normal (held there too, the self rows
             // bound earlier, and a mover's sphere found the folded arm with less room:
             // docs/experiments.md).
-            let held = s == 1 && p.self_bodies;
-            let normal = if held {
-                self.held_normals[pi]
+            let dn = if s == 1 && p.self_bodies {
+                let pa0 = body_point(&self.fk[0], w.body_a, &w.local_a);
+                let pb0 = body_point(&self.fk[0], w.body_b, &w.local_b);
+                VelocityDamper::held_distance(&pa, &pb, (&pa0, &pb0))
             } else {
-                VelocityDamper::unit_normal(&pa, &pb)
+                VelocityDamper::unit_normal(&pa, &pb).map(|n| ((pa - pb).norm(), n))
             };
-            let Some(normal) = normal else {
+            let Some((d, normal)) = dn else {
                 continue;
-            };
-            let d = if held {
-                normal.dot(&(pa - pb))
-            } else {
-                (pa - pb).norm()
             };
             // The braking bound as a terminal constraint: the last predicted step must
             // leave each pair able to stop before d_s (on every step, the bound made
