@@ -54,8 +54,8 @@ impl VelocityDamper {
         d_i: f64,
         d_s: f64,
     ) -> Option<Self> {
-        let normal = Self::unit_normal(p, o)?;
-        Self::along((p - o).norm(), &normal, jac, zeta, d_i, d_s)
+        let (d, normal) = Self::separation(p, o)?;
+        Self::along(d, &normal, jac, zeta, d_i, d_s)
     }
 
     /// The damper of a pair whose distance is measured along a given unit `normal` (eq. 3.15
@@ -90,16 +90,16 @@ impl VelocityDamper {
         o: &Vector3<f64>,
         measured: (&Vector3<f64>, &Vector3<f64>),
     ) -> Option<(f64, Vector3<f64>)> {
-        let normal = Self::unit_normal(measured.0, measured.1)?;
+        let (_, normal) = Self::separation(measured.0, measured.1)?;
         Some((normal.dot(&(p - o)), normal))
     }
 
-    /// The unit normal (p − o)/|p − o| (what [`Self::held_distance`] holds); `None` where the
-    /// points coincide.
-    pub fn unit_normal(p: &Vector3<f64>, o: &Vector3<f64>) -> Option<Vector3<f64>> {
+    /// The distance |p − o| and the unit normal (p − o)/|p − o| (the normal
+    /// [`Self::held_distance`] holds); `None` where the points coincide.
+    pub fn separation(p: &Vector3<f64>, o: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
         let diff = p - o;
         let d = diff.norm();
-        (d.is_finite() && d >= 1e-9).then(|| diff / d)
+        (d.is_finite() && d >= 1e-9).then(|| (d, diff / d))
     }
 
     /// The row at `distance` along the unit `normal` (eq. 3.16–3.18) with no bound yet

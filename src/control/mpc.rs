@@ -979,7 +979,7 @@ impl IkMpc {
                 let pb0 = body_point(&self.fk[0], w.body_b, &w.local_b);
                 VelocityDamper::held_distance(&pa, &pb, (&pa0, &pb0))
             } else {
-                VelocityDamper::unit_normal(&pa, &pb).map(|n| ((pa - pb).norm(), n))
+                VelocityDamper::separation(&pa, &pb)
             };
             let Some((d, normal)) = dn else {
                 continue;

@@ -258,8 +258,8 @@ mod tests {
             let qd = JointVector::from_fn(|_, _| rng.random_range(-3.0..=3.0));
             let fk = chain.fk(&q);
             model.witnesses(&fk.bodies, 0.03, &mut out);
-            for w in out.clone() {
-                let (pa, pb) = points(&w, &fk.bodies);
+            for w in &out {
+                let (pa, pb) = points(w, &fk.bodies);
                 let Some(pair) = pair_of(&mut model, &fk.bodies, (pa - pb).norm()) else {
                     continue;
                 };
@@ -270,7 +270,7 @@ mod tests {
                 samples += 1;
                 for s in 1..=5 {
                     let fks = chain.fk(&(q + qd * (s as f64 * ts)));
-                    let (pas, pbs) = points(&w, &fks.bodies);
+                    let (pas, pbs) = points(w, &fks.bodies);
                     let truth = pair_distance(&mut model, &fks.bodies, pair);
                     let (d_held, _) =
                         VelocityDamper::held_distance(&pas, &pbs, (&pa, &pb)).expect("apart");
