@@ -175,5 +175,87 @@ pub fn plain(text: &str) -> String {
     out
 }
 
+/// `text` with every decimal number of more than [`LONG_NUMBER`] characters written in
+/// scientific notation: Rust prints an `f64` without an exponent, so an error quoting
+/// `--set planner.d_security=1e300` or a scenario's `radius = 1e300` carried a number of 301
+/// digits. A number counts when it is a run of digits and at most one point that is not part
+/// of a word or a path (no letter, digit, `_`, `/` or `\\` beside it) and parses as a finite
+/// `f64`; everything else is kept as it is (a seed has at most 20 digits).
+pub fn short_numbers(text: &str) -> String {
+    let chars: Vec<char> = text.chars().collect();
+    let word = |c: char| c.is_alphanumeric() || matches!(c, '_' | '/' | '\\');
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < chars.len() {
+        let numeric = |c: char| c.is_ascii_digit() || c == '.';
+        if !chars[i].is_ascii_digit() || (i > 0 && (word(chars[i - 1]) || chars[i - 1] == '.')) {
+            out.push(chars[i]);
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while j < chars.len() && numeric(chars[j]) {
+            j += 1;
+        }
+        // A sentence's full stop after the number is not part of it.
+        let mut end = j;
+        while end > i && chars[end - 1] == '.' {
+            end -= 1;
+        }
+        let run: String = chars[i..end].iter().collect();
+        let free = j == chars.len() || !word(chars[j]);
+        match run.parse::<f64>() {
+            Ok(v)
+                if free
+                    && run.len() > LONG_NUMBER
+                    && v.is_finite()
+                    && run.matches('.').count() <= 1 =>
+            {
+                out.push_str(&format!("{v:e}"));
+            }
+            _ => out.push_str(&run),
+        }
+        i = end;
+    }
+    out
+}
+
+/// Longest number [`short_numbers`] leaves as it is [characters]: a `u64` has at most 20
+/// digits, and an `f64` between 1e-7 and 1e21 prints shorter than this unless it carries all
+/// 17 significant digits.
+const LONG_NUMBER: usize = 24;
+
 /// Crate-wide result alias.
 pub type Result<T> = std::result::Result<T, Error>;
+
+#[cfg(test)]
+mod tests {
+    use super::short_numbers;
+
+    /// An f64 beyond 1e21 or far below 1 is printed in scientific notation, with the text
+    /// around it, its sign and a full stop after it kept; seeds, ordinary values, paths and
+    /// words with digits are left as they are.
+    #[test]
+    fn numbers_of_hundreds_of_digits_are_written_with_an_exponent() {
+        let huge = format!("{}", 1e300);
+        let line = format!("radius: {huge} must be at most 10, not -{huge}.");
+        assert_eq!(
+            short_numbers(&line),
+            "radius: 1e300 must be at most 10, not -1e300."
+        );
+        let tiny = format!("{}", 1.5e-30);
+        assert_eq!(short_numbers(&format!("d = {tiny} m")), "d = 1.5e-30 m");
+        let float = format!("`{}.0`", 1e30);
+        assert_eq!(short_numbers(&float), "`1e30`");
+        for kept in [
+            "seed 18446744073709551615 of 0..100",
+            "0.05 must be above 0.04 [m]",
+            "/tmp/1000000000000000000000000000/x.toml",
+            "file_1000000000000000000000000000.toml",
+            "v1000000000000000000000000000 is no number",
+            "version 1.2.3.4.5.6.7.8.9.10.11.12.13",
+        ] {
+            assert_eq!(short_numbers(kept), kept);
+        }
+    }
+}

@@ -621,8 +621,12 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            // Escaped whole: whatever part quotes the input (a path, a name), one line.
-            eprintln!("error: {}", twin::error::plain(&e.to_string()));
+            // Escaped whole: whatever part quotes the input (a path, a name), one line; an
+            // f64 beyond 1e21 in scientific notation, not 300 digits.
+            eprintln!(
+                "error: {}",
+                twin::error::plain(&twin::error::short_numbers(&e.to_string()))
+            );
             ExitCode::from(e.exit_code() as u8)
         }
     }

@@ -37,7 +37,6 @@ pub struct BodyCheck<'a> {
     pub self_distance: &'a mut dyn FnMut(&Fk) -> f64,
 }
 
-/// Squared distance from `p` to the segment [a, a + ab] (|ab|² = l2): the arithmetic of
 /// Smallest distance of each link segment (frames k → k+1, k = 0..6) to the cloud.
 pub fn link_clearances(fk: &Fk, cloud: &[Vector3<f64>]) -> [f64; N_JOINTS] {
     let mut out = [f64::INFINITY; N_JOINTS];

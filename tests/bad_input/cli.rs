@@ -143,6 +143,13 @@ fn negative_numbers_are_values_and_the_error_names_the_flag() {
         2,
         &["planner.d_security", "-1"],
     );
+    // A huge value is quoted with an exponent, not as the 301 digits of its plain form.
+    let line = one_error(
+        &run(&["--set", "planner.d_security=1e300"]),
+        2,
+        &["planner.d_security = 1e300"],
+    );
+    assert!(line.len() < 120, "{line}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
