@@ -1309,7 +1309,9 @@ fn push_row(
     let s = row.step;
     let mut rhs =
         row.rhs - row.alpha.dot(&(qp.q0 + qp.v0 * (s as f64 * ts))) - row.beta.dot(&qp.v0);
-    // Only u_j with j < s reach step s; only joints with a nonzero coefficient matter.
+    // Only u_j with j < s reach step s; only joints with a nonzero coefficient matter. The
+    // coefficients go into `rb` as the redundancy test computes them (written once).
+    rb[..n].fill(0.0);
     let mut reach = 0.0;
     let mut norm2 = 0.0;
     for k in 0..6 {
@@ -1319,6 +1321,7 @@ fn push_row(
         }
         for j in 0..s {
             let a = al * lambda_u(s, j, ts) + be * phi_u(s, j, ts);
+            rb[6 * j + k] = a;
             reach += a.abs() * amax[k];
             norm2 += a * a;
         }
@@ -1335,13 +1338,6 @@ fn push_row(
             diag.unreachable_rows += 1;
         }
         return;
-    }
-    rb[..n].fill(0.0);
-    for j in 0..s {
-        let (lu, pu) = (lambda_u(s, j, ts), phi_u(s, j, ts));
-        for k in 0..6 {
-            rb[6 * j + k] = row.alpha[k] * lu + row.beta[k] * pu;
-        }
     }
     qp.a.extend_from_slice(&rb[..n]);
     qp.b.push(rhs);
