@@ -168,12 +168,12 @@ impl Default for RunConfig {
                 motion_lag: 0.6,
                 ..thesis.perception
             },
-            // The world model (`map.enabled`) is opt-in: with 64 seed postures it matches the
-            // return memory on the held-out list (951 of 1001 against 947, 2 runs with contact
-            // against 3), but four tests that pass with the memory fail with it as the default
-            // (7a481ba: a self-occluded wrist LiDAR and three missions end stuck or reach a
-            // walled-in target), and `cluttered` runs at about half the real-time factor
-            // (docs/experiments.md). The return memory above stays the default.
+            // The world model (`map.enabled`) is opt-in: with 64 seed postures it has no contact
+            // on the held-out list where the return memory has two, but 952 of 1001 succeed
+            // against 962 (e75461f); `cluttered` seed 1 and two mission tests end stuck with it,
+            // a walled-in target is reached instead of given up on, and `cluttered` runs at
+            // about half the real-time factor (docs/experiments.md). The return memory above
+            // stays the default.
             mpc: MpcParams {
                 // Link bodies, not joint origins.
                 link_model: LinkModel::Segments,
