@@ -143,11 +143,25 @@ fn search_points(
     seeds: &[JointVector],
     clearance: f64,
 ) -> Option<twin::planner::reconfigure::Reconfiguration> {
+    search_beside_unknown(chain, q, points, (cloud, clearance), (&[], 0.0), seeds)
+}
+
+/// [`search_points`] with a boundary of unknown space, `unknown`, and the clearance from it.
+fn search_beside_unknown(
+    chain: &Chain,
+    q: &JointVector,
+    points: &[Vector3<f64>],
+    (cloud, clearance): (&[Vector3<f64>], f64),
+    (unknown, unknown_clearance): (&[Vector3<f64>], f64),
+    seeds: &[JointVector],
+) -> Option<twin::planner::reconfigure::Reconfiguration> {
     let limits = MotionLimits::default();
     let mut self_distance = |_: &Fk| f64::INFINITY;
     let mut check = BodyCheck {
         cloud,
         clearance,
+        unknown,
+        unknown_clearance,
         ground_clearance: 0.03,
         self_clearance: 0.02,
         self_distance: &mut self_distance,
@@ -167,6 +181,21 @@ fn search_points(
     )
 }
 
+/// A random goal in front of the arm and the centre of something in the way.
+fn goal_and_blob(rng: &mut rand_chacha::ChaCha8Rng) -> (Vector3<f64>, Vector3<f64>) {
+    let goal = Vector3::new(
+        rng.random_range(-0.2..0.2),
+        rng.random_range(-0.2..0.2),
+        rng.random_range(0.1..0.3),
+    );
+    let c = Vector3::new(
+        rng.random_range(-0.2..0.2),
+        rng.random_range(-0.2..0.2),
+        rng.random_range(0.1..0.35),
+    );
+    (goal, c)
+}
+
 /// Every configuration along a found motion, re-checked 10× more densely than the search
 /// checks it, keeps its links within a few millimetres of the promised clearance.
 #[test]
@@ -179,17 +208,8 @@ fn found_motions_keep_the_links_clear_of_the_cloud() {
     let mut routed = 0;
     for _ in 0..20 {
         let q = JointVector::new(1.4, 0.0, 0.39, 0.0, -1.57, 0.0);
-        let goal = Vector3::new(
-            rng.random_range(-0.2..0.2),
-            rng.random_range(-0.2..0.2),
-            rng.random_range(0.1..0.3),
-        );
         // A blob of returns off the straight way.
-        let c = Vector3::new(
-            rng.random_range(-0.2..0.2),
-            rng.random_range(-0.2..0.2),
-            rng.random_range(0.1..0.35),
-        );
+        let (goal, c) = goal_and_blob(&mut rng);
         let cloud: Vec<Vector3<f64>> = (0..300)
             .map(|_| c + Vector3::from_fn(|_, _| rng.random_range(-0.03..0.03)))
             .collect();
@@ -242,6 +262,69 @@ fn found_motions_keep_the_links_clear_of_the_cloud() {
         .collect();
     let q = JointVector::new(1.4, 0.0, 0.39, 0.0, -1.57, 0.0);
     assert!(search_free_arm(&chain, &q, &goal, &cloud, &seeds).is_none());
+}
+
+/// With the world model a route keeps every link from the boundary of unknown space too, by its
+/// own clearance (issue 18: no body into space nobody has seen): re-checked 10× more densely
+/// than the search checks it, beyond the start's neighbourhood, and a goal inside unknown space
+/// has no route at all, though no return is near it.
+#[test]
+fn found_motions_keep_the_links_out_of_unknown_space() {
+    let chain = Chain::mycobot280();
+    let seeds = seed_postures(&chain, 32);
+    let mut rng = common::rng(9);
+    let keep = 0.042;
+    let q = JointVector::new(1.4, 0.0, 0.39, 0.0, -1.57, 0.0);
+    let start_links = chain.fk(&q);
+    let mut found = 0;
+    for _ in 0..20 {
+        // A shell of unknown space (the boundary's points) off the straight way, kept off
+        // the start.
+        let (goal, c) = goal_and_blob(&mut rng);
+        let unknown: Vec<Vector3<f64>> = twin::robot::workspace::fibonacci_sphere(300)
+            .iter()
+            .map(|u| c + u * 0.05)
+            .collect();
+        if link_clearances(&start_links, &unknown)
+            .iter()
+            .any(|&d| d < keep)
+            || (goal - c).norm() < 0.05 + keep
+        {
+            continue;
+        }
+        let Some(r) =
+            search_beside_unknown(&chain, &q, &[goal], (&[], 0.05), (&unknown, keep), &seeds)
+        else {
+            continue;
+        };
+        found += 1;
+        // Every leg in 100 steps (a leg is at most a few radians: 0.03 rad apart or less).
+        let dense = std::iter::once(q)
+            .chain(r.route.iter().copied())
+            .collect::<Vec<_>>();
+        for leg in dense.windows(2) {
+            for i in 0..=100 {
+                let qi = leg[0] + (leg[1] - leg[0]) * (i as f64 / 100.0);
+                let d = link_clearances(&chain.fk(&qi), &unknown);
+                for (k, dk) in d.iter().enumerate() {
+                    // Between checks 0.03 rad apart a link point moves up to ~1 cm.
+                    assert!(*dk >= keep - 0.012, "link {k} at {i}/100: {dk}");
+                }
+            }
+        }
+    }
+    assert!(found >= 5, "{found} of 20 found");
+    // A goal inside a ball of unknown space: no posture there keeps the clearance, and without
+    // the boundary the same search finds one.
+    let goal = Vector3::new(0.1, 0.1, 0.2);
+    let unknown: Vec<Vector3<f64>> = twin::robot::workspace::fibonacci_sphere(200)
+        .iter()
+        .map(|u| goal + u * 0.03)
+        .collect();
+    assert!(
+        search_beside_unknown(&chain, &q, &[goal], (&[], 0.05), (&unknown, keep), &seeds).is_none()
+    );
+    assert!(search_beside_unknown(&chain, &q, &[goal], (&[], 0.05), (&[], keep), &seeds).is_some());
 }
 
 /// With a joint-space reference the IK-MPC tracks the joint motion on the ideal plant, pose

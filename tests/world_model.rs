@@ -112,3 +112,29 @@ fn a_mover_squeezing_a_body_against_unknown_space_does_not_find_it_braked() {
     assert_eq!((s.collisions, s.self_collisions), (0, 0), "{:?}", s.failure);
     assert!(s.success, "{:?}", s.failure);
 }
+
+/// Regression (routes through unknown space, issue 18): with the world model, `cluttered`'s
+/// default run (seed 1) ended stuck 0.398 m from the target. Its route searches found routes
+/// through space the map had never seen, the dampers held the links off the boundary of unknown
+/// space, and each route was given up as off its path (0.08–0.31 rad behind) within half a
+/// second, eleven times. A route through seen space now comes first (every link kept from
+/// that boundary by the dampers' own security distance, over the whole map): the target is
+/// reached and the arm comes home without contact, in fewer segments than with the return
+/// memory (9 against 29).
+#[test]
+fn routes_keep_out_of_unknown_space_and_are_followed_to_the_target() {
+    let sc = Scenario::resolve("cluttered").expect("built-in");
+    let mut cfg = RunConfig::default();
+    cfg.map.enabled = true;
+    cfg.planner.reconfigure_seeds = 64;
+    let r = run(&sc, None, &cfg, &mut |_| true).expect("runs");
+    let s = &r.summary;
+    assert!(s.success, "{:?}", s.failure);
+    assert_eq!((s.collisions, s.self_collisions), (0, 0));
+    assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
+    assert!(
+        r.plans.iter().any(|p| p.reconfiguration),
+        "a route was followed"
+    );
+    assert!(s.segments < 20, "{}", s.segments);
+}

@@ -192,6 +192,8 @@ pub struct Planner {
     /// Seed postures of the reconfiguration search and the time of its last try.
     reconfigure_seeds: Vec<JointVector>,
     last_reconfigure: f64,
+    /// Whether the last route found crosses unknown space (no route through seen space was).
+    through_unknown: bool,
     /// The number of route searches so far (each RRT's seed).
     searches: u64,
     /// The configuration at the first plan.
@@ -236,6 +238,7 @@ impl Planner {
             orientation_candidates: crate::robot::workspace::fibonacci_sphere(32),
             reconfigure_seeds: reconfigure::seed_postures(&chain, params.reconfigure_seeds),
             last_reconfigure: f64::NEG_INFINITY,
+            through_unknown: false,
             searches: 0,
             first_q: None,
             joint_trail: retrace::JointTrail::default(),
@@ -388,6 +391,9 @@ impl Planner {
                 self.retrace_cursor = None;
                 let points: Vec<JointVector> = std::iter::once(*q).chain(route.route).collect();
                 self.start_following(goal, t, retrace::PathKind::Route, &points);
+                if let Some(f) = &mut self.following {
+                    f.through_unknown = self.through_unknown;
+                }
             }
             // No route: towards home, the way the arm came.
             None => {
@@ -435,9 +441,7 @@ impl Planner {
             .chain(self.reconfigure_seeds.iter())
             .copied()
             .collect();
-        // A failed RRT is tried again with twice the iterations (and another seed), up to
-        // `reconfigure_rrt_doublings` times: a stuck arm has nothing better to do.
-        (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| {
+        let mut attempt = |check: &mut BodyCheck, k: u32| {
             self.searches += 1;
             reconfigure::search(
                 &self.chain,
@@ -452,7 +456,26 @@ impl Planner {
                 pp.reconfigure_rrt << k,
                 self.searches,
             )
-        })
+        };
+        // With the world model, a route through space seen free first: the dampers hold the
+        // bodies off the boundary of unknown space, so a route across it is not followed
+        // (`cluttered` seed 1 gave up eleven such routes off their paths and ended stuck 0.4 m
+        // short). Where none is found, one that crosses unknown space (the search as without
+        // the map): driven until the dampers hold it, it carries the sensor to look there.
+        // (Only through seen space, `cluttered` 1000..1300 gave 264 of 300 against 278.)
+        self.through_unknown = false;
+        if !check.unknown.is_empty() {
+            if let Some(route) = attempt(check, 0) {
+                return Some(route);
+            }
+            self.through_unknown = true;
+        }
+        let unknown = std::mem::take(&mut check.unknown);
+        // A failed RRT is tried again with twice the iterations (and another seed), up to
+        // `reconfigure_rrt_doublings` times: a stuck arm has nothing better to do.
+        let found = (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| attempt(check, k));
+        check.unknown = unknown;
+        found
     }
 
     /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards

@@ -22,12 +22,20 @@ use super::trajectory::{MIN_JERK_MAX_ACC, MIN_JERK_MAX_VEL};
 use crate::robot::{Chain, Fk, JointVector, N_JOINTS};
 
 /// What the planner may consult about the arm's body: the perceived obstacle points, the
-/// clearance its link segments must keep from them, and the arm's own self-collision model.
+/// clearance its link segments must keep from them, the boundary of unknown space with its own
+/// clearance (with the world model), and the arm's own self-collision model.
 pub struct BodyCheck<'a> {
-    /// Perceived returns (the current scan and the memory).
+    /// Perceived returns (the current scan and the memory, or the world model's occupied cells).
     pub cloud: &'a [Vector3<f64>],
     /// Clearance every link segment (frame origin k to k+1) must keep from the cloud [m].
     pub clearance: f64,
+    /// The boundary of unknown space, as points (the world model's unknown cells next to free
+    /// ones: [`crate::perception::occupancy::OccupancyMap::barrier`]); empty without the world
+    /// model, where unknown space counts as free.
+    pub unknown: &'a [Vector3<f64>],
+    /// Clearance every link segment must keep from `unknown` [m]: the dampers' security
+    /// distance of the boundary, so that a route never asks for a motion they forbid.
+    pub unknown_clearance: f64,
     /// Lowest height of the frame origins above the ground [m].
     pub ground_clearance: f64,
     /// Distance the arm's non-adjacent bodies must keep from each other [m].
@@ -195,6 +203,9 @@ pub struct Motions<'a, 'b> {
     fk: Fk,
     /// The check's cloud sorted into a grid for the link queries.
     grid: CloudGrid,
+    /// The boundary of unknown space sorted so, and what each link keeps from it within
+    /// `NEAR_START` (what the start has, less 2 mm); `None` without one.
+    unknown: Option<(CloudGrid, [f64; N_JOINTS])>,
     /// Largest joint step between two checked configurations [rad].
     pub resolution: f64,
 }
@@ -236,6 +247,14 @@ impl<'a, 'b> Motions<'a, 'b> {
                 - 0.002,
         );
         let grid = CloudGrid::new(check.cloud, check.clearance.max(0.01));
+        let unknown = (!check.unknown.is_empty()).then(|| {
+            let now = link_clearances(&fk, check.unknown);
+            let keep = check.unknown_clearance;
+            (
+                CloudGrid::new(check.unknown, keep.max(0.01)),
+                std::array::from_fn(|k| keep.min(now[k] - 0.002).max(0.0)),
+            )
+        });
         Motions {
             chain,
             check,
@@ -243,6 +262,7 @@ impl<'a, 'b> Motions<'a, 'b> {
             near: (links, own, ground),
             fk,
             grid,
+            unknown,
             resolution,
         }
     }
@@ -269,6 +289,16 @@ impl<'a, 'b> Motions<'a, 'b> {
         (2..=N_JOINTS).all(|k| self.fk.frame_origin(k).z >= ground)
             && (self.check.self_distance)(&self.fk) >= own
             && links_clear(&self.fk, &self.grid, &links)
+            && self.unknown.as_ref().is_none_or(|(grid, near)| {
+                // No body into space nobody has seen (issue 18), by the clearance the dampers
+                // keep from its boundary; near the start, what the start has.
+                let keep = if dist < NEAR_START {
+                    *near
+                } else {
+                    [self.check.unknown_clearance; N_JOINTS]
+                };
+                links_clear(&self.fk, grid, &keep)
+            })
     }
 
     /// Whether the straight joint motion a → b is free (checked from b back to a).

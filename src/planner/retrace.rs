@@ -182,6 +182,8 @@ fn clear_of(
     let mut c = BodyCheck {
         cloud,
         clearance,
+        unknown: &[],
+        unknown_clearance: 0.0,
         ground_clearance: -1.0,
         self_clearance: 0.0,
         self_distance: &mut no_self,
@@ -454,6 +456,9 @@ pub struct Following {
     /// next leg is checked again as the arm comes to it, as the search checked it).
     vertices: Vec<JointVector>,
     checked: usize,
+    /// A route found across unknown space ([`Planner::reconfigure`]): its legs are checked
+    /// again as it was found, without the boundary of unknown space.
+    pub(super) through_unknown: bool,
 }
 
 impl Planner {
@@ -503,6 +508,7 @@ impl Planner {
                 PathKind::Home => Vec::new(),
             },
             checked: 1,
+            through_unknown: false,
         });
         self.following.is_some()
     }
@@ -657,8 +663,14 @@ impl Planner {
         tau: f64,
         check: &mut BodyCheck,
     ) -> bool {
+        // A route found across unknown space is checked as it was found: without its boundary.
+        let unknown = std::mem::take(&mut check.unknown);
+        if !f.through_unknown {
+            check.unknown = unknown;
+        }
         let mut m = Motions::new(&self.chain, check, q, 0.03);
-        while f.checked + 1 < f.vertices.len() {
+        let mut free = true;
+        while free && f.checked + 1 < f.vertices.len() {
             let v = f.vertices[f.checked];
             let reached_at = f
                 .path
@@ -669,12 +681,12 @@ impl Planner {
             if reached_at > tau + CHUNK {
                 break;
             }
-            if !m.edge_free(&v, &f.vertices[f.checked + 1]) {
-                return false;
-            }
-            f.checked += 1;
+            free = m.edge_free(&v, &f.vertices[f.checked + 1]);
+            f.checked += usize::from(free);
         }
-        true
+        drop(m);
+        check.unknown = unknown;
+        free
     }
 
     /// `f`, timed again from rest at `q` when the arm lags behind it by more than [`LAG`]
@@ -926,6 +938,8 @@ mod tests {
         BodyCheck {
             cloud,
             clearance: 0.045,
+            unknown: &[],
+            unknown_clearance: 0.0,
             ground_clearance: -1.0,
             self_clearance: 0.0,
             self_distance: no_self,

@@ -733,8 +733,11 @@ impl Planning {
             body_view: BodyView {
                 model: SelfModel::new(chain)?,
                 clearance: config.planner.reconfigure_clearance + config.body_margin,
+                unknown_clearance: config.body_margin + config.map.unknown_d_s,
                 ground_clearance: config.body_margin,
                 self_clearance: config.mpc.self_body_d_s + 0.005,
+                cloud: Vec::new(),
+                unknown: Vec::new(),
             },
             plan: None,
             plans: Vec::new(),
@@ -787,9 +790,10 @@ impl Planning {
             return;
         }
         let planner = &mut self.planner;
+        let world_model = perception.finder.world_model.as_ref();
         let p_new = self
             .body_view
-            .with_check(&perception.percept.cloud, |check| {
+            .with_check(&perception.percept.cloud, world_model, scan.time, |check| {
                 planner.reconfigure(q, goal, t, check)
             })
             .unwrap_or_else(|| planner.plan(scan, q, goal, t));
@@ -871,23 +875,51 @@ fn near_surface(
 }
 
 /// What the planner's reconfiguration may know of the arm's body: its own self-collision model
-/// and the clearances its routes keep (the perceived cloud comes with each check).
+/// and the clearances its routes keep (the perceived cloud comes with each check), and with the
+/// world model the whole map's barrier, in buffers kept for the next check.
 struct BodyView {
     model: SelfModel,
     clearance: f64,
+    /// What a route keeps from the boundary of unknown space: the body margin plus
+    /// `map.unknown_d_s`, the dampers' security distance of that boundary [m].
+    unknown_clearance: f64,
     ground_clearance: f64,
     self_clearance: f64,
+    cloud: Vec<Vector3<f64>>,
+    unknown: Vec<Vector3<f64>>,
 }
 
 impl BodyView {
-    /// Runs `f` with a [`BodyCheck`] over `cloud`.
-    fn with_check<R>(&mut self, cloud: &[Vector3<f64>], f: impl FnOnce(&mut BodyCheck) -> R) -> R {
+    /// Runs `f` with a [`BodyCheck`] over `cloud`. With the world model the check also sees
+    /// its occupied cells and its boundary of unknown space over the whole grid at time `t`
+    /// (the scan's), not only within `map.reach` of the arm as the dampers do: a route leaves
+    /// that box, and one that crossed unknown space was held off it by the dampers and given
+    /// up as off its path, again and again (`cluttered` seed 1, stuck 0.4 m short).
+    fn with_check<R>(
+        &mut self,
+        cloud: &[Vector3<f64>],
+        world_model: Option<&crate::perception::world_model::WorldModel>,
+        t: f64,
+        f: impl FnOnce(&mut BodyCheck) -> R,
+    ) -> R {
+        self.cloud.clear();
+        self.unknown.clear();
+        let cloud = match world_model {
+            Some(wm) => {
+                self.cloud.extend_from_slice(cloud);
+                wm.map.barrier_all(t, &mut self.cloud, &mut self.unknown);
+                &self.cloud[..]
+            }
+            None => cloud,
+        };
         let within = self.self_clearance;
         let model = &mut self.model;
         let mut self_distance = |fk: &Fk| model.min_distance(&fk.bodies, within);
         let mut check = BodyCheck {
             cloud,
             clearance: self.clearance,
+            unknown: &self.unknown,
+            unknown_clearance: self.unknown_clearance,
             ground_clearance: self.ground_clearance,
             self_clearance: self.self_clearance,
             self_distance: &mut self_distance,
