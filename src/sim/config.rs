@@ -168,10 +168,10 @@ impl Default for RunConfig {
                 motion_lag: 0.6,
                 ..thesis.perception
             },
-            // The world model (`map.enabled`) is opt-in: with 64 seed postures it has no contact
-            // on the held-out list where the return memory has two, but 952 of 1001 succeed
-            // against 962 (e75461f); `cluttered` seed 1 and two mission tests end stuck with it,
-            // a walled-in target is reached instead of given up on, and `cluttered` runs at
+            // The world model (`map.enabled`) is opt-in: with 64 seed postures it has one run
+            // with contact on the held-out list where the return memory has two, and 958 of
+            // 1001 succeed against 962 (3d0b02a); two mission tests end stuck with it, a
+            // walled-in target is reached instead of given up on, and `cluttered` runs at
             // about half the real-time factor (docs/experiments.md). The return memory above
             // stays the default.
             mpc: MpcParams {
