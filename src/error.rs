@@ -185,9 +185,9 @@ pub fn short_numbers(text: &str) -> String {
     let chars: Vec<char> = text.chars().collect();
     let word = |c: char| c.is_alphanumeric() || matches!(c, '_' | '/' | '\\');
     let mut out = String::with_capacity(text.len());
+    let numeric = |c: char| c.is_ascii_digit() || c == '.';
     let mut i = 0;
     while i < chars.len() {
-        let numeric = |c: char| c.is_ascii_digit() || c == '.';
         if !chars[i].is_ascii_digit() || (i > 0 && (word(chars[i - 1]) || chars[i - 1] == '.')) {
             out.push(chars[i]);
             i += 1;

@@ -196,6 +196,19 @@ pub struct SelfWitness {
     pub local_b: Vector3<f64>,
 }
 
+impl SelfWitness {
+    /// Its two points in the world at the body poses `bodies` (a, then b).
+    pub fn points(
+        &self,
+        bodies: &[crate::robot::Iso; N_JOINTS + 1],
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        (
+            (bodies[self.body_a] * nalgebra::Point3::from(self.local_a)).coords,
+            (bodies[self.body_b] * nalgebra::Point3::from(self.local_b)).coords,
+        )
+    }
+}
+
 /// [`SELF_COLLISION_PAIRS`] as body-fixed points: the origin of frame k is fixed to body k, so
 /// its coordinates in body k's frame are the same at every configuration.
 fn origin_pairs(chain: &Chain) -> [SelfWitness; SELF_COLLISION_PAIRS.len()] {
@@ -966,8 +979,7 @@ impl IkMpc {
         };
         let zs = zeta_schedule(p.zeta_init, p.zeta_end, s, m);
         for (pi, w) in pairs.iter().enumerate() {
-            let pa = body_point(fk, w.body_a, &w.local_a);
-            let pb = body_point(fk, w.body_b, &w.local_b);
+            let (pa, pb) = w.points(&fk.bodies);
             // The first predicted step of a pair of surfaces: the distance along the pair's
             // measured normal (`VelocityDamper::held_distance`); the row that bounds the
             // applied input reads the approach as it is. Later steps, and the thesis' origin
@@ -975,8 +987,7 @@ impl IkMpc {
             // bound earlier, and a mover's sphere found the folded arm with less room:
             // docs/experiments.md).
             let dn = if s == 1 && p.self_bodies {
-                let pa0 = body_point(&self.fk[0], w.body_a, &w.local_a);
-                let pb0 = body_point(&self.fk[0], w.body_b, &w.local_b);
+                let (pa0, pb0) = w.points(&self.fk[0].bodies);
                 VelocityDamper::held_distance(&pa, &pb, (&pa0, &pb0))
             } else {
                 VelocityDamper::separation(&pa, &pb)
@@ -1266,11 +1277,6 @@ const SHARE_STEPS: f64 = 16.0;
 
 /// A solution is accepted when no row or bound is violated by more than this (row units).
 pub const ACCEPT_TOL: f64 = 1e-7;
-
-/// The world position of the point `local` fixed to body `body`.
-fn body_point(fk: &Fk, body: usize, local: &Vector3<f64>) -> Vector3<f64> {
-    (fk.bodies[body] * nalgebra::Point3::from(*local)).coords
-}
 
 /// Appends the row of a velocity damper at predicted step `s` (eq. 3.34: it bounds q̇_s only)
 /// and returns how many rows were written (0 when redundant or unreachable).

@@ -192,8 +192,6 @@ pub struct Planner {
     /// Seed postures of the reconfiguration search and the time of its last try.
     reconfigure_seeds: Vec<JointVector>,
     last_reconfigure: f64,
-    /// Whether the last route found crosses unknown space (no route through seen space was).
-    through_unknown: bool,
     /// The number of route searches so far (each RRT's seed).
     searches: u64,
     /// The configuration at the first plan.
@@ -238,7 +236,6 @@ impl Planner {
             orientation_candidates: crate::robot::workspace::fibonacci_sphere(32),
             reconfigure_seeds: reconfigure::seed_postures(&chain, params.reconfigure_seeds),
             last_reconfigure: f64::NEG_INFINITY,
-            through_unknown: false,
             searches: 0,
             first_q: None,
             joint_trail: retrace::JointTrail::default(),
@@ -382,7 +379,7 @@ impl Planner {
         }
         self.last_reconfigure = t;
         match self.search_route(q, goal, check, &pp) {
-            Some(route) => {
+            Some((route, through_unknown)) => {
                 // The trail's consecutive poses are joined by pose segments inside polytopes; a
                 // joint motion breaks that chain, so retracing must not jump across it
                 // (`cluttered` seed 80 retraced straight from the target to p_init after a
@@ -392,7 +389,7 @@ impl Planner {
                 let points: Vec<JointVector> = std::iter::once(*q).chain(route.route).collect();
                 self.start_following(goal, t, retrace::PathKind::Route, &points);
                 if let Some(f) = &mut self.following {
-                    f.through_unknown = self.through_unknown;
+                    f.through_unknown = through_unknown;
                 }
             }
             // No route: towards home, the way the arm came.
@@ -414,14 +411,15 @@ impl Planner {
     }
 
     /// A new route: the RRT search of [`reconfigure::search`], retried with doubled
-    /// iterations.
+    /// iterations; with it, whether it crosses unknown space (none through seen space was
+    /// found).
     fn search_route(
         &mut self,
         q: &JointVector,
         goal: &Vector3<f64>,
         check: &mut BodyCheck,
         pp: &PlannerParams,
-    ) -> Option<reconfigure::Reconfiguration> {
+    ) -> Option<(reconfigure::Reconfiguration, bool)> {
         let p_ee = self.chain.fk(q).ee_position();
         // The goal as p_EE plus the displacement (rounding as the search always has), then
         // the staging points beside it.
@@ -463,19 +461,18 @@ impl Planner {
         // short). Where none is found, one that crosses unknown space (the search as without
         // the map): driven until the dampers hold it, it carries the sensor to look there.
         // (Only through seen space, `cluttered` 1000..1300 gave 264 of 300 against 278.)
-        self.through_unknown = false;
-        if !check.unknown.is_empty() {
+        let through_unknown = !check.unknown.is_empty();
+        if through_unknown {
             if let Some(route) = attempt(check, 0) {
-                return Some(route);
+                return Some((route, false));
             }
-            self.through_unknown = true;
         }
         let unknown = std::mem::take(&mut check.unknown);
         // A failed RRT is tried again with twice the iterations (and another seed), up to
         // `reconfigure_rrt_doublings` times: a stuck arm has nothing better to do.
         let found = (0..=pp.reconfigure_rrt_doublings.min(8)).find_map(|k| attempt(check, k));
         check.unknown = unknown;
-        found
+        found.map(|route| (route, through_unknown))
     }
 
     /// Algorithm 3.5: plans the next segment from configuration `q` at time `t` towards

@@ -226,14 +226,6 @@ mod tests {
             .distance
     }
 
-    /// A witness's points in world space at `bodies`.
-    fn points(w: &SelfWitness, bodies: &[Iso; N_JOINTS + 1]) -> (Vector3<f64>, Vector3<f64>) {
-        (
-            (bodies[w.body_a] * Point3::from(w.local_a)).coords,
-            (bodies[w.body_b] * Point3::from(w.local_b)).coords,
-        )
-    }
-
     /// Predicted distances of near witness pairs at random postures and joint speeds up to
     /// 3 rad/s, s = 1…5 control steps ahead (T_s = 10 ms), against the pair's true distance:
     /// measured along the normal held from the measured posture, the error is a fraction of
@@ -259,7 +251,7 @@ mod tests {
             let fk = chain.fk(&q);
             model.witnesses(&fk.bodies, 0.03, &mut out);
             for w in &out {
-                let (pa, pb) = points(w, &fk.bodies);
+                let (pa, pb) = w.points(&fk.bodies);
                 let Some(pair) = pair_of(&mut model, &fk.bodies, (pa - pb).norm()) else {
                     continue;
                 };
@@ -270,7 +262,7 @@ mod tests {
                 samples += 1;
                 for s in 1..=5 {
                     let fks = chain.fk(&(q + qd * (s as f64 * ts)));
-                    let (pas, pbs) = points(w, &fks.bodies);
+                    let (pas, pbs) = w.points(&fks.bodies);
                     let truth = pair_distance(&mut model, &fks.bodies, pair);
                     let (d_held, _) =
                         VelocityDamper::held_distance(&pas, &pbs, (&pa, &pb)).expect("apart");
@@ -317,15 +309,15 @@ mod tests {
             .iter()
             .filter(|w| (w.body_a, w.body_b) == (1, 6))
             .find_map(|w| {
-                let (pa, pb) = points(w, &fk.bodies);
+                let (pa, pb) = w.points(&fk.bodies);
                 let d = (pa - pb).norm();
                 (d < 0.01).then(|| (*w, pair_of(&mut model, &fk.bodies, d).expect("its pair")))
             })
             .expect("the flange within 1 cm of link 1");
-        let (pa, pb) = points(&w, &fk.bodies);
+        let (pa, pb) = w.points(&fk.bodies);
         let rate = |q: &JointVector| {
             let fk = chain.fk(q);
-            let (p, o) = points(&w, &fk.bodies);
+            let (p, o) = w.points(&fk.bodies);
             let jac = fk.point_jacobian(w.body_a, &p) - fk.point_jacobian(w.body_b, &o);
             let held = VelocityDamper::held_distance(&p, &o, (&pa, &pb))
                 .expect("apart")
