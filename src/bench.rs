@@ -219,8 +219,18 @@ fn lidar_arm_figure(o: &BenchOptions) -> Result<Figure> {
     ))
 }
 
-/// The world model of `map update` on a LiDAR scene: 8 scans from sensor positions 1 mm apart,
-/// the arm at q = 0, the map enabled over W.
+/// Scans of [`MapBench`]'s loop: the sensor goes round a closed loop in this many scans.
+const MAP_LOOP_SCANS: usize = 64;
+
+/// How far the sensor moves between two scans of [`MapBench`]'s loop [m]: 1.5 mm, the
+/// reconfiguration's 0.15 m/s over a 10 ms control period. A ray is carved again once the
+/// sensor has moved a quarter cell (3.75 mm), so every third scan carves every ray again, as
+/// in a run: those scans set the mean, the others the median.
+const MAP_LOOP_STEP: f64 = 0.0015;
+
+/// The world model of `map update` on a LiDAR scene: scans from a sensor going round a
+/// horizontal circle (`MAP_LOOP_SCANS` scans `MAP_LOOP_STEP` apart), the arm at q = 0, the map
+/// enabled over W.
 struct MapBench {
     scans: Vec<Scan>,
     bodies: [crate::robot::Iso; crate::robot::N_JOINTS + 1],
@@ -239,9 +249,11 @@ impl MapBench {
         };
         let bodies = chain.fk(&crate::robot::JointVector::zeros()).bodies;
         let mut lidar = crate::world::Lidar::new(&s.params)?;
-        let scans: Vec<Scan> = (0..8)
+        let radius = MAP_LOOP_SCANS as f64 * MAP_LOOP_STEP / std::f64::consts::TAU;
+        let scans: Vec<Scan> = (0..MAP_LOOP_SCANS)
             .map(|i| {
-                let o = s.origin + nalgebra::Vector3::new(0.001 * i as f64, 0.0, 0.0);
+                let a = std::f64::consts::TAU * i as f64 / MAP_LOOP_SCANS as f64;
+                let o = s.origin + nalgebra::Vector3::new(a.cos() - 1.0, a.sin(), 0.0) * radius;
                 lidar.scan(&s.world.geometry, &o, 0.01 * i as f64)
             })
             .collect();
@@ -273,18 +285,36 @@ impl MapBench {
         black_box((self.cloud.len(), self.frontier.len()));
     }
 
-    /// Median seconds of one update into a map that has taken 50 scans.
-    fn warm_time(&mut self, o: &BenchOptions) -> f64 {
+    /// A copy of the fresh map that has taken two rounds of the loop, and the next scan's
+    /// number.
+    fn warmed(&mut self) -> (crate::perception::WorldModel, usize) {
         let mut wm = self.fresh.clone();
-        let mut k = 0usize;
-        for _ in 0..50 {
+        for k in 0..2 * MAP_LOOP_SCANS {
             self.update(&mut wm, k);
-            k += 1;
         }
+        (wm, 2 * MAP_LOOP_SCANS)
+    }
+
+    /// Median seconds of one update into a map that has taken two rounds of the loop.
+    fn warm_time(&mut self, o: &BenchOptions) -> f64 {
+        let (mut wm, mut k) = self.warmed();
         time_it(o.budget(true), || {
             self.update(&mut wm, k);
             k += 1;
         })
+    }
+
+    /// Mean seconds of one update over a round of the loop (the median of rounds), into a map
+    /// that has taken two rounds: the cost a run pays per scan on average.
+    fn mean_time(&mut self, o: &BenchOptions) -> f64 {
+        let (mut wm, mut k) = self.warmed();
+        let round = time_it(o.budget(true), || {
+            for _ in 0..MAP_LOOP_SCANS {
+                self.update(&mut wm, k);
+                k += 1;
+            }
+        });
+        round / MAP_LOOP_SCANS as f64
     }
 
     /// Median seconds of the first scan into an empty map.
@@ -298,17 +328,23 @@ impl MapBench {
 }
 
 /// `map update`: one scan of the LiDAR scene into the world model (self-filter, the arm's own
-/// volume, the map's update, the barrier near the arm), the sensor moving 1 mm per scan over a
-/// map that has taken 50 scans; beside it the same scan into an empty map.
-fn map_figure(o: &BenchOptions) -> Result<Figure> {
+/// volume, the map's update, the barrier near the arm), the sensor going round its loop at
+/// 1.5 mm per scan over a map that has taken two rounds; beside it the same scan into an empty
+/// map. `map update mean`: the mean over a round, the scans that carve every ray again
+/// included (the median is a scan that carves few).
+fn map_figures(o: &BenchOptions) -> Result<[Figure; 2]> {
     let mut m = MapBench::new(&fixtures::lidar_scene()?)?;
     let t = m.warm_time(o);
+    let t_mean = m.mean_time(o);
     let t_empty = m.empty_time(o);
-    Ok(with_baseline(
-        figure("map update", t * MS, "ms", Some(0.2)),
-        "map update, first scan into an empty map",
-        t_empty * MS,
-    ))
+    Ok([
+        with_baseline(
+            figure("map update", t * MS, "ms", Some(0.2)),
+            "map update, first scan into an empty map",
+            t_empty * MS,
+        ),
+        figure("map update mean", t_mean * MS, "ms", None),
+    ])
 }
 
 /// `polytope` and `planner call` on the sphere scene; the polytope's baseline is Algorithm 3.2
@@ -448,12 +484,8 @@ fn frame_figure(o: &BenchOptions) -> Option<Figure> {
 
 /// Every figure, in the order of docs/reference.md.
 pub fn run_all(o: &BenchOptions) -> Result<BenchReport> {
-    let mut figures = vec![
-        fk_figure(o),
-        lidar_figure(o)?,
-        lidar_arm_figure(o)?,
-        map_figure(o)?,
-    ];
+    let mut figures = vec![fk_figure(o), lidar_figure(o)?, lidar_arm_figure(o)?];
+    figures.extend(map_figures(o)?);
     figures.extend(planner_figures(o)?);
     figures.extend(mpc_figures(o)?);
     figures.push(physics_figure(o)?);
