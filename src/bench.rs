@@ -224,8 +224,8 @@ const MAP_LOOP_SCANS: usize = 64;
 
 /// How far the sensor moves between two scans of [`MapBench`]'s loop [m]: 1.5 mm, the
 /// reconfiguration's 0.15 m/s over a 10 ms control period. A ray is carved again once the
-/// sensor has moved a quarter cell (3.75 mm), so every third scan carves every ray again, as
-/// in a run: those scans set the mean, the others the median.
+/// sensor has moved half a cell (7.5 mm), so every sixth scan carves every ray again, as in a
+/// run: those scans set the mean, the others the median.
 const MAP_LOOP_STEP: f64 = 0.0015;
 
 /// The world model of `map update` on a LiDAR scene: scans from a sensor going round a

@@ -210,11 +210,11 @@ fn the_world_model_keeps_out_of_view_surfaces_and_clears_what_rays_show_free() {
     assert!(cloud.iter().any(|p| (p - r).norm() < 1e-6));
 
     // The sphere has gone: rays through where it was clear it. Scans alternate between A and a
-    // point 5 mm off (a scan repeated from the same place is one observation, and only rays
+    // point 8 mm off (a scan repeated from within half a cell is one observation, and only rays
     // through a return clear it).
     let mut k = 0;
     while wm.map.state_at(&r, 0.2) == OCCUPIED {
-        let o = a + Vector3::new(0.0, 0.0, 0.005 * (k % 2) as f64);
+        let o = a + Vector3::new(0.0, 0.0, 0.008 * (k % 2) as f64);
         let s = lidar.scan(&without, &o, 0.2 + 0.01 * k as f64);
         wm.integrate(&s, 0, &bodies);
         k += 1;

@@ -132,9 +132,14 @@ fn routes_keep_out_of_unknown_space_and_are_followed_to_the_target() {
     assert!(s.success, "{:?}", s.failure);
     assert_eq!((s.collisions, s.self_collisions), (0, 0));
     assert!(s.min_clearance_m > 0.005, "{}", s.min_clearance_m);
-    assert!(
-        r.plans.iter().any(|p| p.reconfiguration),
-        "a route was followed"
-    );
-    assert!(s.segments < 20, "{}", s.segments);
+    // The target is reached on a route (the plan in force then is a reconfiguration), not by
+    // local segments after routes given up off their paths.
+    let t = s.time_to_target_s.expect("reached");
+    let at_target = r
+        .plans
+        .iter()
+        .rev()
+        .find(|p| p.segment.t0 <= t + 1e-9)
+        .expect("a plan before the target");
+    assert!(at_target.reconfiguration, "reached on a local segment");
 }

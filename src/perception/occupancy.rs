@@ -45,11 +45,18 @@ pub const FREE: u8 = 1;
 /// A cell returns have landed in more than rays passed through.
 pub const OCCUPIED: u8 = 2;
 
+/// How far the sensor must have moved since a ray was carved for it to be carved again, in
+/// cells: half a cell (7.5 mm). Rays from within it cross nearly the same cells. Traversing
+/// them is the map's cost (6–7 ns a cell crossed, most of them already free at the floor):
+/// at a quarter cell, `twin bench`'s `map update mean` read 0.253 / 0.260 ms against 0.162 /
+/// 0.165 ms, and the held-out list with the map gave 958 of 1001 against 957 (docs/experiments.md).
+const RECARVE_AFTER: f64 = 0.5;
+
 /// What one sensor's rays last carved: a ray is carved again only when the sensor has moved by
-/// a quarter cell since, when its reading changed, or (where things move) when its free space
-/// is half as old as `free_trust`. Carving the same segment again from the same place adds no
-/// information (scans 10 ms apart from one pose are one observation, not many) and is most of
-/// the update's cost.
+/// [`RECARVE_AFTER`] cells since, when its reading changed, or (where things move) when its free
+/// space is half as old as `free_trust`. Carving the same segment again from about the same
+/// place adds no information (scans 10 ms apart from one pose are one observation, not many)
+/// and is most of the update's cost.
 #[derive(Clone, Debug, Default)]
 pub struct RayCache {
     origin: Option<Vector3<f64>>,
@@ -323,7 +330,7 @@ impl OccupancyMap {
         let n = scan.len();
         let all = cache
             .origin
-            .is_none_or(|o| (o - scan.origin).norm() > 0.25 * self.h)
+            .is_none_or(|o| (o - scan.origin).norm() > RECARVE_AFTER * self.h)
             || cache.distances.len() != n
             || (self.moving && scan.time - cache.time > 0.5 * self.params.free_trust);
         if all {
@@ -635,11 +642,19 @@ mod tests {
             m.last_updates, 0,
             "the same ray from the same place carved again"
         );
-        // A quarter cell away, it is carved again.
+        // A quarter cell away (4 mm), it is the same observation still; half a cell away
+        // (8 mm), it is carved again.
         let s = scan(
             o + Vector3::new(0.0, 0.004, 0.0),
             &[(Vector3::x(), None)],
             0.01,
+        );
+        integrate(&mut m, &s, &mut cache);
+        assert_eq!(m.last_updates, 0, "carved again 4 mm away");
+        let s = scan(
+            o + Vector3::new(0.0, 0.008, 0.0),
+            &[(Vector3::x(), None)],
+            0.02,
         );
         integrate(&mut m, &s, &mut cache);
         assert!(m.last_updates > 0);
