@@ -171,7 +171,7 @@ impl Default for RunConfig {
             // The world model (`map.enabled`) is opt-in: with 64 seed postures it has no run
             // with contact on the held-out list where the return memory has two, and 957 of
             // 1001 succeed against 962 (RECARVE_AFTER's commit); under range noise and
-            // dropout 5 runs with contact against 2 (861 succeed against 793); two mission
+            // dropout 2 runs with contact against 2 (869 succeed against 793); two mission
             // tests end stuck with it, a walled-in target is reached instead of given up on,
             // and `cluttered` runs at two thirds of the real-time factor
             // (docs/experiments.md). The return memory above stays the default.
