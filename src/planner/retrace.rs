@@ -664,9 +664,9 @@ impl Planner {
         check: &mut BodyCheck,
     ) -> bool {
         // A route found across unknown space is checked as it was found: without its boundary.
-        let unknown = std::mem::take(&mut check.unknown);
-        if !f.through_unknown {
-            check.unknown = unknown;
+        let unknown = check.unknown;
+        if f.through_unknown {
+            check.unknown = &[];
         }
         let mut m = Motions::new(&self.chain, check, q, 0.03);
         let mut free = true;
